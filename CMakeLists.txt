@@ -1,0 +1,72 @@
+cmake_minimum_required(VERSION 3.25)
+project(pyroclast VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# No -march=native: the default build runs on any x86-64. No FMA contraction either, so a
+# sample's arithmetic is the same on every machine (render farms mix machines).
+add_compile_options(-Wall -Wextra -ffp-contract=off)
+
+option(PYROCLAST_TESTS "Build the GoogleTest suite" ON)
+option(PYROCLAST_BENCH "Build the Google Benchmark kernels" ON)
+
+# oneTBB before OpenVDB: OpenVDB's FindTBB defines TBB::tbb too (see the Debian stack notes).
+find_package(TBB CONFIG REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+find_package(tomlplusplus CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(Imath CONFIG REQUIRED)
+
+# Debian's OpenImageIO target names /usr/include/opencv4, which does not exist without OpenCV.
+get_target_property(_oiio_inc OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
+list(FILTER _oiio_inc EXCLUDE REGEX "opencv")
+set_target_properties(OpenImageIO::OpenImageIO PROPERTIES
+  INTERFACE_INCLUDE_DIRECTORIES "${_oiio_inc}" INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "")
+
+add_library(pyroclast_lib STATIC
+  src/pyroclast/noise.cpp
+  src/pyroclast/puff.cpp
+  src/pyroclast/medium.cpp
+  src/pyroclast/scene.cpp
+  src/pyroclast/scene_file.cpp
+  src/pyroclast/camera.cpp
+  src/pyroclast/raymarcher.cpp
+  src/pyroclast/render.cpp
+  src/pyroclast/image.cpp
+  src/pyroclast/image_io.cpp
+  src/pyroclast/preview.cpp
+)
+target_include_directories(pyroclast_lib PUBLIC src)
+target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")
+target_link_libraries(pyroclast_lib PUBLIC TBB::tbb Imath::Imath tomlplusplus::tomlplusplus
+  PRIVATE OpenImageIO::OpenImageIO)
+set_target_properties(pyroclast_lib PROPERTIES OUTPUT_NAME pyroclast POSITION_INDEPENDENT_CODE ON)
+
+add_executable(pyroclast src/cmd/main.cpp src/cmd/progress.cpp)
+target_link_libraries(pyroclast PRIVATE pyroclast_lib CLI11::CLI11)
+set_target_properties(pyroclast PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(PYROCLAST_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  file(GLOB _tests CONFIGURE_DEPENDS src/pyroclast/*_test.cpp)
+  add_executable(pyroclast_tests ${_tests})
+  target_link_libraries(pyroclast_tests PRIVATE pyroclast_lib OpenImageIO::OpenImageIO GTest::gtest_main)
+  target_compile_definitions(pyroclast_tests PRIVATE
+    PYROCLAST_SPEC_DIR="${CMAKE_SOURCE_DIR}/spec"
+    PYROCLAST_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
+  gtest_discover_tests(pyroclast_tests DISCOVERY_TIMEOUT 60)
+  add_test(NAME cli COMMAND ${CMAKE_SOURCE_DIR}/src/cmd/cli_test.sh $<TARGET_FILE:pyroclast>)
+endif()
+
+if(PYROCLAST_BENCH)
+  find_package(benchmark CONFIG REQUIRED)
+  add_executable(pyroclast_bench bench/kernels.cpp)
+  target_link_libraries(pyroclast_bench PRIVATE pyroclast_lib benchmark::benchmark_main)
+endif()

@@ -1,0 +1,51 @@
+// Image files through OpenImageIO, written atomically.
+#pragma once
+
+#include "pyroclast/error.h"
+#include "pyroclast/image.h"
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace pyroclast {
+
+enum class ImageFormat { Png, Bmp, Exr };
+
+/// The format an output path's extension names (.png, .bmp, .exr, any case); nullopt for others.
+std::optional<ImageFormat> image_format_for(const std::filesystem::path &path);
+
+/// The extensions image_format_for accepts, for error messages: ".png, .bmp, .exr".
+const char *image_extensions();
+
+/// Metadata written into an image: (name, value) string attributes.
+using ImageMetadata = std::vector<std::pair<std::string, std::string>>;
+
+struct ImageWriteOptions {
+    Color background{0, 0, 0};                                ///< for PNG and BMP only
+    BackgroundBlend background_blend = BackgroundBlend::Over; ///< for PNG and BMP only
+    ImageMetadata metadata;                                   ///< ignored by BMP, which has no place for it
+};
+
+/// Writes `image` to `path`, the format from its extension: EXR as 32-bit float RGBA, linear
+/// and premultiplied without the background; PNG and BMP as 8-bit sRGB RGB of the composited
+/// pixel. The file appears whole or not at all: it is written to a hidden temporary file in
+/// the same folder, then renamed. Throws ImageError.
+void write_image(const std::filesystem::path &path, const Image &image, const ImageWriteOptions &options = {});
+
+/// An image file's pixels as float RGBA (channels it lacks: 0 for RGB, 1 for A) and its
+/// string metadata. 8-bit files come back as their stored values / 255, not linearised.
+struct ImageFile {
+    Image image;
+    ImageMetadata metadata;
+};
+
+/// Reads any image OpenImageIO reads. Throws ImageError.
+ImageFile read_image(const std::filesystem::path &path);
+
+/// The hidden temporary name that write_image uses beside `path`.
+std::filesystem::path temporary_path_for(const std::filesystem::path &path);
+
+} // namespace pyroclast

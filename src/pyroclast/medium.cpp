@@ -1,0 +1,54 @@
+#include "pyroclast/medium.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pyroclast {
+
+Medium::Medium(const std::vector<Puff> &puffs) {
+    puffs_.reserve(puffs.size());
+    for (const Puff &p : puffs)
+        puffs_.emplace_back(p);
+}
+
+MediumSample Medium::sample(const V3d &ws_p) const {
+    MediumSample s;
+    for (const PuffDensity &puff : puffs_) {
+        const float rho = puff.density(ws_p);
+        if (rho > 0) {
+            s.rho += rho;
+            s.rho_c += rho * puff.color();
+        }
+    }
+    return s;
+}
+
+void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
+    const size_t first = out.size();
+    for (const PuffDensity &puff : puffs_) {
+        // |o + t·dir − c|² = R² with |dir| = 1: t² + 2bt + cc = 0.
+        const V3d oc = ray.origin - puff.center();
+        const double R = puff.bounding_radius();
+        const double b = oc.dot(ray.dir);
+        const double cc = oc.length2() - R * R;
+        const double disc = b * b - cc;
+        if (disc <= 0)
+            continue;
+        const double root = std::sqrt(disc);
+        const double t0 = std::max(t_min, -b - root), t1 = std::min(t_max, -b + root);
+        if (t0 < t1)
+            out.push_back({t0, t1});
+    }
+    std::sort(out.begin() + first, out.end(), [](const Interval &a, const Interval &b) { return a.t0 < b.t0; });
+    size_t last = first;
+    for (size_t i = first + 1; i < out.size(); ++i) {
+        if (out[i].t0 <= out[last].t1)
+            out[last].t1 = std::max(out[last].t1, out[i].t1);
+        else
+            out[++last] = out[i];
+    }
+    if (out.size() > first)
+        out.resize(last + 1);
+}
+
+} // namespace pyroclast

@@ -1,0 +1,79 @@
+// Ken Perlin's improved noise (2002) and the fBm of the scene format.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+namespace pyroclast {
+
+/// The doubled permutation table of improved noise: p[256 + i] = p[i].
+using PermutationTable = std::array<uint8_t, 512>;
+
+/// Perlin's reference table for seed 0; for seed s > 0, that table shuffled by std::mt19937(s)
+/// exactly as the scene format says (a fixed Fisher–Yates with `rng() % (i + 1)`).
+PermutationTable make_permutation(uint32_t seed);
+
+namespace detail {
+
+template <typename Real> inline Real fade(Real t) { return t * t * t * (t * (t * Real(6) - Real(15)) + Real(10)); }
+
+template <typename Real> inline Real lerp(Real t, Real a, Real b) { return a + t * (b - a); }
+
+// The reference gradient function: 12 edge directions of a cube, 4 of them repeated.
+template <typename Real> inline Real grad(int hash, Real x, Real y, Real z) {
+    const int h = hash & 15;
+    const Real u = h < 8 ? x : y;
+    const Real v = h < 4 ? y : (h == 12 || h == 14 ? x : z);
+    return ((h & 1) == 0 ? u : -u) + ((h & 2) == 0 ? v : -v);
+}
+
+} // namespace detail
+
+/// Improved noise at ns_p (noise space), with the corner order and lerps of the reference
+/// implementation and no rescaling: |Perlin| < 1.04.
+template <typename Real> Real perlin(const PermutationTable &p, Real x, Real y, Real z) {
+    using namespace detail;
+    const Real fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
+    const int X = static_cast<int>(fx) & 255, Y = static_cast<int>(fy) & 255, Z = static_cast<int>(fz) & 255;
+    x -= fx;
+    y -= fy;
+    z -= fz;
+    const Real u = fade(x), v = fade(y), w = fade(z);
+    const int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
+    const int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
+    const Real one = Real(1);
+    return lerp(w,
+                lerp(v, lerp(u, grad(p[AA], x, y, z), grad(p[BA], x - one, y, z)),
+                     lerp(u, grad(p[AB], x, y - one, z), grad(p[BB], x - one, y - one, z))),
+                lerp(v, lerp(u, grad(p[AA + 1], x, y, z - one), grad(p[BA + 1], x - one, y, z - one)),
+                     lerp(u, grad(p[AB + 1], x, y - one, z - one), grad(p[BB + 1], x - one, y - one, z - one))));
+}
+
+/// Parameters of fBm(u) = Σ_{ℓ=1..L} A^(ℓ−1) · Perlin(u · f^ℓ).
+struct FbmParams {
+    double amplitude = 0.55; ///< A, the gain between octaves
+    double frequency = 1.7;  ///< f, the lacunarity; the first octave already has frequency f
+    int octaves = 6;         ///< L; 0 gives fBm = 0
+};
+
+/// fBm at ns_p, summing octaves from ℓ = 1 in order. The per-octave weights A^(ℓ−1) and
+/// frequencies f^ℓ are computed by repeated multiplication in Real, so every caller agrees.
+template <typename Real> Real fbm(const PermutationTable &p, const FbmParams &params, Real x, Real y, Real z) {
+    const Real A = static_cast<Real>(params.amplitude), f = static_cast<Real>(params.frequency);
+    Real sum = 0, weight = 1, freq = f;
+    for (int l = 1; l <= params.octaves; ++l) {
+        sum += weight * perlin(p, x * freq, y * freq, z * freq);
+        weight *= A;
+        freq *= f;
+    }
+    return sum;
+}
+
+/// Upper bound of |Perlin|, B in the scene format (the true maximum is about 1.036).
+inline constexpr double kPerlinBound = 1.04;
+
+/// Σ_ℓ |A|^(ℓ−1) · B: an upper bound of |fBm| for any point.
+double fbm_bound(const FbmParams &params);
+
+} // namespace pyroclast

@@ -1,0 +1,144 @@
+#include "pyroclast/noise.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace pyroclast {
+namespace {
+
+struct Vector {
+    std::string kind;
+    uint32_t seed;
+    std::vector<double> args;
+    std::string value;
+};
+
+// The scene format's test vectors (spec/noise-vectors.tsv, float64 values).
+std::vector<Vector> load_vectors() {
+    std::ifstream in(PYROCLAST_SPEC_DIR "/noise-vectors.tsv");
+    std::vector<Vector> out;
+    std::string line;
+    bool header = true;
+    while (std::getline(in, line)) {
+        if (line.empty() || line[0] == '#')
+            continue;
+        if (header) {
+            header = false;
+            continue;
+        }
+        std::istringstream fields(line);
+        std::string kind, seed, args, value;
+        std::getline(fields, kind, '\t');
+        std::getline(fields, seed, '\t');
+        std::getline(fields, args, '\t');
+        std::getline(fields, value, '\t');
+        Vector v{kind, uint32_t(std::stoul(seed)), {}, value};
+        std::istringstream a(args);
+        double x;
+        while (a >> x)
+            v.args.push_back(x);
+        out.push_back(v);
+    }
+    return out;
+}
+
+TEST(Noise, ReferenceValuePerlinsOwn) {
+    // Perlin's reference Java implementation gives this for noise(3.14, 42, 7).
+    const PermutationTable p = make_permutation(0);
+    EXPECT_DOUBLE_EQ(perlin<double>(p, 3.14, 42.0, 7.0), 0.13691995878400012);
+    // The float path rounds each operation to 24 bits: agreement to ~1e-6 is all it can give.
+    EXPECT_NEAR(perlin<float>(p, 3.14f, 42.0f, 7.0f), 0.13691995878400012, 2e-6);
+}
+
+TEST(Noise, PermutationIsAPermutationForEverySeed) {
+    for (uint32_t seed : {0u, 1u, 2u, 7u, 12345u, 0xffffffffu}) {
+        const PermutationTable p = make_permutation(seed);
+        std::set<int> values(p.begin(), p.begin() + 256);
+        EXPECT_EQ(values.size(), 256u) << "seed " << seed;
+        for (int i = 0; i < 256; ++i)
+            ASSERT_EQ(p[i], p[256 + i]) << "the table is doubled, seed " << seed;
+    }
+}
+
+TEST(Noise, MatchesSpecVectors) {
+    const std::vector<Vector> vectors = load_vectors();
+    ASSERT_GT(vectors.size(), 20u);
+    int perms = 0, noises = 0, fbms = 0;
+    for (const Vector &v : vectors) {
+        const PermutationTable p = make_permutation(v.seed);
+        if (v.kind == "perm[0:8]") {
+            std::istringstream expected(v.value);
+            for (int i = 0; i < 8; ++i) {
+                int e;
+                expected >> e;
+                EXPECT_EQ(p[i], e) << "seed " << v.seed << " entry " << i;
+            }
+            ++perms;
+        } else if (v.kind == "noise") {
+            const double expected = std::stod(v.value);
+            // Same operations in the same order in double: equal up to the last bits.
+            EXPECT_NEAR(perlin<double>(p, v.args[0], v.args[1], v.args[2]), expected, 1e-15)
+                << "seed " << v.seed;
+            ++noises;
+        } else if (v.kind == "fbm") {
+            const double expected = std::stod(v.value);
+            const FbmParams params; // the default puff: A = 0.55, f = 1.7, 6 octaves
+            // f^ℓ by repeated multiplication instead of pow: a few ulps per octave.
+            EXPECT_NEAR(fbm<double>(p, params, v.args[0], v.args[1], v.args[2]), expected, 1e-12)
+                << "seed " << v.seed;
+            // Float: 6 octaves of ~1e-6 each, the larger ones first.
+            EXPECT_NEAR(fbm<float>(p, params, float(v.args[0]), float(v.args[1]), float(v.args[2])), expected, 1e-5)
+                << "seed " << v.seed;
+            ++fbms;
+        }
+    }
+    EXPECT_GT(perms, 2);
+    EXPECT_GT(noises, 10);
+    EXPECT_GT(fbms, 5);
+}
+
+TEST(Noise, ZeroAtLatticePoints) {
+    // Improved noise is zero at every integer lattice point (all gradient dot products vanish).
+    const PermutationTable p = make_permutation(3);
+    for (int x = -3; x <= 3; ++x)
+        for (int z = -3; z <= 3; ++z)
+            EXPECT_EQ(perlin<double>(p, x, 2 * x - z, z), 0.0);
+}
+
+TEST(Noise, BoundedByTheFormatsB) {
+    // B = 1.04 must bound |Perlin| (the true maximum is about 1.036) for the bounding sphere to be
+    // conservative; probe a dense pseudo-random set of points.
+    const PermutationTable p = make_permutation(0);
+    double max_abs = 0;
+    uint32_t state = 1;
+    auto next = [&] {
+        state = state * 1664525u + 1013904223u;
+        return double(state) / 4294967296.0 * 16.0 - 8.0;
+    };
+    for (int i = 0; i < 200000; ++i)
+        max_abs = std::max(max_abs, std::abs(perlin<double>(p, next(), next(), next())));
+    EXPECT_LT(max_abs, kPerlinBound);
+    EXPECT_GT(max_abs, 0.8) << "a sample set this dense gets near the maximum";
+}
+
+TEST(Fbm, ZeroOctavesIsZeroAndBoundIsGeometricSum) {
+    const PermutationTable p = make_permutation(0);
+    EXPECT_EQ(fbm<double>(p, {0.55, 1.7, 0}, 0.3, 0.4, 0.5), 0.0);
+    EXPECT_DOUBLE_EQ(fbm_bound({0.55, 1.7, 0}), 0.0);
+    EXPECT_DOUBLE_EQ(fbm_bound({0.5, 2.0, 3}), 1.04 * 1.75);
+    EXPECT_DOUBLE_EQ(fbm_bound({-0.5, 2.0, 3}), 1.04 * 1.75) << "the bound uses |A|";
+}
+
+TEST(Fbm, FirstOctaveHasFrequencyF) {
+    // fBm with one octave is Perlin(u·f), not Perlin(u).
+    const PermutationTable p = make_permutation(0);
+    EXPECT_DOUBLE_EQ(fbm<double>(p, {0.55, 1.7, 1}, 0.6, 0.0, 0.8), perlin<double>(p, 0.6 * 1.7, 0.0, 0.8 * 1.7));
+}
+
+} // namespace
+} // namespace pyroclast

@@ -1,0 +1,43 @@
+// One pyroclastic puff: a sphere whose boundary is displaced by |fBm| (the assignment's
+// DisplaceBoundary), as a density field.
+#pragma once
+
+#include "pyroclast/noise.h"
+#include "pyroclast/scene.h"
+
+namespace pyroclast {
+
+/// A puff ready for sampling: its permutation table and the constants of its density.
+class PuffDensity {
+  public:
+    explicit PuffDensity(const Puff &puff);
+
+    /// ρ_puff at ws_p (world space): density · clamp(f / softness, 0, 1) with
+    /// f = |fBm(u)| + a − d²/r², d = |ws_p − x_s|, u = (ws_p − x_s)/d (u = (0,0,1) at d = 0).
+    float density(const V3d &ws_p) const;
+
+    /// ρ_puff at ls_p = ws_p − x_s (puff-local space, world units).
+    float density_local(const V3f &ls_p) const;
+
+    /// Centre x_s, world space.
+    const V3d &center() const { return center_; }
+    /// Radius outside which ρ_puff = 0, world units (the scene format's bounding sphere).
+    double bounding_radius() const { return bound_radius_; }
+    /// c, the puff's colour.
+    const Color &color() const { return color_; }
+
+  private:
+    PermutationTable perm_;
+    FbmParams fbm_;
+    V3d center_;
+    Color color_;
+    double bound_radius_;
+    float bound_radius2_; // bounding radius², world units²
+    float inv_r2_;        // 1/r²
+    float thickness_;     // a
+    float density_;       // scale of ρ
+    float inv_softness_;  // 1/softness
+    float core2_;         // (d/r)² below which f ≥ softness for any fBm: ρ = density exactly
+};
+
+} // namespace pyroclast

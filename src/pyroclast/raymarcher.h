@@ -1,0 +1,61 @@
+// The integral each pixel is (Tessendorf's volume-rendering notes, in the scene format's step
+// form): emission–absorption (the assignment's RayMarch) and single scattering towards point
+// lights with self-shadowing Q (RayMarchWithLights, EvaluateQ).
+#pragma once
+
+#include "pyroclast/medium.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace pyroclast {
+
+/// A ray stops once its transmittance T falls below this: what it would still gather is at most
+/// T · (brightest c ⊙ F·Q)/κ, under 0.01% of a saturated pixel, well inside the format's 1%.
+/// Shadow rays stop at the same Q.
+inline constexpr double kMinTransmittance = 1e-4;
+
+/// Work counters, summed over rays.
+struct MarchStats {
+    uint64_t camera_samples = 0; ///< density samples along camera rays
+    uint64_t shadow_samples = 0; ///< density samples along shadow rays
+
+    MarchStats &operator+=(const MarchStats &o) {
+        camera_samples += o.camera_samples;
+        shadow_samples += o.shadow_samples;
+        return *this;
+    }
+};
+
+/// What a camera ray gathers: L, and T_total, the transmittance at its end.
+struct RaySample {
+    Color L{0, 0, 0};
+    double T = 1;
+};
+
+class RayMarcher {
+  public:
+    explicit RayMarcher(const Scene &scene);
+
+    /// Marches a camera ray from its origin with samples at s_i = (i + ζ)·Δs, i = 0, 1, …,
+    /// skipping those outside every bounding sphere. zeta in [0, 1).
+    RaySample march(const Ray &ray, double zeta, MarchStats &stats) const;
+
+    /// Q(ws_x, ws_light) = exp(−κ ∫_0^D ρ(ws_x + N̂ s') ds') by the midpoint rule with samples at
+    /// s' = (k + ½)·Δs', the last step clipped to end at D (the light).
+    double light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats) const;
+
+    const Medium &medium() const { return medium_; }
+
+  private:
+    struct PointLight {
+        V3d position; // x_l, world space
+        Color color;  // F
+    };
+    Medium medium_;
+    std::vector<PointLight> lights_;
+    double step_, shadow_step_, kappa_;
+    bool lit_;
+};
+
+} // namespace pyroclast

@@ -1,0 +1,160 @@
+#include "pyroclast/render.h"
+
+#include "pyroclast/camera.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <limits>
+#include <cmath>
+#include <mutex>
+
+namespace pyroclast {
+
+namespace {
+
+// The finaliser of SplitMix64 (Steele et al. 2014), a bijective 64-bit mix: counter-based
+// random numbers, so a sample's jitter depends on its key alone and not on thread order.
+uint64_t mix_bits(uint64_t v) {
+    v ^= v >> 30;
+    v *= 0xbf58476d1ce4e5b9ULL;
+    v ^= v >> 27;
+    v *= 0x94d049bb133111ebULL;
+    v ^= v >> 31;
+    return v;
+}
+
+} // namespace
+
+double jitter_sample(uint32_t seed, int x, int y, int ray, int dimension) {
+    uint64_t h = mix_bits(uint64_t(seed) + 0x9e3779b97f4a7c15ULL);
+    h = mix_bits(h ^ (uint64_t(uint32_t(x)) | uint64_t(uint32_t(y)) << 32));
+    h = mix_bits(h ^ (uint64_t(uint32_t(ray)) | uint64_t(uint32_t(dimension)) << 32));
+    return double(h >> 11) * 0x1.0p-53; // 53 random bits: uniform in [0, 1)
+}
+
+Image render(const Scene &scene, const RenderOptions &options, RenderStats *stats_out) {
+    const auto start = std::chrono::steady_clock::now();
+    const int width = scene.image.width, height = scene.image.height;
+    const int k = static_cast<int>(std::lround(std::sqrt(double(scene.image.samples))));
+    const bool jitter = scene.march.jitter;
+    const uint32_t seed = scene.march.seed;
+
+    const Camera camera(scene.camera, width, height);
+    const RayMarcher marcher(scene);
+    Image image(width, height);
+
+    const int tiles_x = (width + kTileSize - 1) / kTileSize, tiles_y = (height + kTileSize - 1) / kTileSize;
+    std::mutex progress_mutex;
+    RenderProgress progress;
+    progress.pixels_total = uint64_t(width) * uint64_t(height);
+    std::atomic<bool> cancelled{false};
+
+    auto render_tile = [&](int tile) {
+        const int x0 = (tile % tiles_x) * kTileSize, y0 = (tile / tiles_x) * kTileSize;
+        const int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
+        MarchStats tile_stats;
+        for (int y = y0; y < y1; ++y) {
+            for (int x = x0; x < x1; ++x) {
+                Color L(0, 0, 0);
+                double T = 0;
+                int ray_index = 0;
+                for (int b = 0; b < k; ++b) {
+                    for (int a = 0; a < k; ++a, ++ray_index) {
+                        const double xi = jitter ? jitter_sample(seed, x, y, ray_index, 0) : 0.5;
+                        const double eta = jitter ? jitter_sample(seed, x, y, ray_index, 1) : 0.5;
+                        const double zeta = jitter ? jitter_sample(seed, x, y, ray_index, 2) : 0.5;
+                        const Ray ray = camera.ray(x + (a + xi) / k, y + (b + eta) / k);
+                        const RaySample s = marcher.march(ray, zeta, tile_stats);
+                        L += s.L;
+                        T += s.T;
+                    }
+                }
+                const float inv = 1.0f / float(k * k);
+                float *px = image.pixel(x, y);
+                px[0] = L.x * inv;
+                px[1] = L.y * inv;
+                px[2] = L.z * inv;
+                px[3] = float(1.0 - T / double(k * k));
+            }
+        }
+        std::lock_guard lock(progress_mutex);
+        progress.pixels_done += uint64_t(x1 - x0) * uint64_t(y1 - y0);
+        progress.stats += tile_stats;
+        if (options.progress)
+            options.progress(progress);
+    };
+
+    tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+    arena.execute([&] {
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, tiles_x * tiles_y, 1),
+            [&](const tbb::blocked_range<int> &range) {
+                for (int tile = range.begin(); tile != range.end(); ++tile) {
+                    if (options.cancel && options.cancel->load(std::memory_order_relaxed)) {
+                        cancelled = true;
+                        return;
+                    }
+                    render_tile(tile);
+                }
+            },
+            tbb::simple_partitioner());
+    });
+
+    if (stats_out) {
+        stats_out->samples = progress.stats;
+        stats_out->camera_rays = uint64_t(width) * uint64_t(height) * uint64_t(k * k);
+        stats_out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        stats_out->cancelled = cancelled;
+    }
+    return image;
+}
+
+} // namespace pyroclast
+
+namespace pyroclast {
+
+WorkEstimate estimate_work(const Scene &scene) {
+    const int width = scene.image.width, height = scene.image.height;
+    const Camera camera(scene.camera, width, height);
+    const Medium medium(scene.puffs);
+    const bool lit = scene.march.lighting == Lighting::Lit;
+    const double step = scene.march.step, shadow_step = scene.march.shadow_step;
+    // A grid of at most ~100×100 rays, each standing for its share of the image's rays.
+    const int nx = std::min(width, 100), ny = std::min(height, 100);
+    const double rays_per_probe = double(width) * height * scene.image.samples / (double(nx) * ny);
+
+    WorkEstimate est;
+    std::vector<Interval> intervals, shadow_intervals;
+    for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+            const Ray ray = camera.ray((i + 0.5) * width / nx, (j + 0.5) * height / ny);
+            intervals.clear();
+            medium.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
+            for (const Interval &iv : intervals) {
+                const double n = std::floor((iv.t1 - iv.t0) / step) + 1;
+                est.camera_samples += n * rays_per_probe;
+                if (!lit)
+                    continue;
+                for (double s = iv.t0 + 0.5 * step; s < iv.t1; s += step) {
+                    const V3d ws_x = ray.origin + s * ray.dir;
+                    for (const Light &light : scene.lights) {
+                        const V3d to_light = light.position - ws_x;
+                        const double D = to_light.length();
+                        if (D <= 0)
+                            continue;
+                        shadow_intervals.clear();
+                        medium.intersect({ws_x, to_light / D}, 0.0, D, shadow_intervals);
+                        for (const Interval &sv : shadow_intervals)
+                            est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * rays_per_probe;
+                    }
+                }
+            }
+        }
+    return est;
+}
+
+} // namespace pyroclast

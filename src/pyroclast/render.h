@@ -1,0 +1,64 @@
+// Renders a scene to an image: camera rays over a tile grid, in parallel with oneTBB.
+#pragma once
+
+#include "pyroclast/image.h"
+#include "pyroclast/raymarcher.h"
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+
+namespace pyroclast {
+
+/// How far a render has got, as reported to RenderOptions::progress.
+struct RenderProgress {
+    uint64_t pixels_done = 0;
+    uint64_t pixels_total = 0;
+    MarchStats stats; ///< samples taken so far
+};
+
+struct RenderOptions {
+    int threads = 0; ///< worker threads; 0 = all cores
+    /// Called after each finished tile, never concurrently (the renderer serialises calls).
+    std::function<void(const RenderProgress &)> progress;
+    /// Set from anywhere (a signal handler, another thread) to stop the render soon.
+    const std::atomic<bool> *cancel = nullptr;
+};
+
+/// What a render did.
+struct RenderStats {
+    MarchStats samples;
+    uint64_t camera_rays = 0;
+    double seconds = 0;
+    bool cancelled = false; ///< stopped by RenderOptions::cancel: the image is incomplete
+};
+
+/// Side length of the square tiles that threads take, in pixels.
+inline constexpr int kTileSize = 16;
+
+/// Renders `scene` (valid, as from load_scene) to premultiplied linear RGBA without the
+/// background: RGB = L averaged over the pixel's k×k camera rays, A = 1 − T_total averaged.
+/// Each pixel depends on the scene alone, so the image is the same whatever the thread count.
+Image render(const Scene &scene, const RenderOptions &options = {}, RenderStats *stats = nullptr);
+
+/// The jitter offsets of the format: uniform in [0, 1), drawn deterministically from the
+/// scene's seed, the pixel (x, y), the camera ray's index in the pixel and a dimension
+/// (0: ξ, 1: η, 2: ζ).
+double jitter_sample(uint32_t seed, int x, int y, int ray, int dimension);
+
+} // namespace pyroclast
+
+namespace pyroclast {
+
+/// Samples a render of the scene would take at most, counted from the bounding spheres alone:
+/// no density is evaluated and no ray is assumed to stop early. Estimated on a grid of about
+/// 10⁴ camera rays and scaled to the image.
+struct WorkEstimate {
+    double camera_samples = 0;
+    double shadow_samples = 0;
+};
+
+/// See WorkEstimate.
+WorkEstimate estimate_work(const Scene &scene);
+
+} // namespace pyroclast

@@ -1,0 +1,19 @@
+#include "pyroclast/scene.h"
+
+#include "pyroclast/noise.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pyroclast {
+
+double bounding_radius(const Puff &puff) {
+    const FbmParams params{puff.amplitude, puff.frequency, puff.octaves};
+    return puff.radius * std::sqrt(std::max(0.0, puff.thickness + fbm_bound(params)));
+}
+
+const char *to_string(BackgroundBlend v) { return v == BackgroundBlend::Over ? "over" : "add"; }
+const char *to_string(Lighting v) { return v == Lighting::Emissive ? "emissive" : "lit"; }
+const char *to_string(Shadows v) { return v == Shadows::Cached ? "cached" : "exact"; }
+
+} // namespace pyroclast

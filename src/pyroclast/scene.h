@@ -1,0 +1,93 @@
+// The scene: what a scene file describes, with every default filled in (scene format 1).
+#pragma once
+
+#include <Imath/ImathVec.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace pyroclast {
+
+using Imath::V3d;
+using Imath::V3f;
+
+/// Linear RGB, as the renderer computes with it.
+using Color = Imath::V3f;
+/// Linear RGB, as a scene holds it.
+using Rgb = Imath::V3d;
+
+/// The newest scene format this renderer reads.
+inline constexpr int kSceneFormat = 1;
+
+enum class BackgroundBlend { Over, Add };
+enum class Lighting { Emissive, Lit };
+enum class Shadows { Cached, Exact };
+
+struct ImageSettings {
+    int width = 300;                                    ///< pixels
+    int height = 300;                                   ///< pixels
+    Rgb background{0, 0, 0};                            ///< linear RGB behind the volume
+    BackgroundBlend background_blend = BackgroundBlend::Over; ///< over: L + T·bg; add: L + bg
+    int samples = 1;                                    ///< camera rays per pixel, a square k²
+};
+
+struct CameraSettings {
+    V3d position{0, 0, 0}; ///< world space
+    V3d look_at{0, 0, -1}; ///< world space
+    V3d up{0, 1, 0};       ///< world space, need not be orthogonal to the view direction
+    double fov = 60;       ///< vertical field of view, degrees
+};
+
+struct MarchSettings {
+    double step = 0.02;        ///< Δs along camera rays, world units
+    double shadow_step = 0.02; ///< Δs' along shadow rays, world units (defaults to step)
+    double kappa = 1;          ///< κ, extinction per unit density
+    Lighting lighting = Lighting::Emissive;
+    Shadows shadows = Shadows::Cached;
+    bool jitter = false; ///< offset each camera ray's samples by a random fraction of a step
+    uint32_t seed = 0;   ///< seed of the jitter
+};
+
+struct Light {
+    V3d position;      ///< x_l, world space
+    Rgb color{1, 1, 1}; ///< F
+};
+
+struct Puff {
+    V3d center;              ///< x_s, world space
+    double radius = 1;       ///< r, world units
+    Rgb color{1, 1, 1};      ///< c
+    double density = 8;      ///< scale of ρ
+    double thickness = 0.6;  ///< a
+    double amplitude = 0.55; ///< A, gain between octaves
+    double frequency = 1.7;  ///< f, lacunarity
+    int octaves = 6;         ///< L
+    double softness = 0.1;   ///< width of the edge ramp, in units of the implicit function
+    uint32_t seed = 1;       ///< noise permutation seed
+};
+
+struct Scene {
+    int format = kSceneFormat;
+    ImageSettings image;
+    CameraSettings camera;
+    MarchSettings march;
+    std::vector<Light> lights;
+    std::vector<Puff> puffs;
+};
+
+/// A scene colour in the renderer's precision.
+inline Color to_color(const Rgb &c) { return Color(float(c.x), float(c.y), float(c.z)); }
+
+/// Radius of the sphere outside which a puff's density is zero, in world units:
+/// r·sqrt(max(0, a + B·Σ_ℓ |A|^(ℓ−1))).
+double bounding_radius(const Puff &puff);
+
+/// Name of an enum value as written in a scene file.
+const char *to_string(BackgroundBlend v);
+/// Name of an enum value as written in a scene file.
+const char *to_string(Lighting v);
+/// Name of an enum value as written in a scene file.
+const char *to_string(Shadows v);
+
+} // namespace pyroclast

@@ -1,0 +1,557 @@
+#include "pyroclast/scene_file.h"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+namespace pyroclast {
+
+namespace {
+
+using namespace std::string_view_literals;
+using Names = std::vector<std::string_view>;
+
+const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff"};
+const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
+const Names kCameraKeys = {"position", "look_at", "up", "fov"};
+const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "jitter", "seed"};
+const Names kLightKeys = {"position", "color"};
+const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness",
+                         "amplitude", "frequency", "octaves", "softness", "seed"};
+
+// Overrides are parsed as TOML documents whose source path is this prefix and the option.
+constexpr std::string_view kOverridePrefix = "--set ";
+
+const Names *keys_of_table(std::string_view table) {
+    if (table == "image")
+        return &kImageKeys;
+    if (table == "camera")
+        return &kCameraKeys;
+    if (table == "march")
+        return &kMarchKeys;
+    if (table == "light")
+        return &kLightKeys;
+    if (table == "puff")
+        return &kPuffKeys;
+    return nullptr;
+}
+
+std::string join(const Names &names) {
+    std::string out;
+    for (std::string_view n : names) {
+        if (!out.empty())
+            out += ", ";
+        out += n;
+    }
+    return out;
+}
+
+[[noreturn]] void fail(const toml::source_region &where, const std::string &message) {
+    const std::string source = where.path ? *where.path : std::string();
+    if (source.starts_with(kOverridePrefix))
+        throw SceneError("option " + source, 0, 0, message);
+    throw SceneError(source, where.begin.line, where.begin.column, message);
+}
+
+const char *type_name(const toml::node &n) {
+    switch (n.type()) {
+    case toml::node_type::string:
+        return "a string";
+    case toml::node_type::integer:
+        return "an integer";
+    case toml::node_type::floating_point:
+        return "a float";
+    case toml::node_type::boolean:
+        return "a boolean";
+    case toml::node_type::array:
+        return "an array";
+    case toml::node_type::table:
+        return "a table";
+    default:
+        return "a date or time";
+    }
+}
+
+std::string value_text(const toml::node &n) {
+    std::ostringstream os;
+    n.visit([&](const auto &v) { os << v; });
+    return os.str();
+}
+
+std::string unknown_name_message(std::string_view what, std::string_view name, std::string_view where,
+                                 const Names &valid) {
+    std::string msg = "unknown " + std::string(what) + " '" + std::string(name) + "'";
+    if (!where.empty())
+        msg += " in " + std::string(where);
+    const std::string guess = closest_name(name, valid);
+    if (!guess.empty())
+        msg += "; did you mean '" + guess + "'?";
+    return msg + " (expected one of: " + join(valid) + ")";
+}
+
+// An allowed interval of a number, for checks and for the messages that state it.
+struct Range {
+    double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
+    bool lo_open = false, hi_open = false;
+
+    bool contains(double v) const {
+        return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+    }
+    std::string describe() const {
+        std::ostringstream os;
+        const bool has_lo = std::isfinite(lo), has_hi = std::isfinite(hi);
+        if (has_lo && has_hi)
+            os << "in " << (lo_open ? "(" : "[") << lo << ", " << hi << (hi_open ? ")" : "]");
+        else if (has_lo)
+            os << (lo_open ? "> " : ">= ") << lo;
+        else if (has_hi)
+            os << (hi_open ? "< " : "<= ") << hi;
+        return os.str();
+    }
+};
+
+const Range kAny{};
+const Range kPositive{0, std::numeric_limits<double>::infinity(), true, false};
+const Range kNonNegative{0, std::numeric_limits<double>::infinity(), false, false};
+
+// Reads one table of the scene, key by key, checking types and ranges.
+class TableReader {
+  public:
+    TableReader(const toml::table &table, std::string context, const Names &keys) : t_(table), context_(context) {
+        for (auto &&[key, node] : table)
+            if (std::find(keys.begin(), keys.end(), key.str()) == keys.end())
+                fail(key.source(), unknown_name_message("key", key.str(), context_, keys));
+    }
+
+    const toml::node *find(std::string_view key) const { return t_.get(key); }
+    const toml::table &table() const { return t_; }
+
+    double number(std::string_view key, double fallback, const Range &range) const {
+        const toml::node *n = find(key);
+        if (!n)
+            return fallback;
+        double v;
+        if (auto i = n->as_integer())
+            v = double(i->get());
+        else if (auto f = n->as_floating_point())
+            v = f->get();
+        else
+            fail(n->source(), name(key) + ": expected a number, got " + type_name(*n));
+        if (!std::isfinite(v))
+            fail(n->source(), name(key) + ": expected a finite number, got " + value_text(*n));
+        if (!range.contains(v))
+            fail(n->source(), name(key) + ": must be " + range.describe() + ", got " + value_text(*n));
+        return v;
+    }
+
+    int64_t integer(std::string_view key, int64_t fallback, int64_t lo, int64_t hi) const {
+        const toml::node *n = find(key);
+        if (!n)
+            return fallback;
+        auto i = n->as_integer();
+        if (!i)
+            fail(n->source(), name(key) + ": expected an integer, got " + type_name(*n));
+        if (i->get() < lo || i->get() > hi)
+            fail(n->source(), name(key) + ": must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                                  "], got " + std::to_string(i->get()));
+        return i->get();
+    }
+
+    bool boolean(std::string_view key, bool fallback) const {
+        const toml::node *n = find(key);
+        if (!n)
+            return fallback;
+        auto b = n->as_boolean();
+        if (!b)
+            fail(n->source(), name(key) + ": expected true or false, got " + type_name(*n));
+        return b->get();
+    }
+
+    // One of `choices`, returned as its index.
+    size_t choice(std::string_view key, size_t fallback, const Names &choices) const {
+        const toml::node *n = find(key);
+        if (!n)
+            return fallback;
+        auto s = n->as_string();
+        if (!s)
+            fail(n->source(), name(key) + ": expected one of \"" + join(choices) + "\", got " + type_name(*n));
+        const auto it = std::find(choices.begin(), choices.end(), std::string_view(s->get()));
+        if (it == choices.end())
+            fail(n->source(), unknown_name_message("value", s->get(), name(key), choices));
+        return size_t(it - choices.begin());
+    }
+
+    V3d vec3(std::string_view key, const V3d &fallback, const Range &range = kAny) const {
+        const toml::node *n = find(key);
+        return n ? vec3_of(*n, key, range) : fallback;
+    }
+
+    V3d required_vec3(std::string_view key) const {
+        const toml::node *n = find(key);
+        if (!n)
+            fail(t_.source(), context_ + ": missing required key '" + std::string(key) + "' (expected [x, y, z])");
+        return vec3_of(*n, key, kAny);
+    }
+
+    std::string name(std::string_view key) const { return context_ + " " + std::string(key); }
+
+  private:
+    V3d vec3_of(const toml::node &n, std::string_view key, const Range &range) const {
+        const toml::array *a = n.as_array();
+        if (!a || a->size() != 3)
+            fail(n.source(), name(key) + ": expected an array of 3 numbers, got " +
+                                 (a ? "an array of " + std::to_string(a->size()) : std::string(type_name(n))));
+        double v[3];
+        for (size_t i = 0; i < 3; ++i) {
+            const toml::node &e = *a->get(i);
+            if (auto x = e.as_integer())
+                v[i] = double(x->get());
+            else if (auto f = e.as_floating_point())
+                v[i] = f->get();
+            else
+                fail(e.source(), name(key) + ": expected an array of 3 numbers, element " + std::to_string(i + 1) +
+                                     " is " + type_name(e));
+            if (!std::isfinite(v[i]))
+                fail(e.source(), name(key) + ": expected finite numbers, got " + value_text(e));
+            if (!range.contains(v[i]))
+                fail(e.source(), name(key) + ": each component must be " + range.describe() + ", got " +
+                                     value_text(e));
+        }
+        return V3d(v[0], v[1], v[2]);
+    }
+
+    const toml::table &t_;
+    std::string context_;
+};
+
+// The table `name` of the root, or nullptr; an error if it is there but not a table.
+const toml::table *sub_table(const toml::table &root, std::string_view name) {
+    const toml::node *n = root.get(name);
+    if (!n)
+        return nullptr;
+    if (!n->is_table())
+        fail(n->source(), "'" + std::string(name) + "' must be a table: write [" + std::string(name) + "]");
+    return n->as_table();
+}
+
+// The array of tables `name` of the root ([[name]]); an error if it is anything else.
+std::vector<const toml::table *> table_array(const toml::table &root, std::string_view name) {
+    std::vector<const toml::table *> out;
+    const toml::node *n = root.get(name);
+    if (!n)
+        return out;
+    const toml::array *a = n->as_array();
+    if (!a || !a->is_array_of_tables())
+        fail(n->source(), "'" + std::string(name) + "' must be an array of tables: write [[" + std::string(name) +
+                              "]] before each entry");
+    for (const toml::node &e : *a)
+        out.push_back(e.as_table());
+    return out;
+}
+
+const toml::table &empty_table() {
+    static const toml::table t;
+    return t;
+}
+
+Scene read_scene(const toml::table &root) {
+    for (auto &&[key, node] : root)
+        if (std::find(kTopKeys.begin(), kTopKeys.end(), key.str()) == kTopKeys.end())
+            fail(key.source(), unknown_name_message(node.is_table() ? "table" : "key", key.str(), "", kTopKeys));
+
+    Scene scene;
+    if (const toml::node *n = root.get("format")) {
+        auto i = n->as_integer();
+        if (!i)
+            fail(n->source(), std::string("format: expected an integer, got ") + type_name(*n));
+        if (i->get() > kSceneFormat)
+            fail(n->source(), "format " + std::to_string(i->get()) + " is newer than this Pyroclast reads (" +
+                                  std::to_string(kSceneFormat) + "): update Pyroclast");
+        if (i->get() < 1)
+            fail(n->source(), "format: must be >= 1, got " + std::to_string(i->get()));
+        scene.format = int(i->get());
+    }
+
+    const toml::table *image_t = sub_table(root, "image");
+    {
+        const TableReader r(image_t ? *image_t : empty_table(), "[image]", kImageKeys);
+        ImageSettings &im = scene.image;
+        im.width = int(r.integer("width", im.width, 1, 32768));
+        im.height = int(r.integer("height", im.height, 1, 32768));
+        im.background = r.vec3("background", im.background, kNonNegative);
+        im.background_blend = r.choice("background_blend", 0, {"over", "add"}) == 0 ? BackgroundBlend::Over
+                                                                                      : BackgroundBlend::Add;
+        im.samples = int(r.integer("samples", im.samples, 1, 1024));
+        const int k = int(std::lround(std::sqrt(double(im.samples))));
+        if (k * k != im.samples)
+            fail(r.find("samples")->source(),
+                 "[image] samples: must be a square k² (1, 4, 9, 16, ...), got " + std::to_string(im.samples));
+    }
+
+    const toml::table *camera_t = sub_table(root, "camera");
+    {
+        const TableReader r(camera_t ? *camera_t : empty_table(), "[camera]", kCameraKeys);
+        CameraSettings &cam = scene.camera;
+        cam.position = r.vec3("position", cam.position);
+        cam.look_at = r.vec3("look_at", cam.look_at);
+        cam.up = r.vec3("up", cam.up);
+        cam.fov = r.number("fov", cam.fov, Range{0, 180, true, true});
+        const V3d view = cam.look_at - cam.position;
+        if (view.length() <= 1e-12 * std::max(1.0, cam.position.length())) {
+            const toml::node *n = r.find("look_at") ? r.find("look_at") : r.find("position");
+            fail(n ? n->source() : r.table().source(), "[camera] look_at: must differ from position");
+        }
+        const double up_len = cam.up.length();
+        if (up_len == 0 || view.normalized().cross(cam.up / up_len).length() < 1e-6) {
+            const toml::node *n = r.find("up") ? r.find("up") : r.find("look_at");
+            fail(n ? n->source() : r.table().source(),
+                 "[camera] up: must not be parallel to the view direction look_at - position");
+        }
+    }
+
+    for (const toml::table *t : table_array(root, "light")) {
+        const TableReader r(*t, "[[light]] " + std::to_string(scene.lights.size() + 1), kLightKeys);
+        Light light;
+        light.position = r.required_vec3("position");
+        light.color = r.vec3("color", light.color, kNonNegative);
+        scene.lights.push_back(light);
+    }
+
+    for (const toml::table *t : table_array(root, "puff")) {
+        const TableReader r(*t, "[[puff]] " + std::to_string(scene.puffs.size() + 1), kPuffKeys);
+        Puff p;
+        p.center = r.required_vec3("center");
+        p.radius = r.number("radius", p.radius, kPositive);
+        p.color = r.vec3("color", p.color, kNonNegative);
+        p.density = r.number("density", p.density, kNonNegative);
+        p.thickness = r.number("thickness", p.thickness, kAny);
+        p.amplitude = r.number("amplitude", p.amplitude, kAny);
+        p.frequency = r.number("frequency", p.frequency, kPositive);
+        p.octaves = int(r.integer("octaves", p.octaves, 0, 16));
+        p.softness = r.number("softness", p.softness, kPositive);
+        p.seed = uint32_t(r.integer("seed", int64_t(scene.puffs.size() + 1), 0, 0xffffffffLL));
+        scene.puffs.push_back(p);
+    }
+
+    const toml::table *march_t = sub_table(root, "march");
+    {
+        const TableReader r(march_t ? *march_t : empty_table(), "[march]", kMarchKeys);
+        MarchSettings &m = scene.march;
+        m.step = r.number("step", m.step, kPositive);
+        m.shadow_step = r.number("shadow_step", m.step, kPositive);
+        m.kappa = r.number("kappa", m.kappa, kPositive);
+        m.lighting = r.choice("lighting", scene.lights.empty() ? 0 : 1, {"emissive", "lit"}) == 0 ? Lighting::Emissive
+                                                                                                   : Lighting::Lit;
+        if (m.lighting == Lighting::Lit && scene.lights.empty())
+            fail(r.find("lighting")->source(), "[march] lighting: \"lit\" needs at least one [[light]]");
+        m.shadows = r.choice("shadows", 0, {"cached", "exact"}) == 0 ? Shadows::Cached : Shadows::Exact;
+        m.jitter = r.boolean("jitter", m.jitter);
+        m.seed = uint32_t(r.integer("seed", m.seed, 0, 0xffffffffLL));
+    }
+    return scene;
+}
+
+// A bare word is a string: quote it as a TOML basic string so that its source is the option.
+std::string toml_value_text(std::string_view value) {
+    toml::table probe;
+    try {
+        probe = toml::parse("v = " + std::string(value), "probe"sv);
+        return std::string(value);
+    } catch (const toml::parse_error &) {
+        std::ostringstream os;
+        os << toml::value<std::string>(std::string(value));
+        return os.str();
+    }
+}
+
+void apply_override(toml::table &root, const std::string &text) {
+    const std::string source = std::string(kOverridePrefix) + text;
+    auto error = [&](const std::string &message) -> SceneError { return SceneError("option " + source, 0, 0, message); };
+    const size_t eq = text.find('=');
+    if (eq == std::string::npos || eq == 0)
+        throw error("expected TABLE.KEY=VALUE (or puff.N.KEY=VALUE, light.N.KEY=VALUE)");
+    const std::string path = text.substr(0, eq);
+    std::vector<std::string> parts;
+    for (size_t start = 0;;) {
+        const size_t dot = path.find('.', start);
+        parts.push_back(path.substr(start, dot - start));
+        if (dot == std::string::npos)
+            break;
+        start = dot + 1;
+    }
+
+    const std::string &table = parts[0];
+    if (std::find(kTopKeys.begin(), kTopKeys.end(), table) == kTopKeys.end())
+        throw error(unknown_name_message("table", table, "", kTopKeys));
+    toml::table *target = &root;
+    std::string key;
+    if (table == "format") {
+        if (parts.size() != 1)
+            throw error("format is a top-level key: write format=N");
+        key = table;
+    } else if (table == "puff" || table == "light") {
+        if (parts.size() != 3)
+            throw error("expected " + table + ".N.KEY=VALUE, N counting [[" + table + "]] entries from 1");
+        const Names &keys = *keys_of_table(table);
+        size_t index = 0;
+        const auto [ptr, ec] = std::from_chars(parts[1].data(), parts[1].data() + parts[1].size(), index);
+        if (ec != std::errc() || ptr != parts[1].data() + parts[1].size() || index == 0)
+            throw error("expected an index from 1 after '" + table + ".', got '" + parts[1] + "'");
+        toml::array *entries = root[table].as_array();
+        const size_t count = entries ? entries->size() : 0;
+        if (index > count)
+            throw error("index " + std::to_string(index) + " is past the last [[" + table + "]] (the scene has " +
+                        std::to_string(count) + ")");
+        if (std::find(keys.begin(), keys.end(), parts[2]) == keys.end())
+            throw error(unknown_name_message("key", parts[2], "[[" + table + "]]", keys));
+        target = entries->get(index - 1)->as_table();
+        if (!target)
+            throw error("[[" + table + "]] " + std::to_string(index) + " is not a table");
+        key = parts[2];
+    } else {
+        if (parts.size() != 2)
+            throw error("expected " + table + ".KEY=VALUE");
+        const Names &keys = *keys_of_table(table);
+        if (std::find(keys.begin(), keys.end(), parts[1]) == keys.end())
+            throw error(unknown_name_message("key", parts[1], "[" + table + "]", keys));
+        if (!root.contains(table))
+            root.insert(table, toml::table{});
+        target = root[table].as_table();
+        if (!target)
+            throw error("'" + table + "' in the scene is not a table");
+        key = parts[1];
+    }
+
+    toml::table parsed;
+    try {
+        parsed = toml::parse("v = " + toml_value_text(std::string_view(text).substr(eq + 1)), std::string_view(source));
+    } catch (const toml::parse_error &e) {
+        throw error("cannot read the value: " + std::string(e.description()));
+    }
+    toml::node *value = parsed.get("v");
+    target->insert_or_assign(toml::key(key, toml::source_region(value->source())), std::move(*value));
+}
+
+Scene parse_table(toml::table root, const std::vector<std::string> &overrides) {
+    for (const std::string &o : overrides)
+        apply_override(root, o);
+    return read_scene(root);
+}
+
+toml::array to_array(const V3d &v) { return toml::array{v.x, v.y, v.z}; }
+
+toml::table to_table(const Scene &s) {
+    toml::array lights, puffs;
+    for (const Light &l : s.lights)
+        lights.push_back(toml::table{{"position", to_array(l.position)}, {"color", to_array(l.color)}});
+    for (const Puff &p : s.puffs)
+        puffs.push_back(toml::table{{"center", to_array(p.center)},
+                                    {"radius", p.radius},
+                                    {"color", to_array(p.color)},
+                                    {"density", p.density},
+                                    {"thickness", p.thickness},
+                                    {"amplitude", p.amplitude},
+                                    {"frequency", p.frequency},
+                                    {"octaves", p.octaves},
+                                    {"softness", p.softness},
+                                    {"seed", int64_t(p.seed)}});
+    toml::table root{
+        {"format", s.format},
+        {"image", toml::table{{"width", s.image.width},
+                              {"height", s.image.height},
+                              {"background", to_array(s.image.background)},
+                              {"background_blend", to_string(s.image.background_blend)},
+                              {"samples", s.image.samples}}},
+        {"camera", toml::table{{"position", to_array(s.camera.position)},
+                               {"look_at", to_array(s.camera.look_at)},
+                               {"up", to_array(s.camera.up)},
+                               {"fov", s.camera.fov}}},
+        {"march", toml::table{{"step", s.march.step},
+                              {"shadow_step", s.march.shadow_step},
+                              {"kappa", s.march.kappa},
+                              {"lighting", to_string(s.march.lighting)},
+                              {"shadows", to_string(s.march.shadows)},
+                              {"jitter", s.march.jitter},
+                              {"seed", int64_t(s.march.seed)}}},
+    };
+    if (!lights.empty())
+        root.insert("light", std::move(lights));
+    if (!puffs.empty())
+        root.insert("puff", std::move(puffs));
+    return root;
+}
+
+} // namespace
+
+Scene parse_scene(std::string_view text, std::string_view source_name, const std::vector<std::string> &overrides) {
+    toml::table root;
+    try {
+        root = toml::parse(text, source_name);
+    } catch (const toml::parse_error &e) {
+        throw SceneError(std::string(source_name), e.source().begin.line, e.source().begin.column,
+                         "malformed TOML: " + std::string(e.description()));
+    }
+    return parse_table(std::move(root), overrides);
+}
+
+Scene load_scene(const std::filesystem::path &path, const std::vector<std::string> &overrides) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec))
+        throw SceneError(path.string(), 0, 0, "cannot read scene file: no such file");
+    if (std::filesystem::is_directory(path, ec))
+        throw SceneError(path.string(), 0, 0, "cannot read scene file: it is a directory");
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream text;
+    if (!in || !(text << in.rdbuf()))
+        throw SceneError(path.string(), 0, 0, "cannot read scene file: permission denied or unreadable");
+    return parse_scene(text.str(), path.string(), overrides);
+}
+
+std::string to_toml(const Scene &scene) {
+    std::ostringstream os;
+    os << toml::toml_formatter(to_table(scene));
+    return os.str() + "\n";
+}
+
+std::string to_json(const Scene &scene) {
+    std::ostringstream os;
+    os << toml::json_formatter(to_table(scene));
+    return os.str();
+}
+
+std::string closest_name(std::string_view name, const Names &valid) {
+    // Levenshtein distance; a name within a third of its length (at least 1, at most 3 edits)
+    // of a valid one is taken for a typo of it.
+    auto distance = [](std::string_view a, std::string_view b) {
+        std::vector<size_t> row(b.size() + 1);
+        for (size_t j = 0; j <= b.size(); ++j)
+            row[j] = j;
+        for (size_t i = 1; i <= a.size(); ++i) {
+            size_t diag = row[0];
+            row[0] = i;
+            for (size_t j = 1; j <= b.size(); ++j) {
+                const size_t up = row[j];
+                row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+                diag = up;
+            }
+        }
+        return row[b.size()];
+    };
+    std::string best;
+    size_t best_d = std::min<size_t>(3, std::max<size_t>(1, name.size() / 3)) + 1;
+    for (std::string_view v : valid) {
+        const size_t d = distance(name, v);
+        if (d < best_d) {
+            best_d = d;
+            best = v;
+        }
+    }
+    return best;
+}
+
+} // namespace pyroclast
