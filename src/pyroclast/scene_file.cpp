@@ -375,7 +375,12 @@ void apply_override(toml::table &root, const std::string &text) {
     const size_t eq = text.find('=');
     if (eq == std::string::npos || eq == 0)
         throw error("expected TABLE.KEY=VALUE (or puff.N.KEY=VALUE, light.N.KEY=VALUE)");
-    const std::string path = text.substr(0, eq);
+    auto trim = [](std::string_view v) {
+        const size_t b = v.find_first_not_of(" \t"), e = v.find_last_not_of(" \t");
+        return b == std::string_view::npos ? std::string() : std::string(v.substr(b, e - b + 1));
+    };
+    const std::string path = trim(std::string_view(text).substr(0, eq));
+    const std::string value_text = trim(std::string_view(text).substr(eq + 1));
     std::vector<std::string> parts;
     for (size_t start = 0;;) {
         const size_t dot = path.find('.', start);
@@ -429,7 +434,7 @@ void apply_override(toml::table &root, const std::string &text) {
 
     toml::table parsed;
     try {
-        parsed = toml::parse("v = " + toml_value_text(std::string_view(text).substr(eq + 1)), std::string_view(source));
+        parsed = toml::parse("v = " + toml_value_text(value_text), std::string_view(source));
     } catch (const toml::parse_error &e) {
         throw error("cannot read the value: " + std::string(e.description()));
     }
@@ -525,8 +530,8 @@ std::string to_json(const Scene &scene) {
 }
 
 std::string closest_name(std::string_view name, const Names &valid) {
-    // Levenshtein distance; a name within a third of its length (at least 1, at most 3 edits)
-    // of a valid one is taken for a typo of it.
+    // Levenshtein distance; a name within a third of its length (at least 2 edits, so that a
+    // swapped pair of letters counts, at most 3) of a valid one is taken for a typo of it.
     auto distance = [](std::string_view a, std::string_view b) {
         std::vector<size_t> row(b.size() + 1);
         for (size_t j = 0; j <= b.size(); ++j)
@@ -543,7 +548,7 @@ std::string closest_name(std::string_view name, const Names &valid) {
         return row[b.size()];
     };
     std::string best;
-    size_t best_d = std::min<size_t>(3, std::max<size_t>(1, name.size() / 3)) + 1;
+    size_t best_d = std::min<size_t>(3, std::max<size_t>(2, name.size() / 3)) + 1;
     for (std::string_view v : valid) {
         const size_t d = distance(name, v);
         if (d < best_d) {

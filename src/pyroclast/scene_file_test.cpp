@@ -1,0 +1,244 @@
+#include "pyroclast/scene_file.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace pyroclast {
+namespace {
+
+// The error a scene text raises; fails the test when it parses.
+SceneError error_of(const std::string &text, const std::vector<std::string> &overrides = {}) {
+    try {
+        parse_scene(text, "scene.toml", overrides);
+    } catch (const SceneError &e) {
+        return e;
+    }
+    ADD_FAILURE() << "no error for:\n" << text;
+    return SceneError("", 0, 0, "");
+}
+
+constexpr const char *kMinimal = "[[puff]]\ncenter = [0, 0, -3]\n";
+
+TEST(SceneFile, DefaultsAreTheFormats) {
+    const Scene s = parse_scene(kMinimal, "scene.toml");
+    EXPECT_EQ(s.format, 1);
+    EXPECT_EQ(s.image.width, 300);
+    EXPECT_EQ(s.image.height, 300);
+    EXPECT_EQ(s.image.background, V3d(0, 0, 0));
+    EXPECT_EQ(s.image.background_blend, BackgroundBlend::Over);
+    EXPECT_EQ(s.image.samples, 1);
+    EXPECT_EQ(s.camera.position, V3d(0, 0, 0));
+    EXPECT_EQ(s.camera.look_at, V3d(0, 0, -1));
+    EXPECT_EQ(s.camera.up, V3d(0, 1, 0));
+    EXPECT_EQ(s.camera.fov, 60);
+    EXPECT_EQ(s.march.step, 0.02);
+    EXPECT_EQ(s.march.shadow_step, 0.02);
+    EXPECT_EQ(s.march.kappa, 1);
+    EXPECT_EQ(s.march.lighting, Lighting::Emissive) << "no light: emissive";
+    EXPECT_EQ(s.march.shadows, Shadows::Cached);
+    EXPECT_FALSE(s.march.jitter);
+    EXPECT_EQ(s.march.seed, 0u);
+    ASSERT_EQ(s.puffs.size(), 1u);
+    const Puff &p = s.puffs[0];
+    EXPECT_EQ(p.radius, 1);
+    EXPECT_EQ(p.color, V3d(1, 1, 1));
+    EXPECT_EQ(p.density, 8);
+    EXPECT_EQ(p.thickness, 0.6);
+    EXPECT_EQ(p.amplitude, 0.55);
+    EXPECT_EQ(p.frequency, 1.7);
+    EXPECT_EQ(p.octaves, 6);
+    EXPECT_EQ(p.softness, 0.1);
+    EXPECT_EQ(p.seed, 1u) << "the puff's index from 1";
+}
+
+TEST(SceneFile, DerivedDefaults) {
+    const Scene s = parse_scene("[march]\nstep = 0.05\n[[light]]\nposition = [1, 2, 3]\n"
+                                "[[puff]]\ncenter = [0, 0, -3]\n[[puff]]\ncenter = [1, 0, -3]\nseed = 0\n"
+                                "[[puff]]\ncenter = [2, 0, -3]\n",
+                                "scene.toml");
+    EXPECT_EQ(s.march.shadow_step, 0.05) << "shadow_step defaults to step";
+    EXPECT_EQ(s.march.lighting, Lighting::Lit) << "a light: lit";
+    EXPECT_EQ(s.lights[0].color, V3d(1, 1, 1));
+    EXPECT_EQ(s.puffs[0].seed, 1u);
+    EXPECT_EQ(s.puffs[1].seed, 0u);
+    EXPECT_EQ(s.puffs[2].seed, 3u);
+}
+
+TEST(SceneFile, IntegerAcceptedForFloatNotTheReverse) {
+    EXPECT_EQ(parse_scene("[camera]\nfov = 45\n", "s.toml").camera.fov, 45.0);
+    const SceneError e = error_of("[image]\nwidth = 300.0\n");
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_EQ(e.column(), 9u);
+    EXPECT_NE(e.message().find("expected an integer, got a float"), std::string::npos) << e.what();
+}
+
+TEST(SceneFile, MalformedTomlReportsLineAndColumn) {
+    const SceneError e = error_of("[image]\nwidth = 300\nheight = = 2\n");
+    EXPECT_EQ(e.source(), "scene.toml");
+    EXPECT_EQ(e.line(), 3u);
+    EXPECT_GE(e.column(), 9u);
+    EXPECT_NE(std::string(e.what()).find("scene.toml:3:"), std::string::npos) << e.what();
+    EXPECT_NE(e.message().find("malformed TOML"), std::string::npos);
+}
+
+TEST(SceneFile, UnknownTableSuggestsClosest) {
+    const SceneError e = error_of("# a comment\n[camra]\nfov = 40\n");
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_EQ(e.column(), 2u);
+    EXPECT_NE(e.message().find("unknown table 'camra'; did you mean 'camera'?"), std::string::npos) << e.what();
+    EXPECT_NE(e.message().find("expected one of: format, image, camera, march, light, puff"), std::string::npos);
+}
+
+TEST(SceneFile, UnknownKeySuggestsClosest) {
+    const SceneError e = error_of("[march]\nstep = 0.01\nshadowstep = 0.02\n");
+    EXPECT_EQ(e.line(), 3u);
+    EXPECT_EQ(e.column(), 1u);
+    EXPECT_NE(e.message().find("unknown key 'shadowstep' in [march]; did you mean 'shadow_step'?"),
+              std::string::npos)
+        << e.what();
+    // No suggestion for a name far from every key, but still the list.
+    const SceneError far = error_of("[[puff]]\ncenter = [0,0,0]\nzzzzzzzz = 1\n");
+    EXPECT_EQ(far.message().find("did you mean"), std::string::npos) << far.what();
+    EXPECT_NE(far.message().find("in [[puff]] 1 (expected one of: center, radius"), std::string::npos) << far.what();
+}
+
+TEST(SceneFile, WrongTypeNamesWhatWasExpected) {
+    const SceneError e = error_of("[[puff]]\ncenter = [0, 0]\n");
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_EQ(e.column(), 10u);
+    EXPECT_NE(e.message().find("[[puff]] 1 center: expected an array of 3 numbers, got an array of 2"),
+              std::string::npos)
+        << e.what();
+    const SceneError s = error_of("[march]\nlighting = 3\n");
+    EXPECT_NE(s.message().find("expected one of \"emissive, lit\", got an integer"), std::string::npos) << s.what();
+    const SceneError c = error_of("[[light]]\nposition = [0, 'a', 0]\n");
+    EXPECT_EQ(c.column(), 16u);
+    EXPECT_NE(c.message().find("element 2 is a string"), std::string::npos) << c.what();
+}
+
+TEST(SceneFile, EnumValueListsTheAllowedOnes) {
+    const SceneError e = error_of("[image]\nbackground_blend = \"ovr\"\n");
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_NE(e.message().find("unknown value 'ovr' in [image] background_blend; did you mean 'over'? (expected one "
+                               "of: over, add)"),
+              std::string::npos)
+        << e.what();
+}
+
+TEST(SceneFile, OutOfRangeValues) {
+    struct Case {
+        const char *text;
+        const char *expect;
+    };
+    const Case cases[] = {
+        {"[march]\nstep = 0\n", "[march] step: must be > 0, got 0"},
+        {"[march]\nkappa = -1\n", "[march] kappa: must be > 0, got -1"},
+        {"[camera]\nfov = 180\n", "[camera] fov: must be in (0, 180), got 180"},
+        {"[image]\nwidth = 0\n", "[image] width: must be in [1, 32768], got 0"},
+        {"[image]\nsamples = 5\n", "samples: must be a square"},
+        {"[march]\nseed = -1\n", "[march] seed: must be in [0, 4294967295], got -1"},
+        {"[march]\nstep = nan\n", "expected a finite number"},
+        {"[[puff]]\ncenter = [0,0,0]\noctaves = 17\n", "octaves: must be in [0, 16], got 17"},
+        {"[[puff]]\ncenter = [0,0,0]\nsoftness = 0\n", "softness: must be > 0"},
+        {"[[puff]]\ncenter = [0,0,0]\ndensity = -0.5\n", "density: must be >= 0"},
+        {"[[puff]]\ncenter = [0,0,0]\ncolor = [1, -1, 0]\n", "each component must be >= 0, got -1"},
+        {"format = 2\n", "format 2 is newer than this Pyroclast reads (1)"},
+    };
+    for (const Case &c : cases) {
+        const SceneError e = error_of(c.text);
+        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
+        EXPECT_GT(e.line(), 0u) << c.text;
+    }
+}
+
+TEST(SceneFile, MissingRequiredKeyPointsAtItsTable) {
+    const SceneError e = error_of("[[puff]]\ncenter = [0,0,0]\n\n[[puff]]\nradius = 2\n");
+    EXPECT_EQ(e.line(), 4u);
+    EXPECT_NE(e.message().find("[[puff]] 2: missing required key 'center'"), std::string::npos) << e.what();
+    const SceneError l = error_of("[[light]]\ncolor = [1,1,1]\n");
+    EXPECT_NE(l.message().find("[[light]] 1: missing required key 'position'"), std::string::npos) << l.what();
+}
+
+TEST(SceneFile, InconsistentScenes) {
+    const SceneError lit = error_of("[march]\nlighting = \"lit\"\n");
+    EXPECT_EQ(lit.line(), 2u);
+    EXPECT_NE(lit.message().find("needs at least one [[light]]"), std::string::npos) << lit.what();
+    const SceneError up = error_of("[camera]\nposition = [0, 0, 0]\nlook_at = [0, 5, 0]\n");
+    EXPECT_NE(up.message().find("[camera] up: must not be parallel"), std::string::npos) << up.what();
+    const SceneError same = error_of("[camera]\nposition = [1, 2, 3]\nlook_at = [1, 2, 3]\n");
+    EXPECT_EQ(same.line(), 3u);
+    EXPECT_NE(same.message().find("look_at: must differ from position"), std::string::npos) << same.what();
+    const SceneError table = error_of("[puff]\ncenter = [0,0,0]\n");
+    EXPECT_NE(table.message().find("write [[puff]]"), std::string::npos) << table.what();
+}
+
+TEST(SceneFile, OverridesSetAnyKey) {
+    const Scene s = parse_scene(std::string(kMinimal) + "[[puff]]\ncenter = [1, 0, -3]\n[[light]]\nposition = [0,5,0]\n",
+                                "s.toml",
+                                {"march.step=0.01", "image.width=1920", "march.lighting=emissive",
+                                 "puff.2.color=[1,0,0]", "light.1.color = [0.5, 0.5, 0.5]", "format=1"});
+    EXPECT_EQ(s.march.step, 0.01);
+    EXPECT_EQ(s.march.shadow_step, 0.01) << "defaults follow the overridden key";
+    EXPECT_EQ(s.image.width, 1920);
+    EXPECT_EQ(s.march.lighting, Lighting::Emissive) << "a bare word is a string";
+    EXPECT_EQ(s.puffs[1].color, V3d(1, 0, 0));
+    EXPECT_EQ(s.puffs[0].color, V3d(1, 1, 1));
+    EXPECT_EQ(s.lights[0].color, V3d(0.5, 0.5, 0.5));
+}
+
+TEST(SceneFile, OverrideErrorsNameTheOption) {
+    struct Case {
+        const char *option;
+        const char *expect;
+    };
+    const Case cases[] = {
+        {"march.stp=0.01", "unknown key 'stp' in [march]; did you mean 'step'?"},
+        {"marhc.step=0.01", "unknown table 'marhc'; did you mean 'march'?"},
+        {"puff.2.color=[1,0,0]", "index 2 is past the last [[puff]] (the scene has 1)"},
+        {"light.1.color=[1,0,0]", "index 1 is past the last [[light]] (the scene has 0)"},
+        {"puff.color=[1,0,0]", "expected puff.N.KEY=VALUE"},
+        {"puff.0.color=[1,0,0]", "expected an index from 1"},
+        {"march.step", "expected TABLE.KEY=VALUE"},
+        {"march.step=-1", "[march] step: must be > 0, got -1"},
+        {"march.step=fast", "[march] step: expected a number, got a string"},
+    };
+    for (const Case &c : cases) {
+        const SceneError e = error_of(kMinimal, {c.option});
+        EXPECT_EQ(e.source(), std::string("option --set ") + c.option);
+        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.option << " gave: " << e.what();
+    }
+}
+
+TEST(SceneFile, ResolvedTomlReadsBackTheSame) {
+    const Scene s = parse_scene(std::string(kMinimal) + "[[light]]\nposition = [0,5,0]\ncolor = [1, 0.5, 0.25]\n"
+                                                        "[image]\nbackground = [0.1, 0.2, 0.3]\nsamples = 4\n",
+                                "s.toml");
+    const std::string text = to_toml(s);
+    const Scene t = parse_scene(text, "resolved.toml");
+    EXPECT_EQ(to_toml(t), text);
+    EXPECT_EQ(t.image.samples, 4);
+    EXPECT_EQ(t.lights[0].color, V3d(1, 0.5, 0.25));
+    EXPECT_EQ(t.march.lighting, Lighting::Lit);
+    EXPECT_NE(text.find("[[puff]]"), std::string::npos);
+    EXPECT_NE(to_json(s).find("\"background_blend\""), std::string::npos);
+}
+
+TEST(SceneFile, MissingFileIsASceneError) {
+    try {
+        load_scene("no/such/scene.toml");
+        FAIL();
+    } catch (const SceneError &e) {
+        EXPECT_NE(std::string(e.what()).find("no/such/scene.toml: cannot read scene file"), std::string::npos);
+    }
+}
+
+TEST(SceneFile, ClosestName) {
+    EXPECT_EQ(closest_name("widht", {"width", "height"}), "width");
+    EXPECT_EQ(closest_name("colour", {"color", "center"}), "color");
+    EXPECT_EQ(closest_name("xyz", {"width", "height"}), "");
+}
+
+} // namespace
+} // namespace pyroclast
