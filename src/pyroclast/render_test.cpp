@@ -1,0 +1,157 @@
+#include "pyroclast/render.h"
+
+#include "pyroclast/scene_file.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+namespace pyroclast {
+namespace {
+
+// A small lit scene with two overlapping puffs of different seeds and two lights.
+Scene small_scene() {
+    return parse_scene(R"(
+[image]
+width = 40
+height = 30
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+fov = 45
+[march]
+step = 0.05
+[[light]]
+position = [3, 4, 3]
+[[light]]
+position = [-4, 0, 2]
+color = [0.2, 0.3, 0.6]
+[[puff]]
+center = [-0.6, 0, 0]
+color = [1, 0.7, 0.4]
+[[puff]]
+center = [0.7, 0.2, -0.4]
+radius = 0.8
+)",
+                       "small.toml");
+}
+
+bool same_bits(const Image &a, const Image &b) {
+    return a.data().size() == b.data().size() &&
+           std::memcmp(a.data().data(), b.data().data(), a.data().size() * sizeof(float)) == 0;
+}
+
+TEST(Render, SameBitsWhateverTheThreadCount) {
+    Scene s = small_scene();
+    s.march.jitter = true;
+    s.march.seed = 77;
+    s.image.samples = 4;
+    RenderStats one_stats, all_stats, three_stats;
+    const Image one = render(s, {1, {}, nullptr}, &one_stats);
+    const Image all = render(s, {0, {}, nullptr}, &all_stats);
+    const Image three = render(s, {3, {}, nullptr}, &three_stats);
+    EXPECT_TRUE(same_bits(one, all));
+    EXPECT_TRUE(same_bits(one, three));
+    EXPECT_EQ(one_stats.samples.camera_samples, all_stats.samples.camera_samples);
+    EXPECT_EQ(one_stats.samples.shadow_samples, all_stats.samples.shadow_samples);
+    EXPECT_EQ(one_stats.camera_rays, 40u * 30u * 4u);
+}
+
+TEST(Render, JitterIsSeededAndChangesTheImage) {
+    Scene s = small_scene();
+    const Image plain = render(s);
+    s.march.jitter = true;
+    const Image a = render(s), b = render(s);
+    s.march.seed = 1;
+    const Image c = render(s);
+    EXPECT_TRUE(same_bits(a, b)) << "same seed, same image";
+    EXPECT_FALSE(same_bits(a, plain));
+    EXPECT_FALSE(same_bits(a, c)) << "another seed, other noise";
+}
+
+TEST(Render, JitterSamplesAreUniformInUnitInterval) {
+    double sum = 0, sum2 = 0;
+    const int n = 100000;
+    for (int i = 0; i < n; ++i) {
+        const double u = jitter_sample(3, i % 317, i / 317, i % 4, i % 3);
+        ASSERT_GE(u, 0.0);
+        ASSERT_LT(u, 1.0);
+        sum += u;
+        sum2 += u * u;
+    }
+    // Mean 1/2 and variance 1/12, within 5 standard errors of n = 10⁵ samples.
+    EXPECT_NEAR(sum / n, 0.5, 5 * std::sqrt(1.0 / 12 / n));
+    EXPECT_NEAR(sum2 / n - (sum / n) * (sum / n), 1.0 / 12, 5 * 0.0745 / std::sqrt(double(n)));
+}
+
+TEST(Render, EmptySceneIsTransparent) {
+    Scene s = small_scene();
+    s.puffs.clear();
+    s.march.lighting = Lighting::Emissive;
+    RenderStats stats;
+    const Image im = render(s, {}, &stats);
+    for (float v : im.data())
+        ASSERT_EQ(v, 0.0f);
+    EXPECT_EQ(stats.samples.camera_samples, 0u);
+}
+
+TEST(Render, SupersamplingAveragesRays) {
+    // With k² rays per pixel, a pixel is the mean of k² single-ray renders at the sub-pixel
+    // centres; check it against a 2× larger single-ray image on the same view, whose pixel
+    // (2i + a, 2j + b) is ray (a, b) of pixel (i, j).
+    Scene s = small_scene();
+    s.march.lighting = Lighting::Emissive;
+    s.image.samples = 4;
+    const Image four = render(s);
+    s.image.samples = 1;
+    s.image.width *= 2;
+    s.image.height *= 2;
+    const Image big = render(s);
+    double max_diff = 0;
+    for (int y = 0; y < four.height(); ++y)
+        for (int x = 0; x < four.width(); ++x)
+            for (int c = 0; c < 4; ++c) {
+                const float mean = 0.25f * (big.pixel(2 * x, 2 * y)[c] + big.pixel(2 * x + 1, 2 * y)[c] +
+                                            big.pixel(2 * x, 2 * y + 1)[c] + big.pixel(2 * x + 1, 2 * y + 1)[c]);
+                max_diff = std::max(max_diff, double(std::abs(mean - four.pixel(x, y)[c])));
+            }
+    EXPECT_LT(max_diff, 1e-5) << "float summation order only";
+}
+
+TEST(Render, CancelStopsAndSaysSo) {
+    const std::atomic<bool> cancel{true};
+    RenderStats stats;
+    render(small_scene(), {0, {}, &cancel}, &stats);
+    EXPECT_TRUE(stats.cancelled);
+}
+
+TEST(Render, ProgressReachesTheTotal) {
+    uint64_t last = 0, total = 0;
+    int calls = 0;
+    RenderOptions o;
+    o.progress = [&](const RenderProgress &p) {
+        EXPECT_GE(p.pixels_done, last) << "monotonic";
+        last = p.pixels_done;
+        total = p.pixels_total;
+        ++calls;
+    };
+    render(small_scene(), o);
+    EXPECT_EQ(last, 40u * 30u);
+    EXPECT_EQ(total, 40u * 30u);
+    EXPECT_EQ(calls, 3 * 2) << "one call per 16×16 tile";
+}
+
+TEST(Render, EstimateBoundsTheWork) {
+    const Scene s = small_scene();
+    RenderStats stats;
+    render(s, {}, &stats);
+    const WorkEstimate est = estimate_work(s);
+    // Upper bounds (no early termination, no zero-density skipping), within a factor that the
+    // probe grid's coarseness explains.
+    EXPECT_GT(est.camera_samples, 0.9 * double(stats.samples.camera_samples));
+    EXPECT_GT(est.shadow_samples, 0.9 * double(stats.samples.shadow_samples));
+    EXPECT_LT(est.camera_samples, 1.5 * double(stats.samples.camera_samples));
+}
+
+} // namespace
+} // namespace pyroclast
