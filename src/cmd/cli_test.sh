@@ -1,0 +1,134 @@
+#!/usr/bin/env bash
+# The command line as a user meets it: exit statuses, messages, and no partial output files.
+# Usage: cli_test.sh PATH/TO/pyroclast
+set -u
+bin=$1
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+failures=0
+
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+# expect STATUS DESCRIPTION -- COMMAND...: runs it, stderr to $dir/err, checks the status.
+expect() {
+  local want=$1 what=$2; shift 3
+  "$@" >"$dir/out" 2>"$dir/err"
+  local got=$?
+  [ "$got" -eq "$want" ] || fail "$what: exit $got, expected $want; stderr: $(head -c 400 "$dir/err")"
+}
+err_has() { grep -qF -- "$1" "$dir/err" || fail "stderr lacks '$1': $(head -c 400 "$dir/err")"; }
+out_has() { grep -qF -- "$1" "$dir/out" || fail "stdout lacks '$1'"; }
+no_file() { [ ! -e "$1" ] || fail "$1 exists"; ! ls -a "$(dirname "$1")" | grep -q '\.tmp$' || fail "temporary file left in $(dirname "$1")"; }
+
+cat >"$dir/scene.toml" <<'TOML'
+# a small lit scene
+[image]
+width = 48
+height = 32
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+[march]
+step = 0.05
+[[light]]
+position = [3, 4, 3]
+[[puff]]
+center = [0, 0, 0]
+color = [1, 0.6, 0.3]
+TOML
+
+cat >"$dir/bad.toml" <<'TOML'
+[image]
+width = 48
+[march]
+stpe = 0.05
+TOML
+
+expect 0 "--help" -- "$bin" --help
+out_has "render"
+expect 0 "--version" -- "$bin" --version
+out_has "pyroclast 0."
+expect 2 "no subcommand" -- "$bin"
+expect 2 "unknown option" -- "$bin" render "$dir/scene.toml" -o "$dir/a.png" --bogus
+expect 2 "negative threads" -- "$bin" render "$dir/scene.toml" -o "$dir/a.png" --threads -1
+no_file "$dir/a.png"
+
+expect 2 "missing scene" -- "$bin" render "$dir/none.toml" -o "$dir/a.png"
+err_has "none.toml: cannot read scene file"
+no_file "$dir/a.png"
+
+expect 2 "invalid scene" -- "$bin" render "$dir/bad.toml" -o "$dir/a.png"
+err_has "bad.toml:4:1: unknown key 'stpe' in [march]; did you mean 'step'?"
+no_file "$dir/a.png"
+
+expect 2 "unknown extension" -- "$bin" render "$dir/scene.toml" -o "$dir/a.jpg"
+err_has "unknown image extension '.jpg' (expected .png, .bmp, .exr)"
+no_file "$dir/a.jpg"
+
+expect 2 "missing output folder" -- "$bin" render "$dir/scene.toml" -o "$dir/nowhere/a.png"
+err_has "does not exist"
+
+expect 2 "--set unknown key" -- "$bin" render "$dir/scene.toml" -o "$dir/a.png" --set march.stp=0.01
+err_has "option --set march.stp=0.01: unknown key 'stp' in [march]; did you mean 'step'?"
+expect 2 "--set past the last entry" -- "$bin" check "$dir/scene.toml" --set puff.2.color=[1,0,0]
+err_has "option --set puff.2.color=[1,0,0]: index 2 is past the last [[puff]] (the scene has 1)"
+expect 2 "--set out of range" -- "$bin" check "$dir/scene.toml" --set march.step=-1
+err_has "option --set march.step=-1: [march] step: must be > 0, got -1"
+no_file "$dir/a.png"
+
+for ext in png exr bmp; do
+  expect 0 "render .$ext" -- "$bin" render "$dir/scene.toml" -o "$dir/a.$ext"
+  [ -s "$dir/a.$ext" ] || fail "no $dir/a.$ext"
+  err_has "48x32 in"
+  err_has "camera samples"
+  err_has "shadow samples"
+done
+err_has "render: 100%"   # stderr is no terminal here: plain lines
+
+expect 0 "render with overrides, one thread, quiet" -- \
+  "$bin" render "$dir/scene.toml" -o "$dir/one.png" --threads 1 --quiet --set puff.1.color=[0.2,0.4,1]
+[ -s "$dir/err" ] && fail "--quiet printed: $(cat "$dir/err")"
+expect 0 "render all threads" -- "$bin" render "$dir/scene.toml" -o "$dir/all.png" -q --set puff.1.color=[0.2,0.4,1]
+cmp -s "$dir/one.png" "$dir/all.png" || fail "--threads 1 and 0 differ"
+cmp -s "$dir/one.png" "$dir/a.png" && fail "--set puff.1.color had no effect"
+
+expect 0 "--stats" -- "$bin" render "$dir/scene.toml" -o "$dir/s.exr" -q --stats "$dir/stats.json"
+for key in '"camera_samples"' '"shadow_samples"' '"seconds"' '"samples_per_second"' '"width" : 48'; do
+  grep -qF "$key" "$dir/stats.json" || fail "stats.json lacks $key: $(cat "$dir/stats.json")"
+done
+
+# No timestamp in any file: the same render a second later is the same bytes.
+for ext in png exr; do
+  sleep 1.1
+  expect 0 "second render .$ext" -- "$bin" render "$dir/scene.toml" -o "$dir/b.$ext" -q
+  cmp -s "$dir/a.$ext" "$dir/b.$ext" || fail "two renders of the same scene differ (.$ext)"
+done
+
+expect 0 "check" -- "$bin" check "$dir/scene.toml"
+out_has "kappa = 1.0"
+out_has "bounding radius"
+out_has "shadow samples"
+cp "$dir/out" "$dir/resolved.toml"
+expect 0 "check of the resolved scene" -- "$bin" check "$dir/resolved.toml"
+expect 2 "check of an invalid scene" -- "$bin" check "$dir/bad.toml"
+
+expect 0 "preview" -- "$bin" preview "$dir/scene.toml" -o "$dir/layout.png"
+[ -s "$dir/layout.png" ] || fail "no layout.png"
+
+# Ctrl-C: exit 130 and no file, not even a temporary one.
+"$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q --set image.width=4000 --set image.height=4000 \
+  --set march.step=0.005 2>"$dir/err" &
+pid=$!
+sleep 1
+kill -INT $pid
+wait $pid
+status=$?
+[ $status -eq 130 ] || fail "interrupted render: exit $status, expected 130"
+err_has "interrupted"
+no_file "$dir/big.exr"
+
+if [ $failures -gt 0 ]; then
+  echo "$failures failures"
+  exit 1
+fi
+echo "all command-line checks passed"

@@ -56,6 +56,9 @@ void write_file(const fs::path &file, ImageFormat format, const Image &image, co
         spec.alpha_channel = 3;
         spec.attribute("oiio:ColorSpace", "Linear");
         spec.attribute("compression", "zip");
+        // OpenImageIO stamps EXR files with the time of writing unless DateTime is set; empty
+        // leaves it out, so that identical renders stay identical files.
+        spec.attribute("DateTime", "");
     } else {
         spec.attribute("oiio:ColorSpace", "sRGB");
     }
