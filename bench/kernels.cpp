@@ -1,1 +1,88 @@
-int main(){}
+// Kernel benchmarks: the cost of one noise, fBm and density sample, on one core.
+// Run: build/pyroclast_bench (see bench/RESULTS.md for recorded figures).
+#include "pyroclast/noise.h"
+#include "pyroclast/puff.h"
+#include "pyroclast/raymarcher.h"
+
+#include <benchmark/benchmark.h>
+
+#include <random>
+#include <vector>
+
+namespace {
+
+using namespace pyroclast;
+
+// Unit directions, as the puff's fBm sees them (ns_p = u).
+std::vector<V3f> directions(size_t n) {
+    std::mt19937 rng(1);
+    std::normal_distribution<float> g;
+    std::vector<V3f> out(n);
+    for (V3f &v : out)
+        v = V3f(g(rng), g(rng), g(rng)).normalized();
+    return out;
+}
+
+void BM_PerlinFloat(benchmark::State &state) {
+    const PermutationTable p = make_permutation(1);
+    const auto dirs = directions(4096);
+    size_t i = 0;
+    for (auto _ : state) {
+        const V3f &u = dirs[i++ & 4095];
+        benchmark::DoNotOptimize(perlin<float>(p, u.x * 1.7f, u.y * 1.7f, u.z * 1.7f));
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_PerlinFloat);
+
+void BM_FbmDefaultPuff(benchmark::State &state) {
+    const PermutationTable p = make_permutation(1);
+    const FbmParams params; // 6 octaves, A = 0.55, f = 1.7
+    const auto dirs = directions(4096);
+    size_t i = 0;
+    for (auto _ : state) {
+        const V3f &u = dirs[i++ & 4095];
+        benchmark::DoNotOptimize(fbm<float>(p, params, u.x, u.y, u.z));
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_FbmDefaultPuff);
+
+// Density samples spread through the default puff's bounding sphere: some outside (cheap),
+// some in the saturated core (cheap), most in the displaced shell (one fBm each).
+void BM_DensityDefaultPuff(benchmark::State &state) {
+    Puff puff;
+    puff.center = {0, 0, 0};
+    const PuffDensity density(puff);
+    std::mt19937 rng(2);
+    std::uniform_real_distribution<double> c(-density.bounding_radius(), density.bounding_radius());
+    std::vector<V3d> points(4096);
+    for (V3d &p : points)
+        p = V3d(c(rng), c(rng), c(rng));
+    size_t i = 0;
+    for (auto _ : state)
+        benchmark::DoNotOptimize(density.density(points[i++ & 4095]));
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_DensityDefaultPuff);
+
+// One camera ray through the default puff's centre, lit by one light (exact shadows).
+void BM_LitRayThroughPuff(benchmark::State &state) {
+    Scene scene;
+    scene.march.lighting = Lighting::Lit;
+    scene.march.step = scene.march.shadow_step = 0.02;
+    scene.lights.push_back({{3, 4, 3}, {1, 1, 1}});
+    Puff puff;
+    puff.center = {0, 0, -4};
+    scene.puffs.push_back(puff);
+    const RayMarcher marcher(scene);
+    MarchStats stats;
+    for (auto _ : state)
+        benchmark::DoNotOptimize(marcher.march({{0, 0.1, 0}, V3d(0.01, 0, -1).normalized()}, 0.5, stats));
+    state.counters["samples/ray"] =
+        benchmark::Counter(double(stats.camera_samples + stats.shadow_samples) / double(state.iterations()));
+    state.SetItemsProcessed(int64_t(stats.camera_samples + stats.shadow_samples));
+}
+BENCHMARK(BM_LitRayThroughPuff);
+
+} // namespace

@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages Pyroclast builds with, only those missing.
-# Uses sudo when not root. Safe to run again: it does nothing when all are present.
+# openimageio-tools is needed at configure time: the OpenImageIO CMake package refers to its
+# programs (iconvert, oiiotool). Uses sudo when not root. Safe to run again: it does nothing when all are present.
 set -euo pipefail
 
 packages=(
   g++ cmake ninja-build pkg-config make
-  libopenimageio-dev libopenvdb-dev libboost-iostreams-dev libtbb-dev
+  libopenimageio-dev openimageio-tools libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libtomlplusplus-dev libcli11-dev libgtest-dev libbenchmark-dev libhwy-dev
   python3-imath
 )
