@@ -155,3 +155,38 @@ TEST(Render, EstimateBoundsTheWork) {
 
 } // namespace
 } // namespace pyroclast
+
+namespace pyroclast {
+namespace {
+
+// The format's accuracy promise: with the default puff at Δs = 0.01, no pixel differs from the
+// integral by more than 1% of the image's brightest value. The integral is approximated by
+// Δs = 0.0025, whose own error is about 16× smaller than that of Δs = 0.01 (second order).
+double max_relative_error(Lighting lighting, double step) {
+    Scene s = small_scene();
+    s.image.width = 64;
+    s.image.height = 48;
+    s.march.lighting = lighting;
+    s.march.step = s.march.shadow_step = 0.0025;
+    const Image ref = render(s);
+    s.march.step = s.march.shadow_step = step;
+    const Image im = render(s);
+    float brightest = 0, max_diff = 0;
+    for (size_t i = 0; i < ref.data().size(); ++i) {
+        if (i % 4 != 3)
+            brightest = std::max(brightest, ref.data()[i]);
+        max_diff = std::max(max_diff, std::abs(ref.data()[i] - im.data()[i]));
+    }
+    return max_diff / brightest;
+}
+
+TEST(Render, DefaultPuffWithinOnePercentAtStepOneHundredth) {
+    const double e = max_relative_error(Lighting::Emissive, 0.01);
+    EXPECT_LT(e, 0.01);
+    // And the error is the step's: at Δs = 0.04 it is several times larger.
+    EXPECT_GT(max_relative_error(Lighting::Emissive, 0.04), 3 * e);
+    std::printf("default puff, emissive, max error / brightest at step 0.01: %.4f\n", e);
+}
+
+} // namespace
+} // namespace pyroclast
