@@ -111,13 +111,21 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
     }
     write_image(output, image, write_options(scene));
 
-    const double samples = double(stats.samples.camera_samples + stats.samples.shadow_samples);
+    const double samples =
+        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
     const double rate = stats.seconds > 0 ? samples / stats.seconds : 0;
-    if (!common.quiet)
-        std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples, %s samples/s -> %s\n",
+    if (!common.quiet) {
+        std::string cache;
+        if (stats.light_cache_bytes > 0)
+            cache = ", light cache " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
+                    cmd::si(double(stats.light_cache_samples)) + " samples, " +
+                    cmd::duration(stats.light_cache_seconds) + ")";
+        std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
                      scene.image.width, scene.image.height, cmd::duration(stats.seconds).c_str(),
                      cmd::si(double(stats.samples.camera_samples)).c_str(),
-                     cmd::si(double(stats.samples.shadow_samples)).c_str(), cmd::si(rate).c_str(), output.c_str());
+                     cmd::si(double(stats.samples.shadow_samples)).c_str(), cache.c_str(), cmd::si(rate).c_str(),
+                     output.c_str());
+    }
     if (!stats_path.empty()) {
         const toml::table summary{
             {"version", PYROCLAST_VERSION},
@@ -131,6 +139,9 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
             {"camera_rays", int64_t(stats.camera_rays)},
             {"camera_samples", int64_t(stats.samples.camera_samples)},
             {"shadow_samples", int64_t(stats.samples.shadow_samples)},
+            {"light_cache_samples", int64_t(stats.light_cache_samples)},
+            {"light_cache_bytes", int64_t(stats.light_cache_bytes)},
+            {"light_cache_seconds", stats.light_cache_seconds},
             {"samples_per_second", rate},
         };
         std::ostringstream os;

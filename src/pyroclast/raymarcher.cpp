@@ -24,6 +24,15 @@ RayMarcher::RayMarcher(const Scene &scene)
       kappa_(scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     for (const Light &light : scene.lights)
         lights_.push_back({light.position, to_color(light.color)});
+    if (lit_ && scene.march.shadows == Shadows::Cached)
+        cache_ = std::make_unique<LightCache>(scene, medium_);
+}
+
+double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const {
+    double Q;
+    if (cache_ && cache_->transmittance(light, ws_x, Q))
+        return Q;
+    return light_transmittance(ws_x, lights_[light].position, stats);
 }
 
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {
@@ -49,8 +58,8 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             Color c = m.color();
             if (lit_) {
                 Color in_scatter(0, 0, 0);
-                for (const PointLight &light : lights_)
-                    in_scatter += light.color * float(light_transmittance(ws_x, light.position, stats));
+                for (size_t l = 0; l < lights_.size(); ++l)
+                    in_scatter += lights_[l].color * float(light_transmittance(l, ws_x, stats));
                 c *= in_scatter;
             }
             out.L += float(w) * c;

@@ -3,9 +3,11 @@
 // lights with self-shadowing Q (RayMarchWithLights, EvaluateQ).
 #pragma once
 
+#include "pyroclast/light_cache.h"
 #include "pyroclast/medium.h"
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace pyroclast {
@@ -35,7 +37,11 @@ struct RaySample {
 
 class RayMarcher {
   public:
+    /// The marcher of a valid scene. With lighting "lit" and shadows "cached" this builds the
+    /// light cache, in parallel on the calling oneTBB arena.
     explicit RayMarcher(const Scene &scene);
+    RayMarcher(const RayMarcher &) = delete;
+    RayMarcher &operator=(const RayMarcher &) = delete;
 
     /// Marches a camera ray from its origin with samples at s_i = (i + ζ)·Δs, i = 0, 1, …,
     /// skipping those outside every bounding sphere. zeta in [0, 1).
@@ -45,7 +51,12 @@ class RayMarcher {
     /// s' = (k + ½)·Δs', the last step clipped to end at D (the light).
     double light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats) const;
 
+    /// Q towards light `light` at ws_x: from the light cache where it answers, else marched.
+    double light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
+
     const Medium &medium() const { return medium_; }
+    /// The light cache, or nullptr (emissive, or shadows "exact").
+    const LightCache *light_cache() const { return cache_.get(); }
 
   private:
     struct PointLight {
@@ -54,6 +65,7 @@ class RayMarcher {
     };
     Medium medium_;
     std::vector<PointLight> lights_;
+    std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
     double step_, shadow_step_, kappa_;
     bool lit_;
 };

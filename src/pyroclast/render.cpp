@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <limits>
+#include <memory>
 #include <cmath>
 #include <mutex>
 
@@ -44,7 +45,11 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
     const uint32_t seed = scene.march.seed;
 
     const Camera camera(scene.camera, width, height);
-    const RayMarcher marcher(scene);
+    tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+    std::unique_ptr<RayMarcher> marcher_ptr;
+    arena.execute([&] { marcher_ptr = std::make_unique<RayMarcher>(scene); });
+    const RayMarcher &marcher = *marcher_ptr;
+    const double cache_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     Image image(width, height);
 
     const int tiles_x = (width + kTileSize - 1) / kTileSize, tiles_y = (height + kTileSize - 1) / kTileSize;
@@ -88,7 +93,6 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
             options.progress(progress);
     };
 
-    tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
     arena.execute([&] {
         tbb::parallel_for(
             tbb::blocked_range<int>(0, tiles_x * tiles_y, 1),
@@ -109,6 +113,11 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         stats_out->camera_rays = uint64_t(width) * uint64_t(height) * uint64_t(k * k);
         stats_out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         stats_out->cancelled = cancelled;
+        if (const LightCache *cache = marcher.light_cache()) {
+            stats_out->light_cache_samples = cache->samples();
+            stats_out->light_cache_bytes = cache->memory_bytes();
+            stats_out->light_cache_seconds = cache_seconds;
+        }
     }
     return image;
 }

@@ -29,6 +29,9 @@ struct RenderOptions {
 struct RenderStats {
     MarchStats samples;
     uint64_t camera_rays = 0;
+    uint64_t light_cache_samples = 0; ///< density samples taken to build the light cache
+    size_t light_cache_bytes = 0;     ///< memory of the light cache
+    double light_cache_seconds = 0;   ///< time to build it (part of seconds)
     double seconds = 0;
     bool cancelled = false; ///< stopped by RenderOptions::cancel: the image is incomplete
 };

@@ -1,0 +1,91 @@
+// The light transmittance cache: per light and per puff, a deep shadow map of the optical depth
+// from the light (Lokovic & Veach 2000; the occluders of PVR and Tessendorf's notes), so that
+// Q costs a lookup instead of a shadow march and a lit render grows linearly with its samples.
+#pragma once
+
+#include "pyroclast/medium.h"
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+namespace pyroclast {
+
+/// One light's view of one puff's bounding sphere (a deep shadow map, Lokovic & Veach 2000):
+/// n×n rays from the light through a square window that covers the sphere, each holding its
+/// transmittance Q(t) from the light over the sphere's depth range as a piecewise-linear
+/// function within `tolerance` of the marched values. Memory grows with the puff's area as seen
+/// from the light and the number of vertices each ray needs, not with the step.
+class ShadowFrustum {
+  public:
+    /// Builds the frustum of the light at ws_light over the sphere (ws_center, radius), marching
+    /// each ray through `medium` with midpoint samples of `shadow_step` from the light (the
+    /// scene format's shadow-ray samples, counted from the light). `h` is the spacing of rays at
+    /// the sphere's far side, world units. Runs in parallel (oneTBB) and gives the same table
+    /// whatever the thread count.
+    ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
+                  double shadow_step, double kappa, double tolerance);
+
+    /// Q from the light to ws_x: bilinear across the four nearest rays, each linear in depth.
+    /// ws_x must lie in the sphere (elsewhere the window coordinates are clamped to its edge).
+    double transmittance(const V3d &ws_x) const;
+
+    /// Bytes held by the table.
+    size_t memory_bytes() const;
+    /// Rays per side of the window.
+    int resolution() const { return n_; }
+    /// Density samples its construction took.
+    uint64_t samples() const { return samples_; }
+
+  private:
+    struct Vertex {
+        float t; // distance from the light, world units
+        float Q; // transmittance from the light to there
+    };
+
+    double ray_transmittance(size_t ray, double t) const;
+
+    V3d light_, axis_, e1_, e2_;
+    double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
+    int n_;           // rays per side
+    std::vector<uint32_t> offsets_; // ray r's vertices are [offsets_[r], offsets_[r + 1])
+    std::vector<Vertex> vertices_;
+    uint64_t samples_ = 0;
+};
+
+/// Q for every light at any point with density: the shadow frustums of every (light, puff)
+/// pair. A light closer than 1.25 bounding radii to a puff's centre sees it too wide for one
+/// frustum: Q there is left to the exact march.
+class LightCache {
+  public:
+    /// The frustums of `scene`'s lights over `medium`'s puffs (built from `scene.puffs`).
+    LightCache(const Scene &scene, const Medium &medium);
+
+    /// Q(ws_x, light) at a point inside some puff's bounding sphere; false where the cache
+    /// cannot answer (outside every bounding sphere, or a light too close): march exactly.
+    bool transmittance(size_t light, const V3d &ws_x, double &Q) const;
+
+    /// Bytes held by every frustum.
+    size_t memory_bytes() const;
+    /// Density samples its construction took.
+    uint64_t samples() const { return samples_; }
+    /// Spacing of the rays at the far side of each puff, world units.
+    double spacing() const { return h_; }
+
+  private:
+    const Medium &medium_;
+    double h_;
+    std::vector<std::vector<std::optional<ShadowFrustum>>> frustums_; // [light][puff]
+    uint64_t samples_ = 0;
+};
+
+/// Largest error of a cached Q against the marched one along each ray, before interpolation
+/// across rays: 0.2% of a fully lit sample.
+inline constexpr double kLightCacheTolerance = 0.002;
+
+/// The light cache's ray spacing for these puffs, world units, from their finest features: the
+/// smaller of the edge ramp's width and the size of the finest noise octave that still moves
+/// the boundary by a tenth of the ramp.
+double light_cache_spacing(const std::vector<Puff> &puffs);
+
+} // namespace pyroclast
