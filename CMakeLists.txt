@@ -21,6 +21,7 @@ find_package(OpenImageIO CONFIG REQUIRED)
 find_package(tomlplusplus CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Imath CONFIG REQUIRED)
+find_package(hwy CONFIG REQUIRED)
 
 # Debian's OpenImageIO target names /usr/include/opencv4, which does not exist without OpenCV.
 get_target_property(_oiio_inc OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
@@ -30,6 +31,8 @@ set_target_properties(OpenImageIO::OpenImageIO PROPERTIES
 
 add_library(pyroclast_lib STATIC
   src/pyroclast/noise.cpp
+  src/pyroclast/noise_simd.cpp
+  src/pyroclast/displacement_map.cpp
   src/pyroclast/puff.cpp
   src/pyroclast/medium.cpp
   src/pyroclast/scene.cpp
@@ -44,7 +47,7 @@ add_library(pyroclast_lib STATIC
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")
-target_link_libraries(pyroclast_lib PUBLIC TBB::tbb Imath::Imath tomlplusplus::tomlplusplus
+target_link_libraries(pyroclast_lib PUBLIC TBB::tbb Imath::Imath tomlplusplus::tomlplusplus hwy::hwy
   PRIVATE OpenImageIO::OpenImageIO)
 set_target_properties(pyroclast_lib PROPERTIES OUTPUT_NAME pyroclast POSITION_INDEPENDENT_CODE ON)
 

@@ -48,6 +48,28 @@ void BM_FbmDefaultPuff(benchmark::State &state) {
 }
 BENCHMARK(BM_FbmDefaultPuff);
 
+// The same fBm over batches of 64 points on the widest SIMD unit.
+void BM_FbmBatchDefaultPuff(benchmark::State &state) {
+    const PermutationTable p = make_permutation(1);
+    const FbmBatchTables tables(p, FbmParams{});
+    const auto dirs = directions(4096);
+    std::vector<float> x(4096), y(4096), z(4096), out(64);
+    for (size_t i = 0; i < 4096; ++i) {
+        x[i] = dirs[i].x;
+        y[i] = dirs[i].y;
+        z[i] = dirs[i].z;
+    }
+    size_t i = 0;
+    for (auto _ : state) {
+        fbm_batch(tables, &x[i], &y[i], &z[i], 64, out.data());
+        benchmark::DoNotOptimize(out.data());
+        i = (i + 64) & 4095;
+    }
+    state.SetItemsProcessed(state.iterations() * 64);
+    state.SetLabel(simd_target());
+}
+BENCHMARK(BM_FbmBatchDefaultPuff);
+
 // Density samples spread through the default puff's bounding sphere: some outside (cheap),
 // some in the saturated core (cheap), most in the displaced shell (one fBm each).
 void BM_DensityDefaultPuff(benchmark::State &state) {

@@ -1,5 +1,6 @@
 #include "pyroclast/light_cache.h"
 
+#include "pyroclast/displacement_map.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/raymarcher.h"
 
@@ -16,6 +17,9 @@ namespace {
 
 // Rays per side at most: bounds the memory of one frustum whatever the scene.
 constexpr int kMaxResolution = 1024;
+
+// Samples along a cache ray whose densities are evaluated together (SIMD over samples).
+constexpr size_t kBatch = 32;
 
 // Greedy piecewise-linear fit of Q(t) (Lokovic & Veach's compression): from the last vertex,
 // keep the window of slopes whose line passes within ±tolerance of every sample since; when it
@@ -125,20 +129,27 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
                 for (const Interval &iv : intervals) {
                     const int64_t m0 = std::max(next, int64_t(std::floor(iv.t0 / ds)));
                     const int64_t m1 = int64_t(std::ceil(iv.t1 / ds));
-                    for (int64_t m = m0; m < m1 && !opaque; ++m) {
-                        const double t_start = double(m) * ds, t_end = t_start + ds;
-                        const float rho = medium.sample(ray.origin + (t_start + 0.5 * ds) * ray.dir).rho;
-                        ++row_samples[size_t(j)];
-                        if (rho <= 0)
-                            continue;
-                        const double tau_start = tau;
-                        tau += double(rho) * ds;
-                        if (t_end > t_near) {
-                            const double a = std::max(t_start, t_near), b = std::min(t_end, t_far);
-                            record(a, tau_start + double(rho) * (a - t_start));
-                            record(b, tau_start + double(rho) * (b - t_start));
+                    for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
+                        const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
+                        V3d ws_p[kBatch];
+                        float rho[kBatch];
+                        for (size_t k = 0; k < count; ++k)
+                            ws_p[k] = ray.origin + ((double(b0 + int64_t(k)) + 0.5) * ds) * ray.dir;
+                        medium.density_mapped_batch(ws_p, count, rho);
+                        row_samples[size_t(j)] += count;
+                        for (size_t k = 0; k < count && !opaque; ++k) {
+                            if (rho[k] <= 0)
+                                continue;
+                            const double t_start = double(b0 + int64_t(k)) * ds, t_end = t_start + ds;
+                            const double tau_start = tau, r = double(rho[k]);
+                            tau += r * ds;
+                            if (t_end > t_near) {
+                                const double a = std::max(t_start, t_near), b = std::min(t_end, t_far);
+                                record(a, tau_start + r * (a - t_start));
+                                record(b, tau_start + r * (b - t_start));
+                            }
+                            opaque = tau > max_depth;
                         }
-                        opaque = tau > max_depth;
                     }
                     next = std::max(next, m1);
                     if (opaque)
@@ -176,7 +187,7 @@ double ShadowFrustum::ray_transmittance(size_t ray, double t) const {
     return a.Q + w * (b.Q - a.Q);
 }
 
-double ShadowFrustum::transmittance(const V3d &ws_x) const {
+bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) const {
     const V3d d = ws_x - light_;
     const double z = d.dot(axis_);
     const double t = d.length();
@@ -189,7 +200,10 @@ double ShadowFrustum::transmittance(const V3d &ws_x) const {
     const size_t r = size_t(j) * size_t(n_) + size_t(i);
     const double q00 = ray_transmittance(r, t), q10 = ray_transmittance(r + 1, t);
     const double q01 = ray_transmittance(r + size_t(n_), t), q11 = ray_transmittance(r + size_t(n_) + 1, t);
-    return (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);
+    if (std::max({q00, q10, q01, q11}) - std::min({q00, q10, q01, q11}) > agreement)
+        return false;
+    Q = (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);
+    return true;
 }
 
 size_t ShadowFrustum::memory_bytes() const {
@@ -203,13 +217,10 @@ double light_cache_spacing(const std::vector<Puff> &puffs) {
         const double d = p.radius * std::sqrt(std::max(p.thickness, 0.1));
         // f = |fBm| + a − d²/r² crosses the ramp of width `softness` over Δd = softness·r²/(2d).
         double feature = p.softness * p.radius * p.radius / (2 * d);
-        // Octave ℓ has noise frequency f^ℓ on the unit sphere: features about 1/(2f^ℓ) across,
-        // d/(2f^ℓ) in world units; only octaves whose amplitude moves the boundary by a tenth of
-        // the ramp count.
-        double weight = 1, freq = p.frequency;
-        for (int l = 1; l <= p.octaves; ++l, weight *= std::abs(p.amplitude), freq *= p.frequency)
-            if (weight * kPerlinBound >= 0.1 * p.softness)
-                feature = std::min(feature, d / (2 * freq));
+        // The finest octave that matters has frequency F on the unit sphere: a period of d/F
+        // world units.
+        if (const double F = finest_noise_frequency(p); F > 0)
+            feature = std::min(feature, d / F);
         h = std::min(h, feature);
     }
     return h;
@@ -240,15 +251,14 @@ bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q) const {
         if ((ws_x - puffs[p].center()).length2() < R * R) {
             if (!frustums_[light][p])
                 return false;
-            Q = frustums_[light][p]->transmittance(ws_x);
-            return true;
+            return frustums_[light][p]->transmittance(ws_x, kLightCacheAgreement, Q);
         }
     }
     return false;
 }
 
 size_t LightCache::memory_bytes() const {
-    size_t bytes = 0;
+    size_t bytes = medium_.displacement_map_bytes();
     for (const auto &per_light : frustums_)
         for (const auto &f : per_light)
             if (f)

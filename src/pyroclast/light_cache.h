@@ -19,7 +19,8 @@ namespace pyroclast {
 class ShadowFrustum {
   public:
     /// Builds the frustum of the light at ws_light over the sphere (ws_center, radius), marching
-    /// each ray through `medium` with midpoint samples of `shadow_step` from the light (the
+    /// each ray through `medium`'s mapped density (its displacement maps must be built) with
+    /// midpoint samples of `shadow_step` from the light (the
     /// scene format's shadow-ray samples, counted from the light). `h` is the spacing of rays at
     /// the sphere's far side, world units. Runs in parallel (oneTBB) and gives the same table
     /// whatever the thread count.
@@ -27,8 +28,10 @@ class ShadowFrustum {
                   double shadow_step, double kappa, double tolerance);
 
     /// Q from the light to ws_x: bilinear across the four nearest rays, each linear in depth.
-    /// ws_x must lie in the sphere (elsewhere the window coordinates are clamped to its edge).
-    double transmittance(const V3d &ws_x) const;
+    /// False where those four differ by more than `agreement`: a shadow edge passes between
+    /// them, where interpolation could be far off. ws_x must lie in the sphere (elsewhere the
+    /// window coordinates are clamped to its edge).
+    bool transmittance(const V3d &ws_x, double agreement, double &Q) const;
 
     /// Bytes held by the table.
     size_t memory_bytes() const;
@@ -65,7 +68,7 @@ class LightCache {
     /// cannot answer (outside every bounding sphere, or a light too close): march exactly.
     bool transmittance(size_t light, const V3d &ws_x, double &Q) const;
 
-    /// Bytes held by every frustum.
+    /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;
     /// Density samples its construction took.
     uint64_t samples() const { return samples_; }
@@ -83,9 +86,13 @@ class LightCache {
 /// across rays: 0.2% of a fully lit sample.
 inline constexpr double kLightCacheTolerance = 0.002;
 
+/// Largest spread of the four cached rays around a point for which the cache answers; beyond
+/// it a shadow edge lies between them and Q is marched exactly.
+inline constexpr double kLightCacheAgreement = 0.05;
+
 /// The light cache's ray spacing for these puffs, world units, from their finest features: the
-/// smaller of the edge ramp's width and the size of the finest noise octave that still moves
-/// the boundary by a tenth of the ramp.
+/// smaller of the edge ramp's width and the period of the finest noise octave that still moves
+/// the boundary by a tenth of the ramp (finest_noise_frequency). It does not depend on the step.
 double light_cache_spacing(const std::vector<Puff> &puffs);
 
 } // namespace pyroclast

@@ -23,6 +23,54 @@ MediumSample Medium::sample(const V3d &ws_p) const {
     return s;
 }
 
+void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
+    for (size_t i = 0; i < n; ++i)
+        out[i] = MediumSample{};
+    float rho[PuffDensity::kMaxBatch];
+    // Puff by puff, in the order of sample(): the sums are the same floats.
+    for (const PuffDensity &puff : puffs_) {
+        puff.density_batch(ws_p, n, rho);
+        for (size_t i = 0; i < n; ++i)
+            if (rho[i] > 0) {
+                out[i].rho += rho[i];
+                out[i].rho_c += rho[i] * puff.color();
+            }
+    }
+}
+
+void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
+    float one[PuffDensity::kMaxBatch];
+    for (const PuffDensity &puff : puffs_) {
+        puff.density_batch(ws_p, n, one);
+        for (size_t i = 0; i < n; ++i)
+            if (one[i] > 0)
+                rho[i] += one[i];
+    }
+}
+
+void Medium::build_displacement_maps() {
+    for (PuffDensity &puff : puffs_)
+        puff.build_displacement_map();
+}
+
+void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
+    float one[PuffDensity::kMaxBatch];
+    for (const PuffDensity &puff : puffs_) {
+        puff.density_mapped_batch(ws_p, n, one);
+        for (size_t i = 0; i < n; ++i)
+            rho[i] += one[i];
+    }
+}
+
+size_t Medium::displacement_map_bytes() const {
+    size_t bytes = 0;
+    for (const PuffDensity &puff : puffs_)
+        bytes += puff.displacement_map().memory_bytes();
+    return bytes;
+}
+
 void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
     const size_t first = out.size();
     for (const PuffDensity &puff : puffs_) {

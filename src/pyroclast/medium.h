@@ -29,6 +29,23 @@ class Medium {
     /// ρ and ρc at ws_p (world space).
     MediumSample sample(const V3d &ws_p) const;
 
+    /// out[i] = sample(ws_p[i]) for i < n ≤ PuffDensity::kMaxBatch, bit for bit, each puff's
+    /// noise evaluated for all points at once on the SIMD unit.
+    void sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const;
+
+    /// ρ alone at ws_p[i], as sample_batch computes it.
+    void density_batch(const V3d *ws_p, size_t n, float *rho) const;
+
+    /// Tabulates every puff's displacement over directions, for density_mapped_batch.
+    void build_displacement_maps();
+
+    /// ρ at ws_p[i], i < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps: within
+    /// their tabulation error of sample(), for the light cache.
+    void density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const;
+
+    /// Bytes held by the displacement maps.
+    size_t displacement_map_bytes() const;
+
     /// Appends to `out`, sorted and with overlaps merged, the parts of [t_min, t_max] where the
     /// ray is inside some puff's bounding sphere (the assignment's SphereIntersect): ρ = 0
     /// everywhere else on the ray.

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 namespace pyroclast {
 
@@ -69,6 +70,35 @@ template <typename Real> Real fbm(const PermutationTable &p, const FbmParams &pa
     }
     return sum;
 }
+
+/// What fbm_batch needs of a puff's noise: its permutation widened for SIMD gathers, and the
+/// octaves' weights A^(ℓ−1) and frequencies f^ℓ, as fbm<float> computes them.
+struct FbmBatchTables {
+    FbmBatchTables(const PermutationTable &p, const FbmParams &params);
+
+    std::array<int32_t, 512> perm{};
+    std::array<float, 16> weights{};
+    std::array<float, 16> freqs{};
+    int octaves = 0;
+};
+
+/// out[i] = fbm<float>(x[i], y[i], z[i]) for i < n, bit for bit, on the widest SIMD unit of this
+/// machine (chosen at run time). Every unit gives the same bits: each lane does the scalar
+/// code's operations in the scalar code's order, without fused multiply-add.
+void fbm_batch(const FbmBatchTables &tables, const float *x, const float *y, const float *z, size_t n, float *out);
+
+/// The SIMD unit fbm_batch runs on ("AVX3", "AVX2", "SSE4", "EMU128", …).
+const char *simd_target();
+
+/// The SIMD units this build has code for and this machine runs, best first (Highway targets).
+std::vector<int64_t> simd_targets();
+
+/// Restricts fbm_batch to `target`, one of simd_targets(); 0 restores the best. For tests, and
+/// for checking that machines of a farm agree.
+void force_simd_target(int64_t target);
+
+/// The name of one of simd_targets().
+const char *simd_target_name(int64_t target);
 
 /// Upper bound of |Perlin|, B in the scene format (the true maximum is about 1.036).
 inline constexpr double kPerlinBound = 1.04;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -138,6 +139,50 @@ TEST(Fbm, FirstOctaveHasFrequencyF) {
     // fBm with one octave is Perlin(u·f), not Perlin(u).
     const PermutationTable p = make_permutation(0);
     EXPECT_DOUBLE_EQ(fbm<double>(p, {0.55, 1.7, 1}, 0.6, 0.0, 0.8), perlin<double>(p, 0.6 * 1.7, 0.0, 0.8 * 1.7));
+}
+
+} // namespace
+} // namespace pyroclast
+
+namespace pyroclast {
+namespace {
+
+TEST(FbmBatch, SameBitsAsScalarOnEverySimdUnit) {
+    // Points in noise space as puffs use them (unit directions) and beyond (negative, large,
+    // lattice-aligned), in a count that is no multiple of any vector width.
+    std::vector<float> x, y, z;
+    uint32_t state = 7;
+    auto next = [&] {
+        state = state * 1664525u + 1013904223u;
+        return float(double(state) / 4294967296.0 * 40.0 - 20.0);
+    };
+    for (int i = 0; i < 1001; ++i) {
+        x.push_back(next());
+        y.push_back(i % 7 == 0 ? float(i % 13) : next());
+        z.push_back(next() * 0.05f);
+    }
+    const PermutationTable p = make_permutation(11);
+    const FbmParams params{0.55, 1.7, 6};
+    const FbmBatchTables tables(p, params);
+    std::vector<float> expected(x.size());
+    for (size_t i = 0; i < x.size(); ++i)
+        expected[i] = fbm<float>(p, params, x[i], y[i], z[i]);
+
+    const std::vector<int64_t> targets = simd_targets();
+    ASSERT_GE(targets.size(), 2u) << "the build has the scalar fallback and at least one SIMD unit";
+    for (int64_t target : targets) {
+        std::printf("checking SIMD unit %s\n", simd_target_name(target));
+        force_simd_target(target);
+        std::vector<float> out(x.size());
+        fbm_batch(tables, x.data(), y.data(), z.data(), x.size(), out.data());
+        EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
+            << simd_target_name(target) << " differs from the scalar fbm<float>";
+        // A short batch (the tail path alone).
+        float one = 0;
+        fbm_batch(tables, &x[5], &y[5], &z[5], 1, &one);
+        EXPECT_EQ(std::memcmp(&one, &expected[5], sizeof(float)), 0) << simd_target_name(target);
+    }
+    force_simd_target(0);
 }
 
 } // namespace

@@ -7,6 +7,7 @@ namespace pyroclast {
 
 PuffDensity::PuffDensity(const Puff &puff)
     : perm_(make_permutation(puff.seed)), fbm_{puff.amplitude, puff.frequency, puff.octaves},
+      batch_tables_(perm_, fbm_), map_resolution_(DisplacementMap::resolution_for(puff)),
       center_(puff.center), color_(float(puff.color.x), float(puff.color.y), float(puff.color.z)), bound_radius_(pyroclast::bounding_radius(puff)),
       bound_radius2_(static_cast<float>(bound_radius_ * bound_radius_)),
       inv_r2_(static_cast<float>(1.0 / (puff.radius * puff.radius))), thickness_(static_cast<float>(puff.thickness)),
@@ -16,6 +17,68 @@ PuffDensity::PuffDensity(const Puff &puff)
 float PuffDensity::density(const V3d &ws_p) const {
     const V3d ls_p = ws_p - center_;
     return density_local(V3f(static_cast<float>(ls_p.x), static_cast<float>(ls_p.y), static_cast<float>(ls_p.z)));
+}
+
+void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
+    // The scalar density_local, split in two passes: classify every point and gather the
+    // directions that need noise, then one fbm_batch call, then finish those points.
+    float nx[kMaxBatch], ny[kMaxBatch], nz[kMaxBatch], q[kMaxBatch], noise[kMaxBatch];
+    uint8_t which[kMaxBatch];
+    size_t m = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const V3d d = ws_p[i] - center_;
+        const V3f ls_p(static_cast<float>(d.x), static_cast<float>(d.y), static_cast<float>(d.z));
+        const float d2 = ls_p.length2();
+        rho[i] = 0.0f;
+        if (!(d2 < bound_radius2_))
+            continue;
+        const float qi = d2 * inv_r2_;
+        if (qi <= core2_) {
+            rho[i] = density_;
+            continue;
+        }
+        const float dist = std::sqrt(d2);
+        const V3f ns_p = dist > 0.0f ? ls_p / dist : V3f(0, 0, 1);
+        nx[m] = ns_p.x;
+        ny[m] = ns_p.y;
+        nz[m] = ns_p.z;
+        q[m] = qi;
+        which[m] = uint8_t(i);
+        ++m;
+    }
+    if (m == 0)
+        return;
+    if (fbm_.octaves > 0)
+        fbm_batch(batch_tables_, nx, ny, nz, m, noise);
+    else
+        std::fill(noise, noise + m, 0.0f);
+    for (size_t k = 0; k < m; ++k) {
+        const float f = std::abs(noise[k]) + thickness_ - q[k];
+        rho[which[k]] = density_ * std::clamp(f * inv_softness_, 0.0f, 1.0f);
+    }
+}
+
+void PuffDensity::build_displacement_map() {
+    if (fbm_.octaves > 0 && map_.resolution() == 0)
+        map_ = DisplacementMap(perm_, fbm_, map_resolution_);
+}
+
+void PuffDensity::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
+    for (size_t i = 0; i < n; ++i) {
+        const V3d d = ws_p[i] - center_;
+        const V3f ls_p(static_cast<float>(d.x), static_cast<float>(d.y), static_cast<float>(d.z));
+        const float d2 = ls_p.length2();
+        rho[i] = 0.0f;
+        if (!(d2 < bound_radius2_))
+            continue;
+        const float q = d2 * inv_r2_;
+        if (q <= core2_) {
+            rho[i] = density_;
+            continue;
+        }
+        const float noise = fbm_.octaves > 0 ? map_.lookup(d2 > 0.0f ? ls_p : V3f(0, 0, 1)) : 0.0f;
+        rho[i] = density_ * std::clamp((noise + thickness_ - q) * inv_softness_, 0.0f, 1.0f);
+    }
 }
 
 float PuffDensity::density_local(const V3f &ls_p) const {

@@ -2,6 +2,7 @@
 // DisplaceBoundary), as a density field.
 #pragma once
 
+#include "pyroclast/displacement_map.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/scene.h"
 
@@ -19,6 +20,23 @@ class PuffDensity {
     /// ρ_puff at ls_p = ws_p − x_s (puff-local space, world units).
     float density_local(const V3f &ls_p) const;
 
+    /// Most points density_batch takes at once.
+    static constexpr size_t kMaxBatch = 64;
+
+    /// rho[i] = density(ws_p[i]) for i < n ≤ kMaxBatch, bit for bit, with the fBm of all points
+    /// that need it evaluated together on the SIMD unit (fbm_batch).
+    void density_batch(const V3d *ws_p, size_t n, float *rho) const;
+
+    /// Tabulates |fBm| over directions (DisplacementMap::resolution_for) for density_mapped_batch.
+    void build_displacement_map();
+
+    /// As density_batch, with |fBm(u)| read from the displacement map (bilinear) instead of
+    /// evaluated: for the light cache. build_displacement_map must have run.
+    void density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const;
+
+    /// The displacement map (empty until build_displacement_map).
+    const DisplacementMap &displacement_map() const { return map_; }
+
     /// Centre x_s, world space.
     const V3d &center() const { return center_; }
     /// Radius outside which ρ_puff = 0, world units (the scene format's bounding sphere).
@@ -29,6 +47,9 @@ class PuffDensity {
   private:
     PermutationTable perm_;
     FbmParams fbm_;
+    FbmBatchTables batch_tables_;
+    DisplacementMap map_;
+    int map_resolution_;
     V3d center_;
     Color color_;
     double bound_radius_;

@@ -17,6 +17,11 @@ std::vector<Interval> &interval_scratch(int which) {
 
 const double kMaxOpticalDepth = -std::log(kMinTransmittance);
 
+// Samples whose densities are evaluated together: a camera ray usually ends within a few dozen
+// samples of entering a puff, so its batches are short; shadow rays run on.
+constexpr size_t kCameraBatch = 16;
+constexpr size_t kShadowBatch = 32;
+
 } // namespace
 
 RayMarcher::RayMarcher(const Scene &scene)
@@ -24,15 +29,32 @@ RayMarcher::RayMarcher(const Scene &scene)
       kappa_(scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     for (const Light &light : scene.lights)
         lights_.push_back({light.position, to_color(light.color)});
-    if (lit_ && scene.march.shadows == Shadows::Cached)
+    if (lit_ && scene.march.shadows == Shadows::Cached) {
+        medium_.build_displacement_maps();
         cache_ = std::make_unique<LightCache>(scene, medium_);
+        near_march_ = kNearMarchSpacings * cache_->spacing();
+    }
 }
 
 double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const {
     double Q;
-    if (cache_ && cache_->transmittance(light, ws_x, Q))
+    if (!cache_)
+        return light_transmittance(ws_x, lights_[light].position, stats);
+    if (cache_->transmittance(light, ws_x, Q))
         return Q;
-    return light_transmittance(ws_x, lights_[light].position, stats);
+    // Where the cache's rays disagree (the point is near the lit side of a bumpy surface, or a
+    // shadow edge), march the first stretch towards the light, where that detail is, and take
+    // the rest from the cache at the stretch's end: on the same cache rays, closer to the light.
+    const V3d to_light = lights_[light].position - ws_x;
+    const double D = to_light.length();
+    const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / shadow_step_)));
+    const double tau = optical_depth(ws_x, lights_[light].position, steps, true, stats);
+    if (double(steps) * shadow_step_ >= D)
+        return std::exp(-kappa_ * tau);
+    const V3d ws_far = ws_x + (double(steps) * shadow_step_ / D) * to_light;
+    if (cache_->transmittance(light, ws_far, Q))
+        return std::exp(-kappa_ * tau) * Q;
+    return std::exp(-kappa_ * tau) * light_transmittance(ws_far, lights_[light].position, stats, true);
 }
 
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {
@@ -45,28 +67,36 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     for (const Interval &iv : intervals) {
         const int64_t i0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 / step_ - zeta)));
         const int64_t i1 = static_cast<int64_t>(std::floor(iv.t1 / step_ - zeta));
-        for (int64_t i = i0; i <= i1; ++i) {
-            const V3d ws_x = ray.origin + ((double(i) + zeta) * step_) * ray.dir;
-            const MediumSample m = medium_.sample(ws_x);
-            ++stats.camera_samples;
-            if (m.rho <= 0)
-                continue;
-            // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T before
-            // the step; T *= ΔT.
-            const double dT = std::exp(-kappa_ * step_ * double(m.rho));
-            const double w = (1.0 - dT) / kappa_ * T;
-            Color c = m.color();
-            if (lit_) {
-                Color in_scatter(0, 0, 0);
-                for (size_t l = 0; l < lights_.size(); ++l)
-                    in_scatter += lights_[l].color * float(light_transmittance(l, ws_x, stats));
-                c *= in_scatter;
-            }
-            out.L += float(w) * c;
-            T *= dT;
-            if (T < kMinTransmittance) {
-                out.T = T;
-                return out;
+        // Samples in batches, their densities evaluated together (SIMD over samples), then
+        // accumulated one by one in order; a ray that ends mid-batch wastes the rest of it.
+        for (int64_t b0 = i0; b0 <= i1; b0 += int64_t(kCameraBatch)) {
+            const size_t n = size_t(std::min<int64_t>(int64_t(kCameraBatch), i1 - b0 + 1));
+            V3d ws_x[kCameraBatch];
+            MediumSample m[kCameraBatch];
+            for (size_t k = 0; k < n; ++k)
+                ws_x[k] = ray.origin + ((double(b0 + int64_t(k)) + zeta) * step_) * ray.dir;
+            medium_.sample_batch(ws_x, n, m);
+            stats.camera_samples += n;
+            for (size_t k = 0; k < n; ++k) {
+                if (m[k].rho <= 0)
+                    continue;
+                // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T
+                // before the step; T *= ΔT.
+                const double dT = std::exp(-kappa_ * step_ * double(m[k].rho));
+                const double w = (1.0 - dT) / kappa_ * T;
+                Color c = m[k].color();
+                if (lit_) {
+                    Color in_scatter(0, 0, 0);
+                    for (size_t l = 0; l < lights_.size(); ++l)
+                        in_scatter += lights_[l].color * float(light_transmittance(l, ws_x[k], stats));
+                    c *= in_scatter;
+                }
+                out.L += float(w) * c;
+                T *= dT;
+                if (T < kMinTransmittance) {
+                    out.T = T;
+                    return out;
+                }
             }
         }
         next = std::max(next, i1 + 1);
@@ -75,41 +105,60 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     return out;
 }
 
-double RayMarcher::light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats) const {
+double RayMarcher::light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats, bool mapped) const {
+    return std::exp(-kappa_ * optical_depth(ws_x, ws_light, std::numeric_limits<int64_t>::max(), mapped, stats));
+}
+
+double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, int64_t max_steps, bool mapped,
+                                 MarchStats &stats) const {
     const V3d to_light = ws_light - ws_x;
     const double D = to_light.length();
-    if (D <= 0)
-        return 1.0;
+    if (D <= 0 || max_steps <= 0)
+        return 0.0;
     const Ray shadow{ws_x, to_light / D};
-    std::vector<Interval> &intervals = interval_scratch(1);
-    medium_.intersect(shadow, 0.0, D, intervals);
-    if (intervals.empty())
-        return 1.0;
-
     const double ds = shadow_step_;
     const int64_t k_last = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D / ds)) - 1);
+    const int64_t k_end = std::min(k_last, max_steps - 1); // last step to take
+    std::vector<Interval> &intervals = interval_scratch(1);
+    medium_.intersect(shadow, 0.0, std::min(D, double(k_end + 1) * ds), intervals);
+    if (intervals.empty())
+        return 0.0;
+
     double tau = 0; // ∫ρ ds' so far
     int64_t next = 0;
     for (const Interval &iv : intervals) {
         const int64_t k0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 / ds - 0.5)));
         // One past the last full-step sample in the interval: the clipped last step's sample lies
         // before (k + ½)Δs', so it may fall inside even where the full-step one would not.
-        const int64_t k1 = std::min(k_last, static_cast<int64_t>(std::floor(iv.t1 / ds - 0.5)) + 1);
-        for (int64_t k = k0; k <= k1; ++k) {
-            double s = (double(k) + 0.5) * ds, w = ds;
-            if (k == k_last) {
-                s = 0.5 * (double(k) * ds + D);
-                w = D - double(k) * ds;
+        const int64_t k1 = std::min(k_end, static_cast<int64_t>(std::floor(iv.t1 / ds - 0.5)) + 1);
+        for (int64_t b0 = k0; b0 <= k1; b0 += int64_t(kShadowBatch)) {
+            const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), k1 - b0 + 1));
+            V3d ws_p[kShadowBatch];
+            double w[kShadowBatch];
+            float rho[kShadowBatch];
+            for (size_t j = 0; j < n; ++j) {
+                const int64_t k = b0 + int64_t(j);
+                double s = (double(k) + 0.5) * ds;
+                w[j] = ds;
+                if (k == k_last) {
+                    s = 0.5 * (double(k) * ds + D);
+                    w[j] = D - double(k) * ds;
+                }
+                ws_p[j] = ws_x + s * shadow.dir;
             }
-            const float rho = medium_.sample(ws_x + s * shadow.dir).rho;
-            ++stats.shadow_samples;
-            tau += double(rho) * w;
+            if (mapped)
+                medium_.density_mapped_batch(ws_p, n, rho);
+            else
+                medium_.density_batch(ws_p, n, rho);
+            stats.shadow_samples += n;
+            for (size_t j = 0; j < n; ++j)
+                tau += double(rho[j]) * w[j];
             if (kappa_ * tau > kMaxOpticalDepth)
-                return std::exp(-kappa_ * tau);
+                return tau;
         }
         next = std::max(next, k1 + 1);
     }
-    return std::exp(-kappa_ * tau);
+    return tau;
 }
 
 } // namespace pyroclast

@@ -17,6 +17,10 @@ namespace pyroclast {
 /// Shadow rays stop at the same Q.
 inline constexpr double kMinTransmittance = 1e-4;
 
+/// Where the light cache's rays disagree around a point, Q is marched this many cache spacings
+/// towards the light before the cache is asked again (see RayMarcher::light_transmittance).
+inline constexpr double kNearMarchSpacings = 4.0;
+
 /// Work counters, summed over rays.
 struct MarchStats {
     uint64_t camera_samples = 0; ///< density samples along camera rays
@@ -48,8 +52,10 @@ class RayMarcher {
     RaySample march(const Ray &ray, double zeta, MarchStats &stats) const;
 
     /// Q(ws_x, ws_light) = exp(−κ ∫_0^D ρ(ws_x + N̂ s') ds') by the midpoint rule with samples at
-    /// s' = (k + ½)·Δs', the last step clipped to end at D (the light).
-    double light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats) const;
+    /// s' = (k + ½)·Δs', the last step clipped to end at D (the light). `mapped`: read the
+    /// displacement from the puffs' maps (shadows "cached" only) instead of evaluating fBm.
+    double light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats,
+                               bool mapped = false) const;
 
     /// Q towards light `light` at ws_x: from the light cache where it answers, else marched.
     double light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
@@ -59,6 +65,10 @@ class RayMarcher {
     const LightCache *light_cache() const { return cache_.get(); }
 
   private:
+    // ∫ρ ds' from ws_x towards ws_light over at most max_steps steps of the shadow-ray grid.
+    double optical_depth(const V3d &ws_x, const V3d &ws_light, int64_t max_steps, bool mapped,
+                         MarchStats &stats) const;
+
     struct PointLight {
         V3d position; // x_l, world space
         Color color;  // F
@@ -66,6 +76,7 @@ class RayMarcher {
     Medium medium_;
     std::vector<PointLight> lights_;
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
+    double near_march_ = 0;             // world units marched before a disagreeing cache lookup
     double step_, shadow_step_, kappa_;
     bool lit_;
 };

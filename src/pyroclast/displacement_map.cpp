@@ -1,0 +1,88 @@
+#include "pyroclast/displacement_map.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace pyroclast {
+
+namespace {
+
+// Face k's major axis is k/2 (x, y, z), its sign + for even k; the other two axes follow.
+constexpr int kAxisB[3] = {1, 2, 0};
+constexpr int kAxisC[3] = {2, 0, 1};
+
+// Texels whose noise is evaluated together (SIMD over texels).
+constexpr size_t kBatch = 64;
+
+} // namespace
+
+double finest_noise_frequency(const Puff &p) {
+    double finest = 0, weight = 1, freq = p.frequency;
+    for (int l = 1; l <= p.octaves; ++l, weight *= std::abs(p.amplitude), freq *= p.frequency)
+        if (weight * kPerlinBound >= 0.1 * p.softness)
+            finest = freq;
+    return finest;
+}
+
+int DisplacementMap::resolution_for(const Puff &puff) {
+    // Texel spacing at a face's centre is 2/n radians; one period of frequency F spans 1/F:
+    // n = 16F puts 8 texels across it.
+    return std::clamp(int(std::ceil(16 * finest_noise_frequency(puff))), 16, 1024);
+}
+
+DisplacementMap::DisplacementMap(const PermutationTable &perm, const FbmParams &params, int n) : n_(n) {
+    const int side = n + 2;
+    texels_.resize(size_t(6) * size_t(side) * size_t(side));
+    const FbmBatchTables tables(perm, params);
+    tbb::parallel_for(tbb::blocked_range<int>(0, 6 * side), [&](const tbb::blocked_range<int> &rows) {
+        float x[kBatch], y[kBatch], z[kBatch], out[kBatch];
+        for (int row = rows.begin(); row != rows.end(); ++row) {
+            const int face = row / side, j = row % side, axis = face / 2;
+            const float sign = face % 2 == 0 ? 1.0f : -1.0f;
+            const float tc = -1.0f + (float(j - 1) + 0.5f) * 2.0f / float(n);
+            float *dst = &texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side)];
+            for (int i0 = 0; i0 < side; i0 += int(kBatch)) {
+                const int count = std::min(int(kBatch), side - i0);
+                for (int k = 0; k < count; ++k) {
+                    float v[3];
+                    v[axis] = sign;
+                    v[kAxisB[axis]] = -1.0f + (float(i0 + k - 1) + 0.5f) * 2.0f / float(n);
+                    v[kAxisC[axis]] = tc;
+                    const V3f u = V3f(v[0], v[1], v[2]).normalized();
+                    x[k] = u.x;
+                    y[k] = u.y;
+                    z[k] = u.z;
+                }
+                fbm_batch(tables, x, y, z, size_t(count), out);
+                for (int k = 0; k < count; ++k)
+                    dst[i0 + k] = out[k];
+            }
+        }
+    });
+}
+
+float DisplacementMap::lookup(const V3f &u) const {
+    const float ax = std::abs(u.x), ay = std::abs(u.y), az = std::abs(u.z);
+    const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
+    const float major = u[axis];
+    const int face = 2 * axis + (major < 0 ? 1 : 0);
+    const float inv = 1.0f / std::abs(major);
+    const float sc = u[kAxisB[axis]] * inv, tc = u[kAxisC[axis]] * inv; // in [−1, 1]
+    const int side = n_ + 2;
+    // Texel centre i (stored at i + 1) sits at −1 + (i + ½)·2/n.
+    const float fi = std::clamp((sc + 1.0f) * 0.5f * float(n_) + 0.5f, 0.0f, float(side - 1) - 1e-3f);
+    const float fj = std::clamp((tc + 1.0f) * 0.5f * float(n_) + 0.5f, 0.0f, float(side - 1) - 1e-3f);
+    const int i = int(fi), j = int(fj);
+    const float wi = fi - float(i), wj = fj - float(j);
+    const float *t = &texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) + size_t(i)];
+    const float top = t[0] + wi * (t[1] - t[0]);
+    const float bottom = t[side] + wi * (t[side + 1] - t[side]);
+    // |·| after interpolating: |fBm| has a kink where fBm crosses zero, which bilinear
+    // interpolation of |fBm| itself would round off by half a texel's change.
+    return std::abs(top + wj * (bottom - top));
+}
+
+} // namespace pyroclast

@@ -1,0 +1,44 @@
+// A puff's displacement |fBm(u)| tabulated over directions: the noise of a pyroclastic puff
+// depends on the direction from its centre alone, so one cube map holds all of it.
+#pragma once
+
+#include "pyroclast/noise.h"
+#include "pyroclast/scene.h"
+
+#include <vector>
+
+namespace pyroclast {
+
+/// fBm(u) on a cube map of n×n texels per face (gnomonic: a face's texel centres are evenly
+/// spaced in tangent coordinates), each face with a one-texel border so that bilinear lookups
+/// never cross faces. Used where its error, about 0.2% of the noise's amplitude at the default
+/// resolution (second order in the texel size), is far inside what is asked of the result: the light cache.
+class DisplacementMap {
+  public:
+    DisplacementMap() = default;
+
+    /// Tabulates fbm<float> of `perm` and `params` at n×n texels per face, in parallel.
+    DisplacementMap(const PermutationTable &perm, const FbmParams &params, int n);
+
+    /// |fBm(u)| for a direction u (any length > 0): fBm bilinear between texel centres, then |·|.
+    float lookup(const V3f &u) const;
+
+    /// Texels per face side.
+    int resolution() const { return n_; }
+    /// Bytes held.
+    size_t memory_bytes() const { return texels_.size() * sizeof(float); }
+
+    /// The resolution that puts 8 texels across one period of the finest octave that moves the
+    /// boundary by a tenth of the edge ramp, between 16 and 1024.
+    static int resolution_for(const Puff &puff);
+
+  private:
+    int n_ = 0;
+    std::vector<float> texels_; // 6 faces of (n + 2)² texels
+};
+
+/// The frequency f^ℓ of the finest octave of a puff's fBm whose amplitude |A|^(ℓ−1)·B moves
+/// the boundary by at least a tenth of the edge ramp (`softness`); 0 when no octave does.
+double finest_noise_frequency(const Puff &puff);
+
+} // namespace pyroclast

@@ -1,0 +1,127 @@
+#include "pyroclast/light_cache.h"
+
+#include "pyroclast/displacement_map.h"
+#include "pyroclast/render.h"
+#include "pyroclast/scene_file.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace pyroclast {
+namespace {
+
+// Three overlapping default puffs lit by two lights from different sides.
+Scene three_puffs(double step) {
+    Scene s = parse_scene(R"(
+[image]
+width = 64
+height = 40
+[camera]
+position = [0, 0.5, 7]
+look_at = [0, 0.2, 0]
+fov = 42
+[[light]]
+position = [5, 6, 4]
+color = [1, 0.9, 0.7]
+[[light]]
+position = [-6, 0, 2]
+color = [0.3, 0.4, 0.6]
+[[puff]]
+center = [-1.3, 0, 0]
+[[puff]]
+center = [1.1, 0.1, -0.5]
+radius = 1.1
+[[puff]]
+center = [0, 1.3, -1]
+radius = 0.8
+)",
+                          "three_puffs.toml");
+    s.march.step = s.march.shadow_step = step;
+    return s;
+}
+
+TEST(LightCache, WithinOnePercentOfExactShadows) {
+    // The issue's bound: at Δs = 0.01 no pixel of the cached render differs from the exact one
+    // by more than 1% of the exact image's brightest value.
+    Scene s = three_puffs(0.01);
+    s.march.shadows = Shadows::Exact;
+    const Image exact = render(s);
+    s.march.shadows = Shadows::Cached;
+    RenderStats stats;
+    const Image cached = render(s, {}, &stats);
+    float brightest = 0, max_diff = 0;
+    for (size_t i = 0; i < exact.data().size(); ++i) {
+        if (i % 4 != 3)
+            brightest = std::max(brightest, exact.data()[i]);
+        max_diff = std::max(max_diff, std::abs(exact.data()[i] - cached.data()[i]));
+    }
+    EXPECT_GT(brightest, 0.3f) << "a lit scene worth comparing";
+    EXPECT_LT(max_diff / brightest, 0.01);
+    EXPECT_GT(stats.light_cache_bytes, 0u);
+    std::printf("cached vs exact: max diff %.4f of brightest %.3f (%.2f%%), cache %zu bytes\n", max_diff, brightest,
+                100 * max_diff / brightest, stats.light_cache_bytes);
+}
+
+TEST(LightCache, MemoryDoesNotFollowTheStep) {
+    // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
+    // (its rays keep their spacing; only the piecewise-linear fits may gain a few vertices).
+    RenderStats coarse, fine;
+    Scene s = three_puffs(0.01);
+    s.image.width = s.image.height = 4; // the cache is what is measured, not the image
+    render(s, {}, &coarse);
+    s.march.step = s.march.shadow_step = 0.005;
+    render(s, {}, &fine);
+    EXPECT_LT(double(fine.light_cache_bytes), 1.5 * double(coarse.light_cache_bytes));
+    EXPECT_EQ(light_cache_spacing(three_puffs(0.01).puffs), light_cache_spacing(three_puffs(0.005).puffs));
+}
+
+TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
+    // A light looking at a smooth dense ball: the near side of the ball sees Q = 1 just outside,
+    // the far side Q ≈ 0.
+    Scene s;
+    s.march.shadow_step = 0.01;
+    Puff p;
+    p.center = {0, 0, 0};
+    p.octaves = 0;
+    p.thickness = 1;
+    p.softness = 1;
+    p.density = 50;
+    s.puffs.push_back(p);
+    Medium medium(s.puffs);
+    medium.build_displacement_maps();
+    const ShadowFrustum f(medium, {0, 0, 5}, p.center, 1.0, 0.02, 0.01, 1.0, kLightCacheTolerance);
+    double Q = -1;
+    ASSERT_TRUE(f.transmittance({0.1, 0.1, 0.999}, 0.05, Q));
+    EXPECT_NEAR(Q, 1.0, 0.01) << "in front of the ball";
+    ASSERT_TRUE(f.transmittance({0.1, 0.1, -0.9}, 0.05, Q));
+    EXPECT_LT(Q, 1e-3) << "behind it";
+    // Along the axis: Q = exp(−κ·density·∫(1 − z²)dz) from z = 1 down to z0 (midpoint rule).
+    const double z0 = 0.4, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
+    ASSERT_TRUE(f.transmittance({0, 0, z0}, 1.0, Q));
+    EXPECT_NEAR(Q, expected, 0.003) << "within the fit's 0.2% plus the step's error";
+}
+
+TEST(DisplacementMap, CloseToTheNoiseItTabulates) {
+    Puff p; // the default puff
+    const PermutationTable perm = make_permutation(3);
+    const FbmParams params{p.amplitude, p.frequency, p.octaves};
+    const DisplacementMap map(perm, params, DisplacementMap::resolution_for(p));
+    std::mt19937 rng(5);
+    std::normal_distribution<float> g;
+    double max_error = 0;
+    for (int i = 0; i < 100000; ++i) {
+        const V3f u = V3f(g(rng), g(rng), g(rng)).normalized();
+        const double exact = std::abs(fbm<double>(perm, params, u.x, u.y, u.z));
+        max_error = std::max(max_error, std::abs(map.lookup(u) - exact));
+    }
+    // 8 texels per period of the finest octave. Bilinear interpolation errs by h²/8·|f''|,
+    // second order in the texel size h (measured: 4× smaller per halving), about 2e-3 here on
+    // a noise of amplitude ~1; 3e-3 leaves room for other seeds.
+    EXPECT_LT(max_error, 3e-3);
+    std::printf("displacement map: %d texels per face, max error %.2e\n", map.resolution(), max_error);
+}
+
+} // namespace
+} // namespace pyroclast
