@@ -226,35 +226,37 @@ double light_cache_spacing(const std::vector<Puff> &puffs) {
     return h;
 }
 
-LightCache::LightCache(const Scene &scene, const Medium &medium)
-    : medium_(medium), h_(light_cache_spacing(scene.puffs)) {
-    frustums_.resize(scene.lights.size());
-    for (size_t l = 0; l < scene.lights.size(); ++l) {
+LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
+                       double shadow_step, double kappa)
+    : medium_(medium), h_(light_cache_spacing(puffs)) {
+    frustums_.resize(lights.size());
+    for (size_t l = 0; l < lights.size(); ++l) {
         for (const PuffDensity &puff : medium.puffs()) {
             const double R = puff.bounding_radius();
-            const double dist = (puff.center() - scene.lights[l].position).length();
+            const double dist = (puff.center() - lights[l]).length();
             if (R <= 0 || dist < 1.25 * R) {
                 frustums_[l].emplace_back(std::nullopt);
                 continue;
             }
-            frustums_[l].emplace_back(std::in_place, medium, scene.lights[l].position, puff.center(), R, h_,
-                                      scene.march.shadow_step, scene.march.kappa, kLightCacheTolerance);
+            frustums_[l].emplace_back(std::in_place, medium, lights[l], puff.center(), R, h_, shadow_step, kappa,
+                                      kLightCacheTolerance);
             samples_ += frustums_[l].back()->samples();
         }
     }
 }
 
-bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q) const {
+LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, double &Q) const {
     const std::vector<PuffDensity> &puffs = medium_.puffs();
     for (size_t p = 0; p < puffs.size(); ++p) {
         const double R = puffs[p].bounding_radius();
         if ((ws_x - puffs[p].center()).length2() < R * R) {
             if (!frustums_[light][p])
-                return false;
-            return frustums_[light][p]->transmittance(ws_x, kLightCacheAgreement, Q);
+                return Lookup::Outside;
+            return frustums_[light][p]->transmittance(ws_x, kLightCacheAgreement, Q) ? Lookup::Answered
+                                                                                       : Lookup::Disagree;
         }
     }
-    return false;
+    return Lookup::Outside;
 }
 
 size_t LightCache::memory_bytes() const {

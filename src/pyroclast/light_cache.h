@@ -61,12 +61,20 @@ class ShadowFrustum {
 /// frustum: Q there is left to the exact march.
 class LightCache {
   public:
-    /// The frustums of `scene`'s lights over `medium`'s puffs (built from `scene.puffs`).
-    LightCache(const Scene &scene, const Medium &medium);
+    /// The frustums of the lights at `lights` (world space) over `medium`'s puffs, which were
+    /// built from `puffs`, marched with `shadow_step` and extinction `kappa`.
+    LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
+               double shadow_step, double kappa);
 
-    /// Q(ws_x, light) at a point inside some puff's bounding sphere; false where the cache
-    /// cannot answer (outside every bounding sphere, or a light too close): march exactly.
-    bool transmittance(size_t light, const V3d &ws_x, double &Q) const;
+    /// What a lookup found.
+    enum class Lookup {
+        Answered, ///< Q is set
+        Disagree, ///< the cached rays around the point disagree: march a little, ask again
+        Outside,  ///< outside every bounding sphere, or the light is too close: march
+    };
+
+    /// Q(ws_x, light) at a point inside some puff's bounding sphere.
+    Lookup transmittance(size_t light, const V3d &ws_x, double &Q) const;
 
     /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;

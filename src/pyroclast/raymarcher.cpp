@@ -27,11 +27,16 @@ constexpr size_t kShadowBatch = 32;
 RayMarcher::RayMarcher(const Scene &scene)
     : medium_(scene.puffs), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
+    // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
+    std::vector<V3d> positions;
     for (const Light &light : scene.lights)
-        lights_.push_back({light.position, to_color(light.color)});
-    if (lit_ && scene.march.shadows == Shadows::Cached) {
+        if (light.color != Rgb(0, 0, 0)) {
+            lights_.push_back({light.position, to_color(light.color)});
+            positions.push_back(light.position);
+        }
+    if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         medium_.build_displacement_maps();
-        cache_ = std::make_unique<LightCache>(scene, medium_);
+        cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_);
         near_march_ = kNearMarchSpacings * cache_->spacing();
     }
 }
@@ -40,21 +45,31 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats
     double Q;
     if (!cache_)
         return light_transmittance(ws_x, lights_[light].position, stats);
-    if (cache_->transmittance(light, ws_x, Q))
+    LightCache::Lookup found = cache_->transmittance(light, ws_x, Q);
+    if (found == LightCache::Lookup::Answered)
         return Q;
-    // Where the cache's rays disagree (the point is near the lit side of a bumpy surface, or a
-    // shadow edge), march the first stretch towards the light, where that detail is, and take
-    // the rest from the cache at the stretch's end: on the same cache rays, closer to the light.
-    const V3d to_light = lights_[light].position - ws_x;
-    const double D = to_light.length();
+    // Where the cache's rays disagree (the point lies near the lit side of a bumpy surface, or
+    // near a shadow edge), march a short stretch towards the light, where that detail is, and
+    // ask the cache again at its end (on the same cache rays, closer to the light); hop on
+    // until the cache agrees, the light is reached or the way is opaque.
+    const V3d &ws_light = lights_[light].position;
     const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / shadow_step_)));
-    const double tau = optical_depth(ws_x, lights_[light].position, steps, true, stats);
-    if (double(steps) * shadow_step_ >= D)
-        return std::exp(-kappa_ * tau);
-    const V3d ws_far = ws_x + (double(steps) * shadow_step_ / D) * to_light;
-    if (cache_->transmittance(light, ws_far, Q))
-        return std::exp(-kappa_ * tau) * Q;
-    return std::exp(-kappa_ * tau) * light_transmittance(ws_far, lights_[light].position, stats, true);
+    const double hop = double(steps) * shadow_step_;
+    V3d ws_p = ws_x;
+    double tau = 0;
+    while (found == LightCache::Lookup::Disagree) {
+        const V3d to_light = ws_light - ws_p;
+        const double D = to_light.length();
+        tau += optical_depth(ws_p, ws_light, steps, true, stats);
+        if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
+            return std::exp(-kappa_ * tau);
+        ws_p += (hop / D) * to_light;
+        found = cache_->transmittance(light, ws_p, Q);
+        if (found == LightCache::Lookup::Answered)
+            return std::exp(-kappa_ * tau) * Q;
+    }
+    // Out of every bounding sphere (or a light too close for a frustum): the rest by marching.
+    return std::exp(-kappa_ * tau) * light_transmittance(ws_p, ws_light, stats, true);
 }
 
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {

@@ -57,14 +57,14 @@ class RayMarcher {
     double light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats,
                                bool mapped = false) const;
 
-    /// Q towards light `light` at ws_x: from the light cache where it answers, else marched.
-    double light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
-
     const Medium &medium() const { return medium_; }
     /// The light cache, or nullptr (emissive, or shadows "exact").
     const LightCache *light_cache() const { return cache_.get(); }
 
   private:
+    // Q towards lights_[light] at ws_x: from the light cache where it answers, else marched.
+    double light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
+
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps steps of the shadow-ray grid.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
