@@ -22,6 +22,9 @@ find_package(tomlplusplus CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Imath CONFIG REQUIRED)
 find_package(hwy CONFIG REQUIRED)
+# Debian's OpenVDB has no CMake config: its FindOpenVDB module lives in the library folder.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED COMPONENTS openvdb)
 
 # Debian's OpenImageIO target names /usr/include/opencv4, which does not exist without OpenCV.
 get_target_property(_oiio_inc OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
@@ -44,11 +47,13 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/image.cpp
   src/pyroclast/image_io.cpp
   src/pyroclast/preview.cpp
+  src/pyroclast/volume_grid.cpp
+  src/pyroclast/bake.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")
 target_link_libraries(pyroclast_lib PUBLIC TBB::tbb Imath::Imath tomlplusplus::tomlplusplus hwy::hwy
-  PRIVATE OpenImageIO::OpenImageIO)
+  PRIVATE OpenImageIO::OpenImageIO OpenVDB::openvdb)
 set_target_properties(pyroclast_lib PROPERTIES OUTPUT_NAME pyroclast POSITION_INDEPENDENT_CODE ON)
 
 add_executable(pyroclast src/cmd/main.cpp src/cmd/progress.cpp)

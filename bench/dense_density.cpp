@@ -21,7 +21,7 @@ int main(int argc, char **argv) {
     try {
         const Scene scene = load_scene(argv[1]);
         const double h = std::stod(argv[2]);
-        const Medium medium(scene.puffs);
+        const Medium medium(scene.puffs, scene.volumes);
         V3d lo(1e30, 1e30, 1e30), hi(-1e30, -1e30, -1e30);
         for (const PuffDensity &p : medium.puffs())
             for (int a = 0; a < 3; ++a) {

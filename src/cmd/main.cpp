@@ -1,6 +1,7 @@
-// pyroclast: the command-line program (render, check, preview).
+// pyroclast: the command-line program (render, bake, check, preview).
 #include "progress.h"
 
+#include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
@@ -84,7 +85,7 @@ struct CommonOptions {
 void add_common(CLI::App &cmd, CommonOptions &o) {
     cmd.add_option("scene", o.scene, "Scene file (TOML)")->required();
     cmd.add_option("--set", o.overrides,
-                   "Override a scene key: TABLE.KEY=VALUE, puff.N.KEY=VALUE or light.N.KEY=VALUE (N from 1); "
+                   "Override a scene key: TABLE.KEY=VALUE, or puff.N.KEY=VALUE, light.N.KEY=VALUE, volume.N.KEY=VALUE (N from 1); "
                    "the value as in TOML, a bare word as a string. Repeatable")
         ->take_all()
         ->allow_extra_args(false);
@@ -151,6 +152,41 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
     return kExitOk;
 }
 
+int run_bake(const CommonOptions &common, const std::string &output, double voxel_size, int threads) {
+    if (fs::path(output).extension() != ".vdb")
+        throw UsageError(output + ": a bake writes an OpenVDB file: expected the extension .vdb, got '" +
+                         fs::path(output).extension().string() + "'");
+    check_output(output, false);
+    const Scene scene = load_scene(common.scene, common.overrides);
+    cmd::ProgressBar bar(!common.quiet, "bake");
+    BakeOptions options;
+    options.voxel_size = voxel_size;
+    options.threads = threads;
+    options.cancel = &g_interrupted;
+    options.progress = [&](uint64_t done, uint64_t total) {
+        RenderProgress p;
+        p.pixels_done = done;
+        p.pixels_total = total;
+        p.stats.camera_samples = done;
+        bar.update(p);
+    };
+    const BakeStats stats = bake_vdb(scene, to_toml(scene), output, options);
+    bar.finish();
+    if (stats.cancelled || g_interrupted) {
+        std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
+        return kExitInterrupted;
+    }
+    if (!common.quiet)
+        std::fprintf(stderr,
+                     "voxel %g in %s: %s voxels sampled, %s active in %s leaves, %sB of grids, bounds [%g, %g, %g] to "
+                     "[%g, %g, %g] -> %s\n",
+                     stats.voxel_size, cmd::duration(stats.seconds).c_str(), cmd::si(double(stats.voxels_sampled)).c_str(),
+                     cmd::si(double(stats.active_voxels)).c_str(), cmd::si(double(stats.leaves)).c_str(),
+                     cmd::si(double(stats.bytes)).c_str(), stats.ws_min.x, stats.ws_min.y, stats.ws_min.z,
+                     stats.ws_max.x, stats.ws_max.y, stats.ws_max.z, output.c_str());
+    return kExitOk;
+}
+
 int run_check(const CommonOptions &common) {
     const Scene scene = load_scene(common.scene, common.overrides);
     const WorkEstimate est = estimate_work(scene);
@@ -161,6 +197,14 @@ int run_check(const CommonOptions &common) {
         const Puff &p = scene.puffs[i];
         std::printf("#   puff %zu: center [%g, %g, %g], radius %g, bounding radius %g\n", i + 1, p.center.x,
                     p.center.y, p.center.z, p.radius, bounding_radius(p));
+    }
+    for (size_t i = 0; i < scene.volumes.size(); ++i) {
+        const VolumeGrid grid(scene.volumes[i]);
+        const V3d lo = grid.ws_min(), hi = grid.ws_max();
+        std::printf("#   volume %zu: %s grid '%s', %s active voxels of %g, box [%g, %g, %g] to [%g, %g, %g]\n", i + 1,
+                    scene.volumes[i].path.c_str(), scene.volumes[i].grid.c_str(),
+                    cmd::si(double(grid.active_voxels())).c_str(), grid.voxel_size(), lo.x, lo.y, lo.z, hi.x, hi.y,
+                    hi.z);
     }
     std::printf("# estimated work (upper bounds: no early ray termination, no zero-density skipping)\n");
     std::printf("#   camera samples: %s\n#   shadow samples: %s\n", cmd::si(est.camera_samples).c_str(),
@@ -200,6 +244,19 @@ int main(int argc, char **argv) {
         ->default_val(0);
     render_cmd->add_option("--stats", stats_path, "Write the end-of-render summary as JSON to this file");
 
+    CommonOptions bake_common;
+    std::string bake_output;
+    double voxel_size = 0;
+    int bake_threads = 0;
+    CLI::App *bake_cmd = app.add_subcommand("bake", "Bake the scene's density to an OpenVDB file (density and color grids)");
+    add_common(*bake_cmd, bake_common);
+    bake_cmd->add_option("-o,--output", bake_output, "Output OpenVDB file (.vdb)")->required();
+    bake_cmd->add_option("--voxel-size", voxel_size, "Voxel size, world units (default: the scene's march.step)")
+        ->check(CLI::PositiveNumber);
+    bake_cmd->add_option("-t,--threads", bake_threads, "Worker threads, 0 = all cores")
+        ->check(CLI::NonNegativeNumber)
+        ->default_val(0);
+
     CLI::App *check_cmd = app.add_subcommand("check", "Validate a scene and print it resolved, without rendering");
     add_common(*check_cmd, check_common);
 
@@ -220,6 +277,8 @@ int main(int argc, char **argv) {
     try {
         if (*render_cmd)
             return run_render(render_common, render_output, threads, stats_path);
+        if (*bake_cmd)
+            return run_bake(bake_common, bake_output, voxel_size, bake_threads);
         if (*check_cmd)
             return run_check(check_common);
         return run_preview(preview_common, preview_output);

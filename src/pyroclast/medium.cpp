@@ -5,10 +5,12 @@
 
 namespace pyroclast {
 
-Medium::Medium(const std::vector<Puff> &puffs) {
+Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes) {
     puffs_.reserve(puffs.size());
     for (const Puff &p : puffs)
         puffs_.emplace_back(p);
+    for (const Volume &v : volumes)
+        volumes_.push_back(std::make_shared<const VolumeGrid>(v));
 }
 
 MediumSample Medium::sample(const V3d &ws_p) const {
@@ -20,6 +22,8 @@ MediumSample Medium::sample(const V3d &ws_p) const {
             s.rho_c += rho * puff.color();
         }
     }
+    for (const auto &volume : volumes_)
+        volume->sample_batch(&ws_p, 1, &s);
     return s;
 }
 
@@ -36,6 +40,8 @@ void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
                 out[i].rho_c += rho[i] * puff.color();
             }
     }
+    for (const auto &volume : volumes_)
+        volume->sample_batch(ws_p, n, out);
 }
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
@@ -47,6 +53,8 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
             if (one[i] > 0)
                 rho[i] += one[i];
     }
+    for (const auto &volume : volumes_)
+        volume->add_density_batch(ws_p, n, rho);
 }
 
 void Medium::build_displacement_maps() {
@@ -62,6 +70,8 @@ void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
         for (size_t i = 0; i < n; ++i)
             rho[i] += one[i];
     }
+    for (const auto &volume : volumes_)
+        volume->add_density_batch(ws_p, n, rho);
 }
 
 size_t Medium::displacement_map_bytes() const {
@@ -87,6 +97,8 @@ void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<I
         if (t0 < t1)
             out.push_back({t0, t1});
     }
+    for (const auto &volume : volumes_)
+        volume->intersect(ray, t_min, t_max, out);
     std::sort(out.begin() + first, out.end(), [](const Interval &a, const Interval &b) { return a.t0 < b.t0; });
     size_t last = first;
     for (size_t i = first + 1; i < out.size(); ++i) {

@@ -1,8 +1,11 @@
-// The participating medium of a scene: the sum of its puffs, and where rays meet it.
+// The participating medium of a scene: the sum of its puffs and volumes, and where rays meet it.
 #pragma once
 
 #include "pyroclast/camera.h"
 #include "pyroclast/puff.h"
+#include "pyroclast/volume_grid.h"
+
+#include <memory>
 
 #include <vector>
 
@@ -13,7 +16,7 @@ struct Interval {
     double t0, t1;
 };
 
-/// Density and colour at a point: ρ = Σ ρ_puff and ρc = Σ ρ_puff · c_puff.
+/// Density and colour at a point: ρ = Σ ρ_i and ρc = Σ ρ_i · c_i over puffs and volumes.
 struct MediumSample {
     float rho = 0;
     Color rho_c{0, 0, 0};
@@ -24,7 +27,9 @@ struct MediumSample {
 
 class Medium {
   public:
-    explicit Medium(const std::vector<Puff> &puffs);
+    /// The puffs, and the volumes' grids read from their files (throws SceneError for a bad
+    /// file, see VolumeGrid).
+    explicit Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes = {});
 
     /// ρ and ρc at ws_p (world space).
     MediumSample sample(const V3d &ws_p) const;
@@ -40,21 +45,23 @@ class Medium {
     void build_displacement_maps();
 
     /// ρ at ws_p[i], i < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps: within
-    /// their tabulation error of sample(), for the light cache.
+    /// their tabulation error of sample(), for the light cache (volumes are sampled as ever).
     void density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const;
 
     /// Bytes held by the displacement maps.
     size_t displacement_map_bytes() const;
 
     /// Appends to `out`, sorted and with overlaps merged, the parts of [t_min, t_max] where the
-    /// ray is inside some puff's bounding sphere (the assignment's SphereIntersect): ρ = 0
-    /// everywhere else on the ray.
+    /// ray is inside some puff's bounding sphere (the assignment's SphereIntersect) or crosses a
+    /// volume's active leaves: ρ = 0 everywhere else on the ray.
     void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const;
 
     const std::vector<PuffDensity> &puffs() const { return puffs_; }
+    const std::vector<std::shared_ptr<const VolumeGrid>> &volumes() const { return volumes_; }
 
   private:
     std::vector<PuffDensity> puffs_;
+    std::vector<std::shared_ptr<const VolumeGrid>> volumes_; // shared: read-only once loaded
 };
 
 } // namespace pyroclast

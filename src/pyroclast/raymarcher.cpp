@@ -25,7 +25,7 @@ constexpr size_t kShadowBatch = 32;
 } // namespace
 
 RayMarcher::RayMarcher(const Scene &scene)
-    : medium_(scene.puffs), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
+    : medium_(scene.puffs, scene.volumes), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
     std::vector<V3d> positions;

@@ -129,7 +129,7 @@ namespace pyroclast {
 WorkEstimate estimate_work(const Scene &scene) {
     const int width = scene.image.width, height = scene.image.height;
     const Camera camera(scene.camera, width, height);
-    const Medium medium(scene.puffs);
+    const Medium medium(scene.puffs, scene.volumes);
     const bool lit = scene.march.lighting == Lighting::Lit;
     const double step = scene.march.step, shadow_step = scene.march.shadow_step;
     // A grid of at most ~100×100 rays, each standing for its share of the image's rays.

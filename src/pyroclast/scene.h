@@ -1,4 +1,4 @@
-// The scene: what a scene file describes, with every default filled in (scene format 1).
+// The scene: what a scene file describes, with every default filled in (scene format 2).
 #pragma once
 
 #include <Imath/ImathVec.h>
@@ -17,8 +17,12 @@ using Color = Imath::V3f;
 /// Linear RGB, as a scene holds it.
 using Rgb = Imath::V3d;
 
-/// The newest scene format this renderer reads.
-inline constexpr int kSceneFormat = 1;
+/// The newest scene format this renderer reads. Format 2 adds [[volume]]; a format-1 file means
+/// what it always meant.
+inline constexpr int kSceneFormat = 2;
+
+/// The first scene format with [[volume]] entries.
+inline constexpr int kVolumeFormat = 2;
 
 enum class BackgroundBlend { Over, Add };
 enum class Lighting { Emissive, Lit };
@@ -67,13 +71,29 @@ struct Puff {
     uint32_t seed = 1;       ///< noise permutation seed
 };
 
+/// A density grid from an OpenVDB file, placed in the world: ws_p = scale · vdb_p + translate,
+/// where vdb_p is a point in the file's own world space.
+struct Volume {
+    std::string file;           ///< as written in the scene: absolute, or relative to the scene's folder
+    std::string path;           ///< `file` resolved against the scene's folder (what is opened)
+    std::string grid = "density"; ///< name of the FloatGrid of density
+    std::string color_grid;     ///< name of a Vec3 grid of colour; empty: the constant `color`
+    Rgb color{1, 1, 1};         ///< c where there is no colour grid
+    double density = 1;         ///< scale of the grid's values: ρ = density · grid value
+    V3d translate{0, 0, 0};     ///< world units
+    double scale = 1;           ///< uniform scale about the file's origin
+    std::string source;         ///< the scene file, for errors about the VDB file
+    int line = 0, column = 0;   ///< where `file` is written in it
+};
+
 struct Scene {
-    int format = kSceneFormat;
+    int format = 1;
     ImageSettings image;
     CameraSettings camera;
     MarchSettings march;
     std::vector<Light> lights;
     std::vector<Puff> puffs;
+    std::vector<Volume> volumes;
 };
 
 /// A scene colour in the renderer's precision.

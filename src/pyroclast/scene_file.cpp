@@ -7,6 +7,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 namespace pyroclast {
@@ -16,13 +17,14 @@ namespace {
 using namespace std::string_view_literals;
 using Names = std::vector<std::string_view>;
 
-const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff"};
+const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff", "volume"};
 const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
 const Names kCameraKeys = {"position", "look_at", "up", "fov"};
 const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "jitter", "seed"};
 const Names kLightKeys = {"position", "color"};
 const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness",
                          "amplitude", "frequency", "octaves", "softness", "seed"};
+const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
 
 // Overrides are parsed as TOML documents whose source path is this prefix and the option.
 constexpr std::string_view kOverridePrefix = "--set ";
@@ -38,6 +40,8 @@ const Names *keys_of_table(std::string_view table) {
         return &kLightKeys;
     if (table == "puff")
         return &kPuffKeys;
+    if (table == "volume")
+        return &kVolumeKeys;
     return nullptr;
 }
 
@@ -198,7 +202,27 @@ class TableReader {
         return vec3_of(*n, key, kAny);
     }
 
+    std::string required_string(std::string_view key, std::string_view expected) const {
+        if (!find(key))
+            fail(t_.source(), context_ + ": missing required key '" + std::string(key) + "' (expected " +
+                                  std::string(expected) + ")");
+        return *string(key);
+    }
+
     std::string name(std::string_view key) const { return context_ + " " + std::string(key); }
+
+    // A string, or nullopt when the key is absent.
+    std::optional<std::string> string(std::string_view key) const {
+        const toml::node *n = find(key);
+        if (!n)
+            return std::nullopt;
+        auto v = n->as_string();
+        if (!v)
+            fail(n->source(), name(key) + ": expected a string, got " + type_name(*n));
+        if (v->get().empty())
+            fail(n->source(), name(key) + ": must not be empty");
+        return v->get();
+    }
 
   private:
     V3d vec3_of(const toml::node &n, std::string_view key, const Range &range) const {
@@ -259,7 +283,7 @@ const toml::table &empty_table() {
     return t;
 }
 
-Scene read_scene(const toml::table &root) {
+Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir) {
     for (auto &&[key, node] : root)
         if (std::find(kTopKeys.begin(), kTopKeys.end(), key.str()) == kTopKeys.end())
             fail(key.source(), unknown_name_message(node.is_table() ? "table" : "key", key.str(), "", kTopKeys));
@@ -338,6 +362,31 @@ Scene read_scene(const toml::table &root) {
         scene.puffs.push_back(p);
     }
 
+    const std::vector<const toml::table *> volume_tables = table_array(root, "volume");
+    if (!volume_tables.empty() && scene.format < kVolumeFormat)
+        fail(root.get("volume")->source(), "[[volume]] needs scene format " + std::to_string(kVolumeFormat) +
+                                               ": write format = " + std::to_string(kVolumeFormat) +
+                                               " at the top of the file");
+    for (const toml::table *t : volume_tables) {
+        const TableReader r(*t, "[[volume]] " + std::to_string(scene.volumes.size() + 1), kVolumeKeys);
+        Volume v;
+        v.file = r.required_string("file", "the path of an OpenVDB file");
+        const toml::source_region &where = r.find("file")->source();
+        v.path = (base_dir / std::filesystem::path(v.file)).lexically_normal().string();
+        v.source = where.path ? *where.path : std::string();
+        v.line = int(where.begin.line);
+        v.column = int(where.begin.column);
+        v.grid = r.string("grid").value_or(v.grid);
+        if (const toml::node *c = r.find("color"); c && c->is_string())
+            v.color_grid = *r.string("color");
+        else
+            v.color = r.vec3("color", v.color, kNonNegative);
+        v.density = r.number("density", v.density, kNonNegative);
+        v.translate = r.vec3("translate", v.translate);
+        v.scale = r.number("scale", v.scale, kPositive);
+        scene.volumes.push_back(v);
+    }
+
     const toml::table *march_t = sub_table(root, "march");
     {
         const TableReader r(march_t ? *march_t : empty_table(), "[march]", kMarchKeys);
@@ -374,7 +423,7 @@ void apply_override(toml::table &root, const std::string &text) {
     auto error = [&](const std::string &message) -> SceneError { return SceneError("option " + source, 0, 0, message); };
     const size_t eq = text.find('=');
     if (eq == std::string::npos || eq == 0)
-        throw error("expected TABLE.KEY=VALUE (or puff.N.KEY=VALUE, light.N.KEY=VALUE)");
+        throw error("expected TABLE.KEY=VALUE (or puff.N.KEY=VALUE, light.N.KEY=VALUE, volume.N.KEY=VALUE)");
     auto trim = [](std::string_view v) {
         const size_t b = v.find_first_not_of(" \t"), e = v.find_last_not_of(" \t");
         return b == std::string_view::npos ? std::string() : std::string(v.substr(b, e - b + 1));
@@ -399,7 +448,7 @@ void apply_override(toml::table &root, const std::string &text) {
         if (parts.size() != 1)
             throw error("format is a top-level key: write format=N");
         key = table;
-    } else if (table == "puff" || table == "light") {
+    } else if (table == "puff" || table == "light" || table == "volume") {
         if (parts.size() != 3)
             throw error("expected " + table + ".N.KEY=VALUE, N counting [[" + table + "]] entries from 1");
         const Names &keys = *keys_of_table(table);
@@ -442,10 +491,10 @@ void apply_override(toml::table &root, const std::string &text) {
     target->insert_or_assign(toml::key(key, toml::source_region(value->source())), std::move(*value));
 }
 
-Scene parse_table(toml::table root, const std::vector<std::string> &overrides) {
+Scene parse_table(toml::table root, const std::vector<std::string> &overrides, const std::filesystem::path &base_dir) {
     for (const std::string &o : overrides)
         apply_override(root, o);
-    return read_scene(root);
+    return read_scene(root, base_dir);
 }
 
 toml::array to_array(const V3d &v) { return toml::array{v.x, v.y, v.z}; }
@@ -488,12 +537,27 @@ toml::table to_table(const Scene &s) {
         root.insert("light", std::move(lights));
     if (!puffs.empty())
         root.insert("puff", std::move(puffs));
+    toml::array volumes;
+    for (const Volume &v : s.volumes) {
+        toml::table t{{"file", v.file}, {"grid", v.grid}};
+        if (v.color_grid.empty())
+            t.insert("color", to_array(v.color));
+        else
+            t.insert("color", v.color_grid);
+        t.insert("density", v.density);
+        t.insert("translate", to_array(v.translate));
+        t.insert("scale", v.scale);
+        volumes.push_back(std::move(t));
+    }
+    if (!volumes.empty())
+        root.insert("volume", std::move(volumes));
     return root;
 }
 
 } // namespace
 
-Scene parse_scene(std::string_view text, std::string_view source_name, const std::vector<std::string> &overrides) {
+Scene parse_scene(std::string_view text, std::string_view source_name, const std::vector<std::string> &overrides,
+                  const std::filesystem::path &base_dir) {
     toml::table root;
     try {
         root = toml::parse(text, source_name);
@@ -501,7 +565,7 @@ Scene parse_scene(std::string_view text, std::string_view source_name, const std
         throw SceneError(std::string(source_name), e.source().begin.line, e.source().begin.column,
                          "malformed TOML: " + std::string(e.description()));
     }
-    return parse_table(std::move(root), overrides);
+    return parse_table(std::move(root), overrides, base_dir);
 }
 
 Scene load_scene(const std::filesystem::path &path, const std::vector<std::string> &overrides) {
@@ -514,7 +578,7 @@ Scene load_scene(const std::filesystem::path &path, const std::vector<std::strin
     std::ostringstream text;
     if (!in || !(text << in.rdbuf()))
         throw SceneError(path.string(), 0, 0, "cannot read scene file: permission denied or unreadable");
-    return parse_scene(text.str(), path.string(), overrides);
+    return parse_scene(text.str(), path.string(), overrides, path.parent_path());
 }
 
 std::string to_toml(const Scene &scene) {

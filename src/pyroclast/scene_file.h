@@ -1,4 +1,4 @@
-// Scene files (TOML, scene format 1): reading with full validation, overrides, and writing the
+// Scene files (TOML, scene formats 1 and 2): reading with full validation, overrides, and writing the
 // resolved scene back.
 #pragma once
 
@@ -18,9 +18,10 @@ namespace pyroclast {
 /// Throws SceneError naming the file, line and column (or the override) and what was expected.
 Scene load_scene(const std::filesystem::path &path, const std::vector<std::string> &overrides = {});
 
-/// As load_scene, from TOML text; `source_name` names it in errors.
+/// As load_scene, from TOML text; `source_name` names it in errors, and [[volume]] files with
+/// relative paths are found from `base_dir` (empty: the current folder).
 Scene parse_scene(std::string_view toml_text, std::string_view source_name,
-                  const std::vector<std::string> &overrides = {});
+                  const std::vector<std::string> &overrides = {}, const std::filesystem::path &base_dir = {});
 
 /// The scene as a complete TOML document, every key written out (what `pyroclast check`
 /// prints and what images carry as metadata). Reading it back gives the same scene.
