@@ -115,6 +115,54 @@ expect 2 "check of an invalid scene" -- "$bin" check "$dir/bad.toml"
 expect 0 "preview" -- "$bin" preview "$dir/scene.toml" -o "$dir/layout.png"
 [ -s "$dir/layout.png" ] || fail "no layout.png"
 
+# bake: an OpenVDB file with density and color grids where the puff is, and errors.
+expect 0 "bake" -- "$bin" bake "$dir/scene.toml" -o "$dir/puff.vdb" --voxel-size 0.05
+[ -s "$dir/puff.vdb" ] || fail "no puff.vdb"
+err_has "active"
+expect 2 "bake to a non-vdb extension" -- "$bin" bake "$dir/scene.toml" -o "$dir/puff.exr"
+err_has "expected the extension .vdb"
+no_file "$dir/puff.exr"
+expect 2 "bake with a bad voxel size" -- "$bin" bake "$dir/scene.toml" -o "$dir/bad.vdb" --voxel-size -1
+no_file "$dir/bad.vdb"
+if command -v vdb_print >/dev/null; then
+  vdb_print -l "$dir/puff.vdb" >"$dir/out" 2>&1 || fail "vdb_print cannot read the bake"
+  out_has "density"
+  out_has "color"
+  out_has "fog volume"
+fi
+
+# [[volume]]: renders the bake; a missing file, grid or format are scene errors at the key.
+cat >"$dir/volume.toml" <<TOML
+format = 2
+[image]
+width = 48
+height = 32
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+[march]
+step = 0.05
+[[light]]
+position = [3, 4, 3]
+[[volume]]
+file = "puff.vdb"
+color = "color"
+TOML
+expect 0 "render a volume" -- "$bin" render "$dir/volume.toml" -o "$dir/volume.png" -q
+[ -s "$dir/volume.png" ] || fail "no volume.png"
+expect 0 "check a volume" -- "$bin" check "$dir/volume.toml"
+out_has "active voxels"
+sed 's/puff.vdb/nope.vdb/' "$dir/volume.toml" >"$dir/nope.toml"
+expect 2 "missing VDB" -- "$bin" render "$dir/nope.toml" -o "$dir/v.png"
+err_has "nope.toml:13:8: cannot open VDB file"
+no_file "$dir/v.png"
+expect 2 "missing VDB from --set" -- "$bin" render "$dir/volume.toml" -o "$dir/v.png" --set volume.1.file=nope.vdb
+err_has "option --set volume.1.file=nope.vdb: cannot open VDB file"
+expect 2 "missing grid" -- "$bin" render "$dir/volume.toml" -o "$dir/v.png" --set volume.1.grid=smoke
+err_has "has no grid 'smoke'"
+expect 2 "volume in format 1" -- "$bin" render "$dir/volume.toml" -o "$dir/v.png" --set format=1
+err_has "needs scene format 2"
+
 # Ctrl-C: exit 130 and no file, not even a temporary one.
 "$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q --set image.width=4000 --set image.height=4000 \
   --set march.step=0.005 2>"$dir/err" &

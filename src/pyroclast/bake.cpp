@@ -227,6 +227,8 @@ DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *
         grid.nx = all.hi.x() - all.lo.x() + 1;
         grid.ny = all.hi.y() - all.lo.y() + 1;
         grid.nz = all.hi.z() - all.lo.z() + 1;
+        for (int a = 0; a < 3; ++a)
+            grid.index[a] = all.lo[a];
         grid.ws_origin = V3d(all.lo.x(), all.lo.y(), all.lo.z()) * h;
     }
     const size_t nx = size_t(grid.nx), ny = size_t(grid.ny), nz = size_t(grid.nz);
@@ -236,9 +238,7 @@ DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *
     // One row of x per item.
     const bool complete = parallel_items(ny * nz, nx, options, [&](size_t row) {
         const size_t j = row % ny, k = row / ny;
-        const int32_t y = int32_t(std::lround(grid.ws_origin.y / h)) + int32_t(j);
-        const int32_t z = int32_t(std::lround(grid.ws_origin.z / h)) + int32_t(k);
-        const int32_t x0 = int32_t(std::lround(grid.ws_origin.x / h));
+        const int32_t x0 = grid.index[0], y = grid.index[1] + int32_t(j), z = grid.index[2] + int32_t(k);
         V3d ws_p[PuffDensity::kMaxBatch];
         MediumSample m[PuffDensity::kMaxBatch];
         for (size_t i0 = 0; i0 < nx; i0 += PuffDensity::kMaxBatch) {

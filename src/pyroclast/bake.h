@@ -34,13 +34,14 @@ struct BakeStats {
     bool cancelled = false;
 };
 
-/// The medium on a dense grid of voxel centres ws_origin + (i, j, k)·voxel_size over every
+/// The medium on a dense grid of voxel centres (index + (i, j, k))·voxel_size over every
 /// puff's bounding sphere and every volume's box, x fastest: density[(k·ny + j)·nx + i] and
 /// color[3·that + channel] (the density-weighted colour, 0 where ρ = 0). For numpy that is an
 /// array of shape (nz, ny, nx).
 struct DenseGrid {
     int nx = 0, ny = 0, nz = 0;
-    V3d ws_origin{0, 0, 0}; ///< centre of voxel (0, 0, 0), world space
+    int index[3] = {0, 0, 0}; ///< the first voxel's index in the sparse grid's index space
+    V3d ws_origin{0, 0, 0};   ///< centre of voxel (0, 0, 0), world space: index·voxel_size
     double voxel_size = 0;  ///< world units
     std::vector<float> density;
     std::vector<float> color;

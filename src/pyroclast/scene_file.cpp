@@ -376,6 +376,10 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         v.source = where.path ? *where.path : std::string();
         v.line = int(where.begin.line);
         v.column = int(where.begin.column);
+        if (v.source.starts_with(kOverridePrefix)) {
+            v.source = "option " + v.source;
+            v.line = v.column = 0;
+        }
         v.grid = r.string("grid").value_or(v.grid);
         if (const toml::node *c = r.find("color"); c && c->is_string())
             v.color_grid = *r.string("color");
