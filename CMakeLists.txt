@@ -14,12 +14,16 @@ add_compile_options(-Wall -Wextra -ffp-contract=off)
 
 option(PYROCLAST_TESTS "Build the GoogleTest suite" ON)
 option(PYROCLAST_BENCH "Build the Google Benchmark kernels" ON)
+option(PYROCLAST_CLI "Build the pyroclast program" ON)
+option(PYROCLAST_PYTHON "Build the Python module (nanobind; `pip install .` turns this on)" OFF)
 
 # oneTBB before OpenVDB: OpenVDB's FindTBB defines TBB::tbb too (see the Debian stack notes).
 find_package(TBB CONFIG REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
 find_package(tomlplusplus CONFIG REQUIRED)
-find_package(CLI11 CONFIG REQUIRED)
+if(PYROCLAST_CLI)
+  find_package(CLI11 CONFIG REQUIRED)
+endif()
 find_package(Imath CONFIG REQUIRED)
 find_package(hwy CONFIG REQUIRED)
 # Debian's OpenVDB has no CMake config: its FindOpenVDB module lives in the library folder.
@@ -56,9 +60,21 @@ target_link_libraries(pyroclast_lib PUBLIC TBB::tbb Imath::Imath tomlplusplus::t
   PRIVATE OpenImageIO::OpenImageIO OpenVDB::openvdb)
 set_target_properties(pyroclast_lib PROPERTIES OUTPUT_NAME pyroclast POSITION_INDEPENDENT_CODE ON)
 
-add_executable(pyroclast src/cmd/main.cpp src/cmd/progress.cpp)
-target_link_libraries(pyroclast PRIVATE pyroclast_lib CLI11::CLI11)
-set_target_properties(pyroclast PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+if(PYROCLAST_CLI)
+  add_executable(pyroclast src/cmd/main.cpp src/cmd/progress.cpp)
+  target_link_libraries(pyroclast PRIVATE pyroclast_lib CLI11::CLI11)
+  set_target_properties(pyroclast PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+endif()
+
+if(PYROCLAST_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+    OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+  find_package(nanobind CONFIG REQUIRED)
+  nanobind_add_module(_pyroclast NB_STATIC python/src/module.cpp)
+  target_link_libraries(_pyroclast PRIVATE pyroclast_lib)
+  install(TARGETS _pyroclast LIBRARY DESTINATION pyroclast)
+endif()
 
 if(PYROCLAST_TESTS)
   enable_testing()

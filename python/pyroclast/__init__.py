@@ -1,0 +1,46 @@
+"""Pyroclast: a volume renderer for procedural pyroclastic puffs.
+
+    import pyroclast
+    scene = pyroclast.Scene.load("scenes/demo.toml")
+    scene.puffs[0].radius = 1.2          # entries indexed from 0 (the command line's --set from 1)
+    rgba = scene.render(threads=0)       # float32 (height, width, 4), premultiplied linear RGBA
+    pyroclast.write_image("demo.exr", rgba)
+"""
+
+from ._pyroclast import (
+    SCENE_FORMAT,
+    CameraSettings,
+    ImageError,
+    ImageSettings,
+    Light,
+    LightList,
+    MarchSettings,
+    Puff,
+    PuffList,
+    Scene,
+    SceneError,
+    Volume,
+    VolumeList,
+    __version__,
+    simd_target,
+    write_image,
+)
+
+__all__ = [
+    "SCENE_FORMAT",
+    "CameraSettings",
+    "ImageError",
+    "ImageSettings",
+    "Light",
+    "LightList",
+    "MarchSettings",
+    "Puff",
+    "PuffList",
+    "Scene",
+    "SceneError",
+    "Volume",
+    "VolumeList",
+    "__version__",
+    "simd_target",
+    "write_image",
+]

@@ -1,0 +1,421 @@
+// The pyroclast Python module (nanobind): the scene, its keys as attributes, rendering to numpy,
+// image writing and baking, mirroring the C++ library one to one in snake_case.
+#include "pyroclast/bake.h"
+#include "pyroclast/image_io.h"
+#include "pyroclast/noise.h"
+#include "pyroclast/render.h"
+#include "pyroclast/scene_file.h"
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/bind_vector.h>
+#include <nanobind/stl/filesystem.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace pyroclast;
+
+// A point, direction or colour: any sequence of 3 numbers in, a tuple of 3 floats out.
+namespace nanobind::detail {
+template <> struct type_caster<Imath::V3d> {
+    NB_TYPE_CASTER(Imath::V3d, const_name("tuple[float, float, float]"))
+
+    bool from_python(handle src, uint8_t, cleanup_list *) noexcept {
+        if (PyUnicode_Check(src.ptr()) || PyBytes_Check(src.ptr()))
+            return false;
+        PyObject *seq = PySequence_Fast(src.ptr(), "");
+        if (!seq) {
+            PyErr_Clear();
+            return false;
+        }
+        bool ok = PySequence_Fast_GET_SIZE(seq) == 3;
+        for (Py_ssize_t i = 0; ok && i < 3; ++i) {
+            const double v = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
+            if (v == -1.0 && PyErr_Occurred()) {
+                PyErr_Clear();
+                ok = false;
+            }
+            value[int(i)] = v;
+        }
+        Py_DECREF(seq);
+        return ok;
+    }
+
+    static handle from_cpp(const Imath::V3d &v, rv_policy, cleanup_list *) noexcept {
+        return Py_BuildValue("(ddd)", v.x, v.y, v.z);
+    }
+};
+} // namespace nanobind::detail
+
+NB_MAKE_OPAQUE(std::vector<Light>)
+NB_MAKE_OPAQUE(std::vector<Puff>)
+NB_MAKE_OPAQUE(std::vector<Volume>)
+
+namespace {
+
+using RgbaArray = nb::ndarray<nb::numpy, float, nb::ndim<3>>;
+
+PyObject *g_scene_error = nullptr;
+
+// An edited scene, checked as a file would be: the same ranges, types and rules. The lines of
+// the generated TOML mean nothing to the user, so errors name the entry and key alone.
+Scene validated(const Scene &scene) {
+    Scene out;
+    try {
+        out = parse_scene(to_toml(scene), "scene");
+    } catch (const SceneError &e) {
+        throw SceneError("scene", 0, 0, e.message() + " (entries counted from 1 here: puffs[0] is [[puff]] 1)");
+    }
+    for (size_t i = 0; i < out.volumes.size(); ++i)
+        out.volumes[i].path = scene.volumes[i].path;
+    return out;
+}
+
+std::string choice_error(const char *key, const std::string &got, const char *allowed) {
+    return std::string(key) + ": expected one of " + allowed + ", got '" + got + "'";
+}
+
+BackgroundBlend blend_of(const std::string &s) {
+    if (s == "over")
+        return BackgroundBlend::Over;
+    if (s == "add")
+        return BackgroundBlend::Add;
+    throw nb::value_error(choice_error("background_blend", s, "'over', 'add'").c_str());
+}
+
+// Runs `work` on its own thread with the GIL released, while this (the Python) thread polls for
+// Ctrl-C and reports progress: signals reach Python's main thread only, and progress
+// callbacks then run where Python code expects them. Returns false when interrupted.
+template <class Work>
+void run_interruptible(Work work, std::atomic<bool> &cancel, const std::function<void()> &poll) {
+    std::exception_ptr error;
+    std::optional<nb::python_error> python_error;
+    std::mutex m;
+    std::condition_variable cv;
+    bool finished = false;
+    {
+        nb::gil_scoped_release release;
+        std::thread worker([&] {
+            try {
+                work();
+            } catch (...) {
+                error = std::current_exception();
+            }
+            std::lock_guard lock(m);
+            finished = true;
+            cv.notify_one();
+        });
+        std::unique_lock lock(m);
+        while (!finished) {
+            cv.wait_for(lock, std::chrono::milliseconds(50));
+            if (finished || python_error)
+                continue;
+            lock.unlock();
+            {
+                nb::gil_scoped_acquire acquire;
+                try {
+                    if (PyErr_CheckSignals() != 0)
+                        throw nb::python_error();
+                    poll();
+                } catch (nb::python_error &e) {
+                    python_error.emplace(std::move(e));
+                    cancel = true;
+                }
+            }
+            lock.lock();
+        }
+        lock.unlock();
+        worker.join();
+    }
+    if (python_error)
+        throw std::move(*python_error);
+    if (error)
+        std::rethrow_exception(error);
+}
+
+RgbaArray render_scene(const Scene &scene, int threads, nb::object progress) {
+    if (threads < 0)
+        throw nb::value_error("threads: must be >= 0 (0 = all cores)");
+    const Scene checked = validated(scene);
+    std::atomic<bool> cancel{false};
+    std::atomic<uint64_t> done{0}, total{0};
+    RenderOptions options;
+    options.threads = threads;
+    options.cancel = &cancel;
+    options.progress = [&](const RenderProgress &p) {
+        done = p.pixels_done;
+        total = p.pixels_total;
+    };
+    auto image = std::make_unique<Image>();
+    RenderStats stats;
+    uint64_t reported = ~uint64_t(0);
+    run_interruptible([&] { *image = render(checked, options, &stats); }, cancel, [&] {
+        if (!progress.is_none() && total > 0 && done != reported) {
+            reported = done;
+            progress(double(reported) / double(total));
+        }
+    });
+    if (!progress.is_none() && reported != total)
+        progress(1.0);
+    const size_t h = size_t(image->height()), w = size_t(image->width());
+    auto *pixels = new std::vector<float>(std::move(image->data()));
+    nb::capsule owner(pixels, [](void *p) noexcept { delete static_cast<std::vector<float> *>(p); });
+    return RgbaArray(pixels->data(), {h, w, 4}, owner);
+}
+
+void write_rgba(const std::filesystem::path &path,
+                nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
+                const Imath::V3d &background, const std::string &blend, const Scene *scene) {
+    if (!image_format_for(path))
+        throw nb::value_error((path.string() + ": unknown image extension '" + path.extension().string() +
+                               "' (expected " + image_extensions() + ")")
+                                  .c_str());
+    Image image(int(rgba.shape(1)), int(rgba.shape(0)));
+    std::copy(rgba.data(), rgba.data() + rgba.size(), image.data().begin());
+    ImageWriteOptions o;
+    o.background = to_color(background);
+    o.background_blend = blend_of(blend);
+    o.metadata = {{"Software", std::string("Pyroclast ") + PYROCLAST_VERSION}, {"pyroclast:version", PYROCLAST_VERSION}};
+    if (scene)
+        o.metadata.emplace_back("pyroclast:scene", to_toml(*scene));
+    nb::gil_scoped_release release;
+    write_image(path, image, o);
+}
+
+nb::dict bake_scene(const Scene &scene, std::optional<std::filesystem::path> path, double voxel_size, int threads) {
+    if (voxel_size < 0)
+        throw nb::value_error("voxel_size: must be > 0 (or 0 for the scene's march.step)");
+    if (threads < 0)
+        throw nb::value_error("threads: must be >= 0 (0 = all cores)");
+    const Scene checked = validated(scene);
+    std::atomic<bool> cancel{false};
+    BakeOptions options;
+    options.voxel_size = voxel_size;
+    options.threads = threads;
+    options.cancel = &cancel;
+    BakeStats stats;
+    auto dense = std::make_unique<DenseGrid>();
+    if (path) {
+        if (path->extension() != ".vdb")
+            throw nb::value_error((path->string() + ": expected the extension .vdb").c_str());
+        run_interruptible([&] { stats = bake_vdb(checked, to_toml(checked), *path, options); }, cancel, [] {});
+    } else {
+        run_interruptible([&] { *dense = bake_dense(checked, options, &stats); }, cancel, [] {});
+    }
+    nb::dict out;
+    out["voxel_size"] = stats.voxel_size;
+    out["voxels_sampled"] = stats.voxels_sampled;
+    out["active_voxels"] = stats.active_voxels;
+    out["bytes"] = stats.bytes;
+    out["seconds"] = stats.seconds;
+    if (path) {
+        out["path"] = *path;
+        out["leaves"] = stats.leaves;
+        out["bounds"] = nb::make_tuple(stats.ws_min, stats.ws_max);
+        return out;
+    }
+    const size_t nx = size_t(dense->nx), ny = size_t(dense->ny), nz = size_t(dense->nz);
+    auto *grid = dense.release();
+    nb::capsule owner(grid, [](void *p) noexcept { delete static_cast<DenseGrid *>(p); });
+    out["density"] = nb::ndarray<nb::numpy, float, nb::ndim<3>>(grid->density.data(), {nz, ny, nx}, owner);
+    out["color"] = nb::ndarray<nb::numpy, float, nb::ndim<4>>(grid->color.data(), {nz, ny, nx, 3}, owner);
+    out["origin"] = grid->ws_origin;
+    out["index"] = nb::make_tuple(grid->index[0], grid->index[1], grid->index[2]);
+    return out;
+}
+
+} // namespace
+
+NB_MODULE(_pyroclast, m) {
+    m.doc() = "Pyroclast: a volume renderer for procedural pyroclastic puffs";
+    m.attr("__version__") = PYROCLAST_VERSION;
+    m.attr("SCENE_FORMAT") = kSceneFormat;
+
+    g_scene_error = PyErr_NewExceptionWithDoc(
+        "pyroclast.SceneError",
+        "A scene the user can fix: a ValueError carrying .file, .line and .column (from 1; 0 when "
+        "unknown) and .message (without the location).",
+        PyExc_ValueError, nullptr);
+    m.attr("SceneError") = nb::handle(g_scene_error);
+    nb::exception<ImageError>(m, "ImageError", PyExc_OSError);
+    nb::register_exception_translator([](const std::exception_ptr &p, void *) {
+        try {
+            std::rethrow_exception(p);
+        } catch (const SceneError &e) {
+            nb::object error = nb::handle(g_scene_error)(e.what());
+            error.attr("file") = e.source();
+            error.attr("line") = e.line();
+            error.attr("column") = e.column();
+            error.attr("message") = e.message();
+            PyErr_SetObject(g_scene_error, error.ptr());
+        }
+    });
+
+    nb::class_<ImageSettings>(m, "ImageSettings", "The [image] table")
+        .def_rw("width", &ImageSettings::width, "pixels")
+        .def_rw("height", &ImageSettings::height, "pixels")
+        .def_rw("background", &ImageSettings::background, "linear RGB behind the volume")
+        .def_prop_rw(
+            "background_blend", [](const ImageSettings &s) { return std::string(to_string(s.background_blend)); },
+            [](ImageSettings &s, const std::string &v) { s.background_blend = blend_of(v); },
+            "'over' (L + T·background) or 'add' (L + background)")
+        .def_rw("samples", &ImageSettings::samples, "camera rays per pixel, a square k²");
+
+    nb::class_<CameraSettings>(m, "CameraSettings", "The [camera] table (world space)")
+        .def_rw("position", &CameraSettings::position)
+        .def_rw("look_at", &CameraSettings::look_at)
+        .def_rw("up", &CameraSettings::up)
+        .def_rw("fov", &CameraSettings::fov, "vertical field of view, degrees");
+
+    nb::class_<MarchSettings>(m, "MarchSettings", "The [march] table")
+        .def_rw("step", &MarchSettings::step, "Δs along camera rays, world units")
+        .def_rw("shadow_step", &MarchSettings::shadow_step, "Δs' along shadow rays, world units")
+        .def_rw("kappa", &MarchSettings::kappa, "κ, extinction per unit density")
+        .def_prop_rw(
+            "lighting", [](const MarchSettings &s) { return std::string(to_string(s.lighting)); },
+            [](MarchSettings &s, const std::string &v) {
+                if (v != "emissive" && v != "lit")
+                    throw nb::value_error(choice_error("lighting", v, "'emissive', 'lit'").c_str());
+                s.lighting = v == "lit" ? Lighting::Lit : Lighting::Emissive;
+            },
+            "'emissive' or 'lit'")
+        .def_prop_rw(
+            "shadows", [](const MarchSettings &s) { return std::string(to_string(s.shadows)); },
+            [](MarchSettings &s, const std::string &v) {
+                if (v != "cached" && v != "exact")
+                    throw nb::value_error(choice_error("shadows", v, "'cached', 'exact'").c_str());
+                s.shadows = v == "exact" ? Shadows::Exact : Shadows::Cached;
+            },
+            "'cached' (the light cache) or 'exact' (a shadow march per sample)")
+        .def_rw("jitter", &MarchSettings::jitter)
+        .def_rw("seed", &MarchSettings::seed, "seed of the jitter");
+
+    nb::class_<Light>(m, "Light", "A [[light]] entry: a point light")
+        .def(
+            "__init__", [](Light *l, const Imath::V3d &position, const Imath::V3d &color) { new (l) Light{position, color}; },
+            "position"_a, "color"_a = Imath::V3d(1, 1, 1))
+        .def_rw("position", &Light::position, "x_l, world space")
+        .def_rw("color", &Light::color, "F, linear RGB");
+
+    const Puff defaults;
+    nb::class_<Puff>(m, "Puff", "A [[puff]] entry: a sphere displaced by fBm")
+        .def(
+            "__init__",
+            [](Puff *p, const Imath::V3d &center, double radius, const Imath::V3d &color, double density,
+               double thickness, double amplitude, double frequency, int octaves, double softness, uint32_t seed) {
+                new (p) Puff{center, radius, color, density, thickness, amplitude, frequency, octaves, softness, seed};
+            },
+            "center"_a = Imath::V3d(0, 0, 0), "radius"_a = defaults.radius, "color"_a = defaults.color,
+            "density"_a = defaults.density, "thickness"_a = defaults.thickness, "amplitude"_a = defaults.amplitude,
+            "frequency"_a = defaults.frequency, "octaves"_a = defaults.octaves, "softness"_a = defaults.softness,
+            "seed"_a = defaults.seed)
+        .def_rw("center", &Puff::center, "x_s, world space")
+        .def_rw("radius", &Puff::radius, "r, world units")
+        .def_rw("color", &Puff::color, "c, linear RGB")
+        .def_rw("density", &Puff::density, "scale of ρ")
+        .def_rw("thickness", &Puff::thickness, "a")
+        .def_rw("amplitude", &Puff::amplitude, "A, gain between octaves")
+        .def_rw("frequency", &Puff::frequency, "f, lacunarity")
+        .def_rw("octaves", &Puff::octaves, "L")
+        .def_rw("softness", &Puff::softness, "width of the edge ramp")
+        .def_rw("seed", &Puff::seed, "noise permutation seed")
+        .def_prop_ro("bounding_radius", [](const Puff &p) { return bounding_radius(p); },
+                     "radius outside which the density is zero, world units");
+
+    nb::class_<Volume>(m, "Volume", "A [[volume]] entry: an OpenVDB density grid placed in the world")
+        .def(
+            "__init__",
+            [](Volume *v, const std::string &file, const std::string &grid, std::optional<std::string> color_grid,
+               const Imath::V3d &color, double density, const Imath::V3d &translate, double scale) {
+                new (v) Volume;
+                v->file = v->path = file;
+                v->grid = grid;
+                v->color_grid = color_grid.value_or("");
+                v->color = color;
+                v->density = density;
+                v->translate = translate;
+                v->scale = scale;
+                v->source = "scene";
+            },
+            "file"_a, "grid"_a = "density", "color_grid"_a = nb::none(), "color"_a = Imath::V3d(1, 1, 1),
+            "density"_a = 1.0, "translate"_a = Imath::V3d(0, 0, 0), "scale"_a = 1.0)
+        .def_prop_rw(
+            "file", [](const Volume &v) { return v.file; },
+            [](Volume &v, const std::string &f) { v.file = v.path = f; },
+            "the OpenVDB file; set from Python, a relative path is from the current folder")
+        .def_ro("path", &Volume::path, "the file as opened (relative paths resolved)")
+        .def_rw("grid", &Volume::grid, "name of the float density grid")
+        .def_prop_rw(
+            "color_grid", [](const Volume &v) { return v.color_grid.empty() ? std::nullopt : std::optional(v.color_grid); },
+            [](Volume &v, std::optional<std::string> g) { v.color_grid = g.value_or(""); },
+            "name of a vec3s colour grid, or None for the constant colour")
+        .def_rw("color", &Volume::color, "c where there is no colour grid")
+        .def_rw("density", &Volume::density, "scale of the grid's values")
+        .def_rw("translate", &Volume::translate, "world units")
+        .def_rw("scale", &Volume::scale, "uniform scale about the file's origin");
+
+    nb::bind_vector<std::vector<Light>, nb::rv_policy::reference_internal>(m, "LightList");
+    nb::bind_vector<std::vector<Puff>, nb::rv_policy::reference_internal>(m, "PuffList");
+    nb::bind_vector<std::vector<Volume>, nb::rv_policy::reference_internal>(m, "VolumeList");
+
+    nb::class_<Scene>(m, "Scene", "A scene: what a scene file describes, every default filled in")
+        .def(nb::init<>(), "An empty scene of format 1 with every default")
+        .def_static(
+            "load", [](const std::filesystem::path &path, const std::vector<std::string> &overrides) {
+                return load_scene(path, overrides);
+            },
+            "path"_a, "overrides"_a = std::vector<std::string>{},
+            "Reads a scene file; overrides as the command line's --set (entries counted from 1)")
+        .def_static(
+            "from_toml",
+            [](const std::string &text, const std::vector<std::string> &overrides, const std::filesystem::path &base_dir) {
+                return parse_scene(text, "scene", overrides, base_dir);
+            },
+            "text"_a, "overrides"_a = std::vector<std::string>{}, "base_dir"_a = std::filesystem::path(),
+            "Reads a scene from TOML text; [[volume]] files are found from base_dir")
+        .def("to_toml", [](const Scene &s) { return to_toml(s); }, "The scene as a complete TOML document")
+        .def("validate", [](const Scene &s) { validated(s); },
+             "Raises SceneError where the scene breaks the format's rules (as a file would)")
+        .def_rw("format", &Scene::format)
+        .def_rw("image", &Scene::image)
+        .def_rw("camera", &Scene::camera)
+        .def_rw("march", &Scene::march)
+        .def_rw("lights", &Scene::lights, "the [[light]] entries, indexed from 0")
+        .def_rw("puffs", &Scene::puffs, "the [[puff]] entries, indexed from 0")
+        .def_rw("volumes", &Scene::volumes, "the [[volume]] entries, indexed from 0")
+        .def("render", &render_scene, "threads"_a = 0, "progress"_a = nb::none(),
+             "Renders to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
+             "without the background, row 0 at the top, alpha = 1 − T. The GIL is released; "
+             "progress(fraction) is called on this thread; Ctrl-C stops the render")
+        .def("bake", &bake_scene, "path"_a = nb::none(), "voxel_size"_a = 0.0, "threads"_a = 0,
+             "Bakes the density to an OpenVDB file at path (density and color grids), or with no "
+             "path to dense arrays: a dict with density (nz, ny, nx), color (nz, ny, nx, 3), "
+             "origin (the centre of voxel [0, 0, 0], world space) and voxel_size. voxel_size 0 = "
+             "the scene's march.step")
+        .def("__repr__", [](const Scene &s) {
+            return "<pyroclast.Scene " + std::to_string(s.image.width) + "x" + std::to_string(s.image.height) + ", " +
+                   std::to_string(s.puffs.size()) + " puffs, " + std::to_string(s.lights.size()) + " lights, " +
+                   std::to_string(s.volumes.size()) + " volumes>";
+        });
+
+    m.def(
+        "write_image",
+        [](const std::filesystem::path &path, nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
+           const Imath::V3d &background, const std::string &blend, const Scene *scene) {
+            write_rgba(path, rgba, background, blend, scene);
+        },
+        "path"_a, "rgba"_a, "background"_a = Imath::V3d(0, 0, 0), "blend"_a = "over", "scene"_a = nb::none(),
+        "Writes a (height, width, 4) premultiplied linear RGBA array: .exr as float RGBA as it is, "
+        ".png and .bmp as 8-bit sRGB over background; atomically. scene: stored as metadata");
+    m.def("simd_target", &simd_target, "The SIMD unit the noise runs on here (AVX3, AVX2, SSE4…)");
+}
