@@ -22,6 +22,7 @@ from ._pyroclast import (
     Volume,
     VolumeList,
     __version__,
+    read_image,
     simd_target,
     write_image,
 )
@@ -41,6 +42,7 @@ __all__ = [
     "Volume",
     "VolumeList",
     "__version__",
+    "read_image",
     "simd_target",
     "write_image",
 ]

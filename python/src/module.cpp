@@ -417,5 +417,24 @@ NB_MODULE(_pyroclast, m) {
         "path"_a, "rgba"_a, "background"_a = Imath::V3d(0, 0, 0), "blend"_a = "over", "scene"_a = nb::none(),
         "Writes a (height, width, 4) premultiplied linear RGBA array: .exr as float RGBA as it is, "
         ".png and .bmp as 8-bit sRGB over background; atomically. scene: stored as metadata");
+    m.def(
+        "read_image",
+        [](const std::filesystem::path &path) {
+            auto file = std::make_unique<ImageFile>();
+            {
+                nb::gil_scoped_release release;
+                *file = read_image(path);
+            }
+            const size_t h = size_t(file->image.height()), w = size_t(file->image.width());
+            nb::dict metadata;
+            for (const auto &[name, value] : file->metadata)
+                metadata[name.c_str()] = value;
+            ImageFile *owned = file.release();
+            nb::capsule owner(owned, [](void *p) noexcept { delete static_cast<ImageFile *>(p); });
+            return nb::make_tuple(RgbaArray(owned->image.data().data(), {h, w, 4}, owner), metadata);
+        },
+        "path"_a,
+        "Reads an image as (rgba, metadata): float32 (height, width, 4) (8-bit files as stored / 255, "
+        "not linearised) and a dict of its string metadata");
     m.def("simd_target", &simd_target, "The SIMD unit the noise runs on here (AVX3, AVX2, SSE4…)");
 }

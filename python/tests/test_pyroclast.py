@@ -1,0 +1,191 @@
+"""The Python API: loading, attribute access, rendering, images, baking, errors."""
+
+import os
+import pathlib
+import signal
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+
+import pyroclast
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+DEMO = ROOT / "scenes" / "demo.toml"
+
+SMALL = """
+[image]
+width = 40
+height = 30
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+[march]
+step = 0.05
+[[light]]
+position = [3, 4, 3]
+[[puff]]
+center = [0, 0, 0]
+color = [1, 0.6, 0.3]
+"""
+
+
+@pytest.fixture
+def scene():
+    return pyroclast.Scene.from_toml(SMALL)
+
+
+def test_load_reads_every_key_with_defaults():
+    s = pyroclast.Scene.load(DEMO)
+    assert (s.image.width, s.image.height) == (640, 360)
+    assert len(s.puffs) == 3 and len(s.lights) == 2
+    assert s.march.lighting == "lit"
+    assert s.puffs[0].octaves == 6  # a default the file does not write
+    assert isinstance(s.camera.position, tuple) and len(s.camera.position) == 3
+
+
+def test_attribute_edits_change_the_scene_in_place(scene):
+    scene.puffs[0].radius = 1.2
+    scene.puffs[0].center = [0.5, 0, 0]
+    scene.march.step = 0.04
+    assert scene.puffs[0].radius == 1.2
+    assert scene.puffs[0].center == (0.5, 0.0, 0.0)
+    assert "radius = 1.2" in scene.to_toml()
+    scene.puffs.append(pyroclast.Puff(center=(1, 0, 0), radius=0.5))
+    assert len(scene.puffs) == 2 and scene.puffs[1].density == 8.0
+
+
+def test_overrides_count_entries_from_one_like_the_command_line():
+    s = pyroclast.Scene.from_toml(SMALL, overrides=["puff.1.radius=0.7", "image.width=20"])
+    assert s.puffs[0].radius == 0.7 and s.image.width == 20
+
+
+def test_render_gives_premultiplied_rgba_rows_from_the_top(scene):
+    rgba = scene.render(threads=1)
+    assert rgba.dtype == np.float32 and rgba.shape == (30, 40, 4)
+    assert rgba.flags["C_CONTIGUOUS"]
+    alpha = rgba[..., 3]
+    assert 0 <= alpha.min() and alpha.max() <= 1
+    assert alpha[15, 20] > 0.99, "the puff covers the centre"
+    assert alpha[0, 0] == 0, "the corner sees nothing"
+    # Moving the puff up moves it towards row 0.
+    scene.puffs[0].center = (0, 1.2, 0)
+    up = scene.render()
+    assert up[:10, :, 3].sum() > rgba[:10, :, 3].sum()
+
+
+def test_render_is_the_same_whatever_the_thread_count(scene):
+    assert np.array_equal(scene.render(threads=1), scene.render(threads=0))
+
+
+def test_render_matches_the_command_line_bit_for_bit(scene, tmp_path):
+    cli = ROOT / "build" / "pyroclast"
+    if not cli.exists():
+        pytest.skip("build/pyroclast not built")
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(SMALL)
+    subprocess.run([cli, "render", scene_file, "-o", tmp_path / "cli.exr", "-q"], check=True)
+    from_cli, metadata = pyroclast.read_image(tmp_path / "cli.exr")
+    assert np.array_equal(from_cli, scene.render())
+    assert "[[puff]]" in metadata["pyroclast:scene"]
+    pyroclast.write_image(tmp_path / "py.exr", scene.render())
+    assert np.array_equal(pyroclast.read_image(tmp_path / "py.exr")[0], from_cli)
+
+
+def test_progress_reaches_one(scene):
+    seen = []
+    scene.render(progress=seen.append)
+    assert seen and seen[-1] == 1.0
+    assert all(0 <= f <= 1 for f in seen)
+    assert seen == sorted(seen)
+
+
+def test_progress_exception_stops_the_render(scene):
+    def boom(fraction):
+        raise RuntimeError("stop here")
+
+    scene.image.width = 400
+    scene.image.height = 400
+    scene.march.step = 0.005
+    with pytest.raises(RuntimeError, match="stop here"):
+        scene.render(progress=boom)
+
+
+def test_ctrl_c_stops_a_render(scene):
+    scene.image.width = 2000
+    scene.image.height = 2000
+    scene.march.step = 0.002
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        scene.render()
+    timer.join()
+
+
+def test_scene_error_carries_file_line_column(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[image]\nwidth = 10\nhieght = 3\n")
+    with pytest.raises(pyroclast.SceneError) as info:
+        pyroclast.Scene.load(bad)
+    e = info.value
+    assert isinstance(e, ValueError)
+    assert (e.file, e.line, e.column) == (str(bad), 3, 1)
+    assert "height" in e.message, "suggests the closest key"
+
+
+def test_invalid_edits_raise_scene_error_on_render(scene):
+    scene.puffs[0].radius = -1
+    with pytest.raises(pyroclast.SceneError, match="radius: must be > 0"):
+        scene.render()
+    with pytest.raises(ValueError, match="'emissive', 'lit'"):
+        scene.march.lighting = "glowing"
+    with pytest.raises(TypeError):
+        scene.camera.position = (1, 2)
+
+
+def test_write_image_formats(scene, tmp_path):
+    rgba = scene.render()
+    for name in ("a.exr", "a.png", "a.bmp"):
+        pyroclast.write_image(tmp_path / name, rgba, background=(0.1, 0.1, 0.1), scene=scene)
+        assert (tmp_path / name).stat().st_size > 0
+    with pytest.raises(ValueError, match="unknown image extension"):
+        pyroclast.write_image(tmp_path / "a.jpg", rgba)
+    with pytest.raises(TypeError):
+        pyroclast.write_image(tmp_path / "b.exr", rgba[..., :3].copy())
+    assert not list(tmp_path.glob(".*.tmp")), "no temporary files left"
+
+
+def test_bake_dense_arrays(scene):
+    grid = scene.bake(voxel_size=0.1)
+    density, color = grid["density"], grid["color"]
+    assert density.dtype == np.float32 and density.ndim == 3
+    assert color.shape == density.shape + (3,)
+    assert density.max() == pytest.approx(8.0), "the saturated core holds `density`"
+    inside = density > 0
+    assert np.allclose(color[inside], [1, 0.6, 0.3], atol=1e-6)
+    # Voxel [k, j, i] sits at origin + (i, j, k)·voxel_size: the centre voxel is dense.
+    h = grid["voxel_size"]
+    i, j, k = (int(round(-o / h)) for o in grid["origin"])
+    assert density[k, j, i] == pytest.approx(8.0)
+
+
+def test_bake_vdb_and_render_it_back(scene, tmp_path):
+    vdb = tmp_path / "puff.vdb"
+    stats = scene.bake(vdb, voxel_size=0.04)
+    assert vdb.exists() and stats["active_voxels"] > 0
+    lo, hi = stats["bounds"]
+    r = scene.puffs[0].bounding_radius
+    assert all(-r - 0.04 <= v <= r + 0.04 for v in lo + hi)
+    volume = pyroclast.Scene.from_toml(SMALL.replace("[[puff]]\ncenter = [0, 0, 0]\ncolor = [1, 0.6, 0.3]\n", ""))
+    volume.format = 2
+    volume.volumes.append(pyroclast.Volume(str(vdb), color_grid="color"))
+    a, b = scene.render(), volume.render()
+    assert np.abs(a - b).mean() < 0.02, "the bake renders like the puff it came from"
+
+
+def test_missing_volume_file_is_a_scene_error(scene):
+    scene.format = 2
+    scene.volumes.append(pyroclast.Volume("no_such.vdb"))
+    with pytest.raises(pyroclast.SceneError, match="no such file"):
+        scene.render()
