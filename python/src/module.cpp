@@ -175,7 +175,7 @@ RgbaArray render_scene(const Scene &scene, int threads, nb::object progress) {
 
 void write_rgba(const std::filesystem::path &path,
                 nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
-                const Imath::V3d &background, const std::string &blend, const Scene *scene) {
+                const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha) {
     if (!image_format_for(path))
         throw nb::value_error((path.string() + ": unknown image extension '" + path.extension().string() +
                                "' (expected " + image_extensions() + ")")
@@ -185,6 +185,9 @@ void write_rgba(const std::filesystem::path &path,
     ImageWriteOptions o;
     o.background = to_color(background);
     o.background_blend = blend_of(blend);
+    if (alpha && image_format_for(path) != ImageFormat::Png)
+        throw nb::value_error("alpha: straight alpha is for .png files (EXR always carries premultiplied alpha)");
+    o.straight_alpha = alpha;
     o.metadata = {{"Software", std::string("Pyroclast ") + PYROCLAST_VERSION}, {"pyroclast:version", PYROCLAST_VERSION}};
     if (scene)
         o.metadata.emplace_back("pyroclast:scene", to_toml(*scene));
@@ -411,12 +414,14 @@ NB_MODULE(_pyroclast, m) {
     m.def(
         "write_image",
         [](const std::filesystem::path &path, nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
-           const Imath::V3d &background, const std::string &blend, const Scene *scene) {
-            write_rgba(path, rgba, background, blend, scene);
+           const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha) {
+            write_rgba(path, rgba, background, blend, scene, alpha);
         },
         "path"_a, "rgba"_a, "background"_a = Imath::V3d(0, 0, 0), "blend"_a = "over", "scene"_a = nb::none(),
+        "alpha"_a = false,
         "Writes a (height, width, 4) premultiplied linear RGBA array: .exr as float RGBA as it is, "
-        ".png and .bmp as 8-bit sRGB over background; atomically. scene: stored as metadata");
+        ".png and .bmp as 8-bit sRGB over background; atomically. alpha: a .png with straight alpha "
+        "and a transparent background instead. scene: stored as metadata");
     m.def(
         "read_image",
         [](const std::filesystem::path &path) {

@@ -149,6 +149,11 @@ def test_write_image_formats(scene, tmp_path):
     for name in ("a.exr", "a.png", "a.bmp"):
         pyroclast.write_image(tmp_path / name, rgba, background=(0.1, 0.1, 0.1), scene=scene)
         assert (tmp_path / name).stat().st_size > 0
+    pyroclast.write_image(tmp_path / "sprite.png", rgba, alpha=True)
+    sprite, _ = pyroclast.read_image(tmp_path / "sprite.png")
+    assert sprite[0, 0, 3] == 0 and sprite[15, 20, 3] == 1, "transparent outside, opaque core"
+    with pytest.raises(ValueError, match="straight alpha"):
+        pyroclast.write_image(tmp_path / "sprite.exr", rgba, alpha=True)
     with pytest.raises(ValueError, match="unknown image extension"):
         pyroclast.write_image(tmp_path / "a.jpg", rgba)
     with pytest.raises(TypeError):

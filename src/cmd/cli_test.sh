@@ -163,6 +163,25 @@ err_has "has no grid 'smoke'"
 expect 2 "volume in format 1" -- "$bin" render "$dir/volume.toml" -o "$dir/v.png" --set format=1
 err_has "needs scene format 2"
 
+# Compositing: straight-alpha PNG, EXR layers, and their misuse.
+expect 0 "--alpha" -- "$bin" render "$dir/scene.toml" -o "$dir/sprite.png" -q --alpha
+[ -s "$dir/sprite.png" ] || fail "no sprite.png"
+expect 0 "--aov" -- "$bin" render "$dir/scene.toml" -o "$dir/layers.exr" -q --aov depth,transmittance
+if command -v oiiotool >/dev/null; then
+  oiiotool --info -v "$dir/sprite.png" >"$dir/out" 2>&1
+  out_has "4 channel"
+  oiiotool --info -v "$dir/layers.exr" >"$dir/out" 2>&1
+  out_has "depth.Z"
+  out_has "transmittance.Y"
+fi
+expect 2 "--aov with a png" -- "$bin" render "$dir/scene.toml" -o "$dir/l.png" --aov depth
+err_has "need an .exr output"
+expect 2 "unknown --aov" -- "$bin" render "$dir/scene.toml" -o "$dir/l.exr" --aov normals
+err_has "expected depth, transmittance"
+expect 2 "--alpha with exr" -- "$bin" render "$dir/scene.toml" -o "$dir/l.exr" --alpha
+no_file "$dir/l.exr"
+no_file "$dir/l.png"
+
 # Ctrl-C: exit 130 and no file, not even a temporary one.
 "$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q --set image.width=4000 --set image.height=4000 \
   --set march.step=0.005 2>"$dir/err" &

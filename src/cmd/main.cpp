@@ -92,8 +92,33 @@ void add_common(CLI::App &cmd, CommonOptions &o) {
     cmd.add_flag("-q,--quiet", o.quiet, "No progress and no summary");
 }
 
-int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path) {
+struct RenderFlags {
+    bool alpha = false;
+    std::vector<std::string> aovs;
+};
+
+ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &output) {
+    ImageAovs aovs;
+    for (const std::string &name : names) {
+        if (name == "depth")
+            aovs.depth = true;
+        else if (name == "transmittance")
+            aovs.transmittance = true;
+        else
+            throw UsageError("--aov: unknown layer '" + name + "' (expected depth, transmittance)");
+    }
+    if (!names.empty() && image_format_for(output) != ImageFormat::Exr)
+        throw UsageError("--aov: extra layers need an .exr output, got '" + output.string() + "'");
+    return aovs;
+}
+
+int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path,
+               const RenderFlags &flags) {
     check_output(output, true);
+    const ImageAovs aovs = parse_aovs(flags.aovs, output);
+    if (flags.alpha && image_format_for(output) != ImageFormat::Png)
+        throw UsageError("--alpha: straight alpha is for .png outputs (EXR always carries premultiplied alpha), got '" +
+                         output + "'");
     if (!stats_path.empty())
         check_output(stats_path, false);
     const Scene scene = load_scene(common.scene, common.overrides);
@@ -110,7 +135,10 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
         return kExitInterrupted;
     }
-    write_image(output, image, write_options(scene));
+    ImageWriteOptions write = write_options(scene);
+    write.straight_alpha = flags.alpha;
+    write.aovs = aovs;
+    write_image(output, image, write);
 
     const double samples =
         double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
@@ -243,6 +271,12 @@ int main(int argc, char **argv) {
         ->check(CLI::NonNegativeNumber)
         ->default_val(0);
     render_cmd->add_option("--stats", stats_path, "Write the end-of-render summary as JSON to this file");
+    RenderFlags render_flags;
+    render_cmd->add_flag("--alpha", render_flags.alpha,
+                         "PNG with straight alpha and a transparent background (sprites, compositing)");
+    render_cmd->add_option("--aov", render_flags.aovs,
+                           "Extra EXR layers, comma-separated: depth (depth.Z), transmittance (transmittance.Y)")
+        ->delimiter(',');
 
     CommonOptions bake_common;
     std::string bake_output;
@@ -276,7 +310,7 @@ int main(int argc, char **argv) {
     std::signal(SIGTERM, on_interrupt);
     try {
         if (*render_cmd)
-            return run_render(render_common, render_output, threads, stats_path);
+            return run_render(render_common, render_output, threads, stats_path, render_flags);
         if (*bake_cmd)
             return run_bake(bake_common, bake_output, voxel_size, bake_threads);
         if (*check_cmd)

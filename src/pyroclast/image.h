@@ -25,9 +25,16 @@ class Image {
     const std::vector<float> &data() const { return rgba_; }
     std::vector<float> &data() { return rgba_; }
 
+    /// Per pixel, row-major: the camera-space depth (distance along the camera's forward axis,
+    /// world units) of the volume, weighted by the opacity each sample adds; 0 where A = 0.
+    /// Empty unless the renderer filled it.
+    const std::vector<float> &depth() const { return depth_; }
+    std::vector<float> &depth() { return depth_; }
+
   private:
     int width_ = 0, height_ = 0;
     std::vector<float> rgba_;
+    std::vector<float> depth_;
 };
 
 /// The displayed pixel of an RGBA sample: L + (1 − A)·bg ("over") or L + bg ("add").

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <system_error>
 #include <unistd.h>
 
@@ -50,10 +51,25 @@ void write_file(const fs::path &file, ImageFormat format, const Image &image, co
     if (!out)
         throw ImageError("no OpenImageIO writer for " + std::string(oiio_format_name(format)) + ": " + OIIO::geterror());
     const int w = image.width(), h = image.height();
+    const size_t n = size_t(w) * size_t(h);
     const bool exr = format == ImageFormat::Exr;
-    OIIO::ImageSpec spec(w, h, exr ? 4 : 3, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
+    const bool straight = options.straight_alpha && format == ImageFormat::Png;
+    std::vector<std::string> channels = {"R", "G", "B"};
+    if (exr || straight)
+        channels.push_back("A");
+    if (exr && options.aovs.depth) {
+        if (image.depth().size() != n)
+            throw ImageError("the depth layer was asked for, but the image has no depth");
+        channels.push_back("depth.Z");
+    }
+    if (exr && options.aovs.transmittance)
+        channels.push_back("transmittance.Y");
+    const int nc = int(channels.size());
+    OIIO::ImageSpec spec(w, h, nc, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
+    spec.channelnames = channels;
     if (exr) {
         spec.alpha_channel = 3;
+        spec.z_channel = options.aovs.depth ? 4 : -1;
         spec.attribute("oiio:ColorSpace", "Linear");
         spec.attribute("compression", "zip");
         // OpenImageIO stamps EXR files with the time of writing unless DateTime is set; empty
@@ -62,24 +78,50 @@ void write_file(const fs::path &file, ImageFormat format, const Image &image, co
     } else {
         spec.attribute("oiio:ColorSpace", "sRGB");
     }
+    if (straight) {
+        spec.alpha_channel = 3;
+        // The values below are already straight: OpenImageIO must not un-premultiply them.
+        spec.attribute("oiio:UnassociatedAlpha", 1);
+    }
     if (format != ImageFormat::Bmp)
         for (const auto &[name, value] : options.metadata)
             spec.attribute(name, value);
 
     bool ok = out->open(file.string(), spec);
     if (ok && exr) {
-        ok = out->write_image(OIIO::TypeDesc::FLOAT, image.data().data());
+        std::vector<float> pixels(n * size_t(nc));
+        for (size_t i = 0; i < n; ++i) {
+            const float *px = &image.data()[i * 4];
+            float *o = &pixels[i * size_t(nc)];
+            std::copy(px, px + 4, o);
+            int c = 4;
+            if (options.aovs.depth)
+                o[c++] = image.depth()[i];
+            if (options.aovs.transmittance)
+                o[c++] = 1.0f - px[3];
+        }
+        ok = out->write_image(OIIO::TypeDesc::FLOAT, pixels.data());
     } else if (ok) {
-        std::vector<unsigned char> rgb(size_t(w) * size_t(h) * 3);
+        std::vector<unsigned char> bytes(n * size_t(nc));
         for (int y = 0; y < h; ++y)
             for (int x = 0; x < w; ++x) {
-                const Color c = composite(image.pixel(x, y), options.background, options.background_blend);
-                unsigned char *px = &rgb[(size_t(y) * size_t(w) + size_t(x)) * 3];
+                const float *rgba = image.pixel(x, y);
+                unsigned char *px = &bytes[(size_t(y) * size_t(w) + size_t(x)) * size_t(nc)];
+                if (straight) {
+                    // Straight colour L/A; where A = 0 there is no colour to keep.
+                    const float A = std::clamp(rgba[3], 0.0f, 1.0f);
+                    const float inv = A > 0 ? 1.0f / A : 0.0f;
+                    for (int c = 0; c < 3; ++c)
+                        px[c] = srgb_quantize(rgba[c] * inv);
+                    px[3] = static_cast<unsigned char>(std::floor(255.0f * A + 0.5f));
+                    continue;
+                }
+                const Color c = composite(rgba, options.background, options.background_blend);
                 px[0] = srgb_quantize(c.x);
                 px[1] = srgb_quantize(c.y);
                 px[2] = srgb_quantize(c.z);
             }
-        ok = out->write_image(OIIO::TypeDesc::UINT8, rgb.data());
+        ok = out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
     }
     if (!ok) {
         const std::string err = out->geterror();
@@ -113,7 +155,10 @@ void write_image(const fs::path &path, const Image &image, const ImageWriteOptio
 }
 
 ImageFile read_image(const fs::path &path) {
-    auto in = OIIO::ImageInput::open(path.string());
+    // Straight-alpha 8-bit files as stored, not premultiplied on the way in.
+    OIIO::ImageSpec config;
+    config.attribute("oiio:UnassociatedAlpha", 1);
+    auto in = OIIO::ImageInput::open(path.string(), &config);
     if (!in)
         throw ImageError(path.string() + ": " + OIIO::geterror());
     const OIIO::ImageSpec &spec = in->spec();

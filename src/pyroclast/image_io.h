@@ -23,10 +23,20 @@ const char *image_extensions();
 /// Metadata written into an image: (name, value) string attributes.
 using ImageMetadata = std::vector<std::pair<std::string, std::string>>;
 
+/// Extra EXR layers beside RGBA, named as Nuke reads them.
+struct ImageAovs {
+    bool depth = false;         ///< "depth.Z": Image::depth(), camera-space, world units; 0 where A = 0
+    bool transmittance = false; ///< "transmittance.Y": T_total = 1 − A
+};
+
 struct ImageWriteOptions {
     Color background{0, 0, 0};                                ///< for PNG and BMP only
     BackgroundBlend background_blend = BackgroundBlend::Over; ///< for PNG and BMP only
     ImageMetadata metadata;                                   ///< ignored by BMP, which has no place for it
+    /// PNG only: RGBA with straight (unassociated) alpha and no background, RGB = L/A encoded
+    /// as sRGB, A linear; for sprites and compositing over anything.
+    bool straight_alpha = false;
+    ImageAovs aovs; ///< EXR only
 };
 
 /// Writes `image` to `path`, the format from its extension: EXR as 32-bit float RGBA, linear

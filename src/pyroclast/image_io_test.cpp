@@ -1,5 +1,6 @@
 #include "pyroclast/image_io.h"
 
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -80,6 +81,55 @@ void expect_8bit_roundtrip(const std::string &name, bool has_metadata) {
 TEST(ImageIO, PngRoundTripsTheQuantisedPixel) { expect_8bit_roundtrip("roundtrip.png", true); }
 
 TEST(ImageIO, BmpRoundTripsTheQuantisedPixel) { expect_8bit_roundtrip("roundtrip.bmp", false); }
+
+TEST(ImageIO, StraightAlphaPngStoresColourOverAlpha) {
+    const Image im = gradient(29, 17);
+    const fs::path path = temp("straight.png");
+    ImageWriteOptions o;
+    o.background = Color(0.9f, 0.1f, 0.1f); // ignored: the background is transparent
+    o.straight_alpha = true;
+    write_image(path, im, o);
+    const ImageFile f = read_image(path);
+    for (int y = 0; y < 17; ++y)
+        for (int x = 0; x < 29; ++x) {
+            const float *in = im.pixel(x, y), *p = f.image.pixel(x, y);
+            const float A = in[3];
+            EXPECT_EQ(std::lround(p[3] * 255), std::lround(std::floor(255 * A + 0.5f))) << "alpha, linear";
+            for (int c = 0; c < 3; ++c)
+                EXPECT_EQ(std::lround(p[c] * 255), srgb_quantize(A > 0 ? in[c] / A : 0.0f)) << "L/A, sRGB";
+        }
+}
+
+TEST(ImageIO, ExrAovLayersAreNamedAsNukeReadsThem) {
+    Image im = gradient(8, 6);
+    im.depth().assign(8 * 6, 0.0f);
+    for (size_t i = 0; i < im.depth().size(); ++i)
+        im.depth()[i] = 3.0f + float(i);
+    const fs::path path = temp("aov.exr");
+    ImageWriteOptions o;
+    o.aovs.depth = o.aovs.transmittance = true;
+    write_image(path, im, o);
+    auto in = OIIO::ImageInput::open(path.string());
+    ASSERT_TRUE(in);
+    const OIIO::ImageSpec &spec = in->spec();
+    ASSERT_EQ(spec.nchannels, 6);
+    // OpenEXR stores channels sorted by name; find each by its name.
+    std::vector<float> px(size_t(8 * 6 * 6));
+    ASSERT_TRUE(in->read_image(0, 0, 0, 6, OIIO::TypeDesc::FLOAT, px.data()));
+    auto channel = [&](const std::string &name) {
+        for (int c = 0; c < spec.nchannels; ++c)
+            if (spec.channelnames[size_t(c)] == name)
+                return c;
+        ADD_FAILURE() << "no channel " << name;
+        return 0;
+    };
+    const int z = channel("depth.Z"), t = channel("transmittance.Y"), a = channel("A");
+    for (size_t i = 0; i < 8 * 6; ++i) {
+        EXPECT_EQ(px[i * 6 + size_t(z)], im.depth()[i]);
+        EXPECT_EQ(px[i * 6 + size_t(t)], 1.0f - im.data()[i * 4 + 3]);
+        EXPECT_EQ(px[i * 6 + size_t(a)], im.data()[i * 4 + 3]);
+    }
+}
 
 TEST(ImageIO, CompositeOverAndAdd) {
     const float px[4] = {0.2f, 0.1f, 0.0f, 0.75f};

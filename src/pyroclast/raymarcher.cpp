@@ -107,6 +107,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                     c *= in_scatter;
                 }
                 out.L += float(w) * c;
+                out.s_alpha += (double(b0 + int64_t(k)) + zeta) * step_ * T * (1.0 - dT);
                 T *= dT;
                 if (T < kMinTransmittance) {
                     out.T = T;

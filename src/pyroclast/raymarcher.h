@@ -37,6 +37,9 @@ struct MarchStats {
 struct RaySample {
     Color L{0, 0, 0};
     double T = 1;
+    /// Σ s_i·T_i·(1 − ΔT_i): each sample's distance along the ray, weighted by the opacity it
+    /// adds; divided by 1 − T it is the ray's opacity-weighted mean distance.
+    double s_alpha = 0;
 };
 
 class RayMarcher {

@@ -51,6 +51,7 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
     const RayMarcher &marcher = *marcher_ptr;
     const double cache_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     Image image(width, height);
+    image.depth().assign(size_t(width) * size_t(height), 0.0f);
 
     const int tiles_x = (width + kTileSize - 1) / kTileSize, tiles_y = (height + kTileSize - 1) / kTileSize;
     std::mutex progress_mutex;
@@ -65,7 +66,7 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         for (int y = y0; y < y1; ++y) {
             for (int x = x0; x < x1; ++x) {
                 Color L(0, 0, 0);
-                double T = 0;
+                double T = 0, z_alpha = 0;
                 int ray_index = 0;
                 for (int b = 0; b < k; ++b) {
                     for (int a = 0; a < k; ++a, ++ray_index) {
@@ -76,6 +77,8 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
                         const RaySample s = marcher.march(ray, zeta, tile_stats);
                         L += s.L;
                         T += s.T;
+                        // Distance along the ray to depth along the camera's axis.
+                        z_alpha += s.s_alpha * ray.dir.dot(camera.forward());
                     }
                 }
                 const float inv = 1.0f / float(k * k);
@@ -84,6 +87,9 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
                 px[1] = L.y * inv;
                 px[2] = L.z * inv;
                 px[3] = float(1.0 - T / double(k * k));
+                const double alpha_sum = double(k * k) - T;
+                image.depth()[size_t(y) * size_t(width) + size_t(x)] =
+                    alpha_sum > 0 ? float(z_alpha / alpha_sum) : 0.0f;
             }
         }
         std::lock_guard lock(progress_mutex);

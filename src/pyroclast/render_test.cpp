@@ -1,13 +1,19 @@
 #include "pyroclast/render.h"
 
+#include "pyroclast/camera.h"
+#include "pyroclast/image_io.h"
 #include "pyroclast/scene_file.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <filesystem>
 
 namespace pyroclast {
 namespace {
+
+namespace fs = std::filesystem;
 
 // A small lit scene with two overlapping puffs of different seeds and two lights.
 Scene small_scene() {
@@ -186,6 +192,68 @@ TEST(Render, DefaultPuffWithinOnePercentAtStepOneHundredth) {
     // And the error is the step's: at Δs = 0.04 it is several times larger.
     EXPECT_GT(max_relative_error(Lighting::Emissive, 0.04), 3 * e);
     std::printf("default puff, emissive, max error / brightest at step 0.01: %.4f\n", e);
+}
+
+TEST(Render, ExrOverTheBackgroundIsTheOpaquePng) {
+    // The format: EXR is L and A = 1 − T without the background; composited "over" the
+    // background it gives the PNG's pixel, bit for bit after the same quantisation.
+    Scene s = small_scene();
+    s.image.background = Rgb(0.2, 0.3, 0.5);
+    const Image image = render(s);
+    const fs::path exr = fs::path(testing::TempDir()) / "comp.exr", png = fs::path(testing::TempDir()) / "comp.png";
+    write_image(exr, image);
+    write_image(png, image, {to_color(s.image.background), BackgroundBlend::Over, {}});
+    const ImageFile e = read_image(exr), p = read_image(png);
+    const Color bg = to_color(s.image.background);
+    for (int y = 0; y < s.image.height; ++y)
+        for (int x = 0; x < s.image.width; ++x) {
+            const float *rgba = e.image.pixel(x, y);
+            for (int c = 0; c < 3; ++c) {
+                const float over = rgba[c] + (1.0f - rgba[3]) * bg[c]; // Porter–Duff over
+                EXPECT_EQ(std::lround(p.image.pixel(x, y)[c] * 255), srgb_quantize(over)) << x << "," << y;
+            }
+        }
+}
+
+TEST(Render, DepthOfAnOpaquePuffIsItsFrontSurface) {
+    // A smooth puff so dense that all its opacity is gained within a few steps of its surface
+    // (ρ = 10⁴·(1 − d²), optical depth 1 within about 0.01 of the surface): the opacity-weighted
+    // camera-space depth is the distance to the sphere's front along the camera axis.
+    Scene s = parse_scene(R"(
+        [image]
+        width = 21
+        height = 21
+        [camera]
+        position = [0, 0, 5]
+        look_at = [0, 0, 0]
+        fov = 30
+        [march]
+        step = 0.002
+        [[puff]]
+        center = [0, 0, 0]
+        octaves = 0
+        thickness = 1
+        softness = 1
+        density = 10000
+    )",
+                          "depth.toml");
+    const Image image = render(s);
+    const Camera camera(s.camera, 21, 21);
+    // Off-centre pixels tell camera-space depth from distance along the ray: at (15, 10) and
+    // (14, 14) the two differ by 0.03 and 0.04.
+    for (const auto [x, y] : {std::pair{10, 10}, std::pair{15, 10}, std::pair{14, 14}}) {
+        const float *px = image.pixel(x, y);
+        ASSERT_GT(px[3], 0.999f);
+        // Where the ray through the pixel centre meets the unit sphere first.
+        const Ray ray = camera.ray(x + 0.5, y + 0.5);
+        const double b = ray.origin.dot(ray.dir), c = ray.origin.length2() - 1;
+        const double t = -b - std::sqrt(b * b - c);
+        const double z = t * ray.dir.dot(camera.forward());
+        // Within 0.015: the opacity is gained over the first ~0.01 world units inside
+        // (optical depth 10⁴·δ² at δ below the surface).
+        EXPECT_NEAR(image.depth()[size_t(y) * 21 + size_t(x)], z, 0.015) << x << "," << y;
+    }
+    EXPECT_EQ(image.depth()[0], 0.0f) << "0 where nothing is hit";
 }
 
 } // namespace
