@@ -32,7 +32,7 @@ echo "## 2. Exact vs cached shadows, 1280x720, step 0.01"
 render -o "$out/exact.exr" "${big[@]}" --set march.step=0.01 --set march.shadows=exact --stats "$out/e.json"
 render -o "$out/cached.exr" "${big[@]}" --set march.step=0.01 --stats "$out/c.json"
 te=$(seconds "$out/e.json"); tc=$(seconds "$out/c.json")
-maxdiff=$(oiiotool "$out/exact.exr" "$out/cached.exr" --diff 2>&1 | awk '/Max error/ {print $4}')
+maxdiff=$( (oiiotool "$out/exact.exr" "$out/cached.exr" --diff 2>&1 || true) | awk "/Max error/ {print \$4}")
 brightest=$(oiiotool --stats "$out/exact.exr" | awk '/Stats Max:/ {m=$3; for (i=4;i<=5;i++) if ($i>m) m=$i; print m}')
 printf 'exact %.1f s, cached %.2f s: %.1fx faster; largest difference %s = %.2f%% of the brightest value %s\n' \
   "$te" "$tc" "$(python3 -c "print($te/$tc)")" "$maxdiff" "$(python3 -c "print(100*$maxdiff/$brightest)")" "$brightest"

@@ -38,6 +38,10 @@ RayMarcher::RayMarcher(const Scene &scene)
         medium_.build_displacement_maps();
         cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_);
         near_march_ = kNearMarchSpacings * cache_->spacing();
+        // The cache resolves nothing finer than its spacing, so the march between lookups need
+        // not either: half a spacing, or the shadow step where that is coarser. Its cost per
+        // camera sample then stays bounded as Δs shrinks (linear time overall).
+        near_step_ = std::max(shadow_step_, 0.5 * cache_->spacing());
     }
 }
 
@@ -53,14 +57,14 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats
     // ask the cache again at its end (on the same cache rays, closer to the light); hop on
     // until the cache agrees, the light is reached or the way is opaque.
     const V3d &ws_light = lights_[light].position;
-    const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / shadow_step_)));
-    const double hop = double(steps) * shadow_step_;
+    const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
+    const double hop = double(steps) * near_step_;
     V3d ws_p = ws_x;
     double tau = 0;
     while (found == LightCache::Lookup::Disagree) {
         const V3d to_light = ws_light - ws_p;
         const double D = to_light.length();
-        tau += optical_depth(ws_p, ws_light, steps, true, stats);
+        tau += optical_depth(ws_p, ws_light, near_step_, steps, true, stats);
         if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
             return std::exp(-kappa_ * tau);
         ws_p += (hop / D) * to_light;
@@ -122,17 +126,17 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
 }
 
 double RayMarcher::light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats, bool mapped) const {
-    return std::exp(-kappa_ * optical_depth(ws_x, ws_light, std::numeric_limits<int64_t>::max(), mapped, stats));
+    return std::exp(-kappa_ *
+                    optical_depth(ws_x, ws_light, shadow_step_, std::numeric_limits<int64_t>::max(), mapped, stats));
 }
 
-double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, int64_t max_steps, bool mapped,
+double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
                                  MarchStats &stats) const {
     const V3d to_light = ws_light - ws_x;
     const double D = to_light.length();
     if (D <= 0 || max_steps <= 0)
         return 0.0;
     const Ray shadow{ws_x, to_light / D};
-    const double ds = shadow_step_;
     const int64_t k_last = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D / ds)) - 1);
     const int64_t k_end = std::min(k_last, max_steps - 1); // last step to take
     std::vector<Interval> &intervals = interval_scratch(1);

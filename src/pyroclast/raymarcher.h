@@ -68,8 +68,8 @@ class RayMarcher {
     // Q towards lights_[light] at ws_x: from the light cache where it answers, else marched.
     double light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
 
-    // ∫ρ ds' from ws_x towards ws_light over at most max_steps steps of the shadow-ray grid.
-    double optical_depth(const V3d &ws_x, const V3d &ws_light, int64_t max_steps, bool mapped,
+    // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
+    double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
 
     struct PointLight {
@@ -80,6 +80,7 @@ class RayMarcher {
     std::vector<PointLight> lights_;
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
     double near_march_ = 0;             // world units marched before a disagreeing cache lookup
+    double near_step_ = 0;              // the step of that march
     double step_, shadow_step_, kappa_;
     bool lit_;
 };
