@@ -124,6 +124,27 @@ TEST(Bake, VdbOutsideEveryPuffIsSkippedButSamplesAreTheSame) {
     EXPECT_GT(volume_stats.samples.camera_samples, 0u);
 }
 
+TEST(Bake, LitVolumeWithTheLightCacheIsWithinOnePercentOfExact) {
+    // The light cache covers volumes too (one frustum per light around each grid's box, rays a
+    // voxel apart); the format holds "cached" within 1% of the brightest "exact" value.
+    const Scene s = puff_scene();
+    const fs::path vdb = temp("lit.vdb");
+    BakeOptions o;
+    o.voxel_size = 0.02;
+    bake_vdb(s, to_toml(s), vdb, o);
+    Scene lit = volume_scene(vdb, "color = \"color\"\n[[light]]\nposition = [3, 4, 3]\n");
+    const Image cached = render(lit);
+    lit.march.shadows = Shadows::Exact;
+    const Image exact = render(lit);
+    double brightest = 0, worst = 0;
+    for (size_t i = 0; i < exact.data().size(); ++i) {
+        brightest = std::max(brightest, double(exact.data()[i]));
+        worst = std::max(worst, std::abs(double(exact.data()[i]) - double(cached.data()[i])));
+    }
+    std::printf("volume, cached vs exact: max diff %.2f%% of the brightest\n", 100 * worst / brightest);
+    EXPECT_LT(worst, 0.01 * brightest);
+}
+
 TEST(Bake, VolumePlacementTranslatesAndScales) {
     const Scene s = puff_scene();
     const fs::path vdb = temp("place.vdb");

@@ -229,16 +229,24 @@ double light_cache_spacing(const std::vector<Puff> &puffs) {
 LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                        double shadow_step, double kappa)
     : medium_(medium), h_(light_cache_spacing(puffs)) {
+    for (const PuffDensity &puff : medium.puffs())
+        occluders_.push_back({puff.center(), puff.bounding_radius(), h_});
+    // A grid has no detail finer than its voxels.
+    for (const auto &volume : medium.volumes())
+        if (volume->active_voxels() > 0) {
+            const V3d lo = volume->ws_min(), hi = volume->ws_max();
+            occluders_.push_back({0.5 * (lo + hi), 0.5 * (hi - lo).length(), volume->voxel_size()});
+            h_ = std::min(h_, volume->voxel_size());
+        }
     frustums_.resize(lights.size());
     for (size_t l = 0; l < lights.size(); ++l) {
-        for (const PuffDensity &puff : medium.puffs()) {
-            const double R = puff.bounding_radius();
-            const double dist = (puff.center() - lights[l]).length();
-            if (R <= 0 || dist < 1.25 * R) {
+        for (const Occluder &o : occluders_) {
+            const double dist = (o.center - lights[l]).length();
+            if (o.radius <= 0 || dist < 1.25 * o.radius) {
                 frustums_[l].emplace_back(std::nullopt);
                 continue;
             }
-            frustums_[l].emplace_back(std::in_place, medium, lights[l], puff.center(), R, h_, shadow_step, kappa,
+            frustums_[l].emplace_back(std::in_place, medium, lights[l], o.center, o.radius, o.h, shadow_step, kappa,
                                       kLightCacheTolerance);
             samples_ += frustums_[l].back()->samples();
         }
@@ -246,10 +254,9 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
 }
 
 LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, double &Q) const {
-    const std::vector<PuffDensity> &puffs = medium_.puffs();
-    for (size_t p = 0; p < puffs.size(); ++p) {
-        const double R = puffs[p].bounding_radius();
-        if ((ws_x - puffs[p].center()).length2() < R * R) {
+    for (size_t p = 0; p < occluders_.size(); ++p) {
+        const double R = occluders_[p].radius;
+        if ((ws_x - occluders_[p].center).length2() < R * R) {
             if (!frustums_[light][p])
                 return Lookup::Outside;
             return frustums_[light][p]->transmittance(ws_x, kLightCacheAgreement, Q) ? Lookup::Answered

@@ -62,7 +62,8 @@ class ShadowFrustum {
 class LightCache {
   public:
     /// The frustums of the lights at `lights` (world space) over `medium`'s puffs, which were
-    /// built from `puffs`, marched with `shadow_step` and extinction `kappa`.
+    /// built from `puffs`, and over its volumes (the sphere around each one's box, rays a voxel
+    /// apart), marched with `shadow_step` and extinction `kappa`.
     LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                double shadow_step, double kappa);
 
@@ -73,20 +74,27 @@ class LightCache {
         Outside,  ///< outside every bounding sphere, or the light is too close: march
     };
 
-    /// Q(ws_x, light) at a point inside some puff's bounding sphere.
+    /// Q(ws_x, light) at a point inside some puff's bounding sphere or volume's sphere.
     Lookup transmittance(size_t light, const V3d &ws_x, double &Q) const;
 
     /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;
     /// Density samples its construction took.
     uint64_t samples() const { return samples_; }
-    /// Spacing of the rays at the far side of each puff, world units.
+    /// The finest spacing of the frustums' rays at the far side of their spheres, world units.
     double spacing() const { return h_; }
 
   private:
+    // A sphere that one frustum per light covers: a puff's bounding sphere, or a volume's.
+    struct Occluder {
+        V3d center;
+        double radius;
+        double h; // ray spacing at the far side
+    };
     const Medium &medium_;
     double h_;
-    std::vector<std::vector<std::optional<ShadowFrustum>>> frustums_; // [light][puff]
+    std::vector<Occluder> occluders_;
+    std::vector<std::vector<std::optional<ShadowFrustum>>> frustums_; // [light][occluder]
     uint64_t samples_ = 0;
 };
 
