@@ -53,6 +53,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/preview.cpp
   src/pyroclast/volume_grid.cpp
   src/pyroclast/bake.cpp
+  src/pyroclast/animation.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")

@@ -1,6 +1,7 @@
-// pyroclast: the command-line program (render, bake, check, preview).
+// pyroclast: the command-line program (render, flipbook, bake, check, preview).
 #include "progress.h"
 
+#include "pyroclast/animation.h"
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/preview.h"
@@ -11,13 +12,21 @@
 #include <toml++/toml.h>
 
 #include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 #include <thread>
+#include <tuple>
+
+#include <sys/types.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using namespace pyroclast;
@@ -95,6 +104,8 @@ void add_common(CLI::App &cmd, CommonOptions &o) {
 struct RenderFlags {
     bool alpha = false;
     std::vector<std::string> aovs;
+    std::string frames; // a frame list; empty: the scene's first frame alone
+    bool skip_existing = false;
 };
 
 ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &output) {
@@ -112,38 +123,36 @@ ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &outp
     return aovs;
 }
 
-int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path,
-               const RenderFlags &flags) {
-    check_output(output, true);
-    const ImageAovs aovs = parse_aovs(flags.aovs, output);
-    if (flags.alpha && image_format_for(output) != ImageFormat::Png)
-        throw UsageError("--alpha: straight alpha is for .png outputs (EXR always carries premultiplied alpha), got '" +
-                         output + "'");
-    if (!stats_path.empty())
-        check_output(stats_path, false);
-    const Scene scene = load_scene(common.scene, common.overrides);
+// One frame's render and write; false when interrupted (nothing written).
+struct FrameResult {
+    bool written = false;
+    RenderStats stats;
+};
 
-    cmd::ProgressBar bar(!common.quiet, "render");
+FrameResult render_frame(const Scene &scene, const std::string &output, int threads, const ImageAovs &aovs,
+                         bool alpha, bool quiet, const std::string &label, int frame) {
+    cmd::ProgressBar bar(!quiet, label);
     RenderOptions options;
     options.threads = threads;
     options.cancel = &g_interrupted;
     options.progress = [&](const RenderProgress &p) { bar.update(p); };
-    RenderStats stats;
-    const Image image = render(scene, options, &stats);
+    FrameResult result;
+    const Image image = render(scene, options, &result.stats);
     bar.finish();
-    if (stats.cancelled || g_interrupted) {
-        std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
-        return kExitInterrupted;
-    }
+    if (result.stats.cancelled || g_interrupted)
+        return result;
     ImageWriteOptions write = write_options(scene);
-    write.straight_alpha = flags.alpha;
+    if (scene.format >= kAnimationFormat)
+        write.metadata.emplace_back("pyroclast:frame", std::to_string(frame));
+    write.straight_alpha = alpha;
     write.aovs = aovs;
     write_image(output, image, write);
-
+    result.written = true;
+    const RenderStats &stats = result.stats;
     const double samples =
         double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
     const double rate = stats.seconds > 0 ? samples / stats.seconds : 0;
-    if (!common.quiet) {
+    if (!quiet) {
         std::string cache;
         if (stats.light_cache_bytes > 0)
             cache = ", light cache " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
@@ -155,28 +164,256 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
                      cmd::si(double(stats.samples.shadow_samples)).c_str(), cache.c_str(), cmd::si(rate).c_str(),
                      output.c_str());
     }
+    return result;
+}
+
+toml::table stats_table(const RenderStats &stats) {
+    const double samples =
+        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
+    return toml::table{
+        {"seconds", stats.seconds},
+        {"camera_rays", int64_t(stats.camera_rays)},
+        {"camera_samples", int64_t(stats.samples.camera_samples)},
+        {"shadow_samples", int64_t(stats.samples.shadow_samples)},
+        {"light_cache_samples", int64_t(stats.light_cache_samples)},
+        {"light_cache_bytes", int64_t(stats.light_cache_bytes)},
+        {"light_cache_seconds", stats.light_cache_seconds},
+        {"samples_per_second", stats.seconds > 0 ? samples / stats.seconds : 0.0},
+    };
+}
+
+// The frames a sequence asks for that the scene has; the others are skipped with a warning
+// (farm managers sometimes pass a chunk's end past the range).
+std::vector<int> frames_in_range(const Scene &scene, const std::vector<int> &asked, bool quiet) {
+    std::vector<int> frames, outside;
+    for (int f : asked)
+        (f >= scene.animation.start && f <= scene.animation.end ? frames : outside).push_back(f);
+    if (!outside.empty() && !quiet) {
+        std::string list;
+        for (size_t i = 0; i < outside.size() && i < 10; ++i)
+            list += (i ? ", " : "") + std::to_string(outside[i]);
+        if (outside.size() > 10)
+            list += ", ...";
+        std::fprintf(stderr, "pyroclast: warning: skipping %zu frame(s) outside the scene's range %d-%d: %s\n",
+                     outside.size(), scene.animation.start, scene.animation.end, list.c_str());
+    }
+    return frames;
+}
+
+// Removes the hidden temporary files that a killed render left for `path` (any process id
+// that is no longer running here).
+void remove_stale_temporaries(const fs::path &path) {
+    const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+    const std::string prefix = "." + path.filename().string() + ".";
+    std::error_code ec;
+    for (const auto &entry : fs::directory_iterator(dir, ec)) {
+        const std::string name = entry.path().filename().string();
+        if (!name.starts_with(prefix) || !name.ends_with(".tmp"))
+            continue;
+        const std::string pid = name.substr(prefix.size(), name.size() - prefix.size() - 4);
+        char *end = nullptr;
+        const long id = std::strtol(pid.c_str(), &end, 10);
+        if (end && *end == '\0' && id > 0 && ::kill(pid_t(id), 0) != 0 && errno == ESRCH)
+            fs::remove(entry.path(), ec);
+    }
+}
+
+int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path,
+               const RenderFlags &flags) {
+    check_output(output, true);
+    const ImageAovs aovs = parse_aovs(flags.aovs, output);
+    if (flags.alpha && image_format_for(output) != ImageFormat::Png)
+        throw UsageError("--alpha: straight alpha is for .png outputs (EXR always carries premultiplied alpha), got '" +
+                         output + "'");
+    if (!stats_path.empty())
+        check_output(stats_path, false);
+    const std::vector<int> asked = flags.frames.empty() ? std::vector<int>{} : parse_frames(flags.frames);
+    if (asked.size() > 1 && !has_frame_field(output))
+        throw UsageError("--frames: " + std::to_string(asked.size()) + " frames need a # run in the output name for "
+                         "the frame number, as in out.####.exr; got '" + output + "'");
+    const Scene scene = load_scene(common.scene, common.overrides);
+    const bool sequence = !flags.frames.empty();
+    const std::vector<int> frames = sequence ? frames_in_range(scene, asked, common.quiet)
+                                             : std::vector<int>{scene.animation.start};
+
+    toml::array per_frame;
+    RenderStats total;
+    int failed = 0, skipped = 0, done = 0;
+    const auto start = std::chrono::steady_clock::now();
+    for (size_t n = 0; n < frames.size(); ++n) {
+        const int frame = frames[n];
+        const std::string path = sequence ? frame_path(output, frame) : output;
+        if (flags.skip_existing) {
+            remove_stale_temporaries(path);
+            std::error_code ec;
+            if (fs::exists(path, ec)) {
+                ++skipped;
+                if (!common.quiet)
+                    std::fprintf(stderr, "frame %d: %s exists, skipped\n", frame, path.c_str());
+                per_frame.push_back(toml::table{{"frame", frame}, {"output", path}, {"skipped", true}});
+                continue;
+            }
+        }
+        const std::string label = sequence ? "frame " + std::to_string(frame) + " (" + std::to_string(n + 1) + "/" +
+                                                 std::to_string(frames.size()) + ")"
+                                           : "render";
+        FrameResult r;
+        try {
+            r = render_frame(scene_at_frame(scene, frame), path, threads, aovs, flags.alpha, common.quiet, label, frame);
+        } catch (const SceneError &) {
+            throw; // the scene is wrong for every frame
+        } catch (const std::exception &e) {
+            if (!sequence)
+                throw;
+            ++failed;
+            std::fprintf(stderr, "pyroclast: error: frame %d: %s\n", frame, e.what());
+            continue;
+        }
+        if (!r.written) {
+            std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", path.c_str());
+            return kExitInterrupted;
+        }
+        ++done;
+        total.seconds += r.stats.seconds;
+        total.samples += r.stats.samples;
+        total.camera_rays += r.stats.camera_rays;
+        total.light_cache_samples += r.stats.light_cache_samples;
+        total.light_cache_bytes = std::max(total.light_cache_bytes, r.stats.light_cache_bytes);
+        total.light_cache_seconds += r.stats.light_cache_seconds;
+        toml::table entry = stats_table(r.stats);
+        entry.insert("frame", frame);
+        entry.insert("output", path);
+        per_frame.push_back(std::move(entry));
+        if (sequence && !common.quiet) {
+            const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            const size_t left = frames.size() - n - 1;
+            std::fprintf(stderr, "frames: %d of %zu done, %zu left, %s elapsed, about %s to go\n", done + skipped,
+                         frames.size(), left, cmd::duration(elapsed).c_str(),
+                         cmd::duration(elapsed / double(done) * double(left)).c_str());
+        }
+    }
     if (!stats_path.empty()) {
-        const toml::table summary{
-            {"version", PYROCLAST_VERSION},
-            {"scene", common.scene},
-            {"output", output},
-            {"width", scene.image.width},
-            {"height", scene.image.height},
-            {"samples_per_pixel", scene.image.samples},
-            {"threads", threads > 0 ? threads : int(std::thread::hardware_concurrency())},
-            {"seconds", stats.seconds},
-            {"camera_rays", int64_t(stats.camera_rays)},
-            {"camera_samples", int64_t(stats.samples.camera_samples)},
-            {"shadow_samples", int64_t(stats.samples.shadow_samples)},
-            {"light_cache_samples", int64_t(stats.light_cache_samples)},
-            {"light_cache_bytes", int64_t(stats.light_cache_bytes)},
-            {"light_cache_seconds", stats.light_cache_seconds},
-            {"samples_per_second", rate},
-        };
+        toml::table summary = stats_table(sequence ? total : (per_frame.empty() ? RenderStats{} : total));
+        summary.insert("version", PYROCLAST_VERSION);
+        summary.insert("scene", common.scene);
+        summary.insert("output", output);
+        summary.insert("width", scene.image.width);
+        summary.insert("height", scene.image.height);
+        summary.insert("samples_per_pixel", scene.image.samples);
+        summary.insert("threads", threads > 0 ? threads : int(std::thread::hardware_concurrency()));
+        if (sequence) {
+            summary.insert("frames_rendered", done);
+            summary.insert("frames_skipped", skipped);
+            summary.insert("frames_failed", failed);
+            summary.insert("frames", std::move(per_frame));
+        }
         std::ostringstream os;
         os << toml::json_formatter(summary) << "\n";
         write_text_atomically(stats_path, os.str());
     }
+    return failed > 0 ? kExitFailure : kExitOk;
+}
+
+struct FlipbookFlags {
+    std::string frames;
+    std::string grid; // "CxR", empty: near-square
+    std::string tile; // "N" or "WxH", empty: the scene's image size
+};
+
+// "4x4" or "256" (square) as two positive integers.
+std::pair<int, int> parse_pair(const std::string &option, const std::string &text, bool square_ok) {
+    int a = 0, b = 0;
+    char x = 0, rest = 0;
+    const int n = std::sscanf(text.c_str(), "%d%c%d%c", &a, &x, &b, &rest);
+    if (n == 1 && square_ok && a > 0)
+        return {a, a};
+    if (n == 3 && (x == 'x' || x == 'X') && a > 0 && b > 0)
+        return {a, b};
+    throw UsageError(option + ": expected " + (square_ok ? "N or WxH" : "CxR") + " with positive whole numbers, got '" +
+                     text + "'");
+}
+
+int run_flipbook(const CommonOptions &common, const std::string &output, int threads, const FlipbookFlags &flags) {
+    check_output(output, true);
+    const auto format = image_format_for(output);
+    if (format == ImageFormat::Bmp)
+        throw UsageError(output + ": a flipbook needs alpha: write .png (straight alpha) or .exr (premultiplied)");
+    Scene scene = load_scene(common.scene, common.overrides);
+    const std::vector<int> frames = frames_in_range(
+        scene, parse_frames(flags.frames.empty() ? std::to_string(scene.animation.start) + "-" +
+                                                       std::to_string(scene.animation.end)
+                                                 : flags.frames),
+        common.quiet);
+    if (frames.empty())
+        throw UsageError("--frames: no frame of '" + flags.frames + "' is in the scene's range " +
+                         std::to_string(scene.animation.start) + "-" + std::to_string(scene.animation.end));
+    const int count = int(frames.size());
+    int columns = int(std::ceil(std::sqrt(double(count)))), rows = (count + columns - 1) / columns;
+    if (!flags.grid.empty()) {
+        std::tie(columns, rows) = parse_pair("--grid", flags.grid, false);
+        if (columns * rows < count)
+            throw UsageError("--grid " + flags.grid + " has " + std::to_string(columns * rows) + " cells for " +
+                             std::to_string(count) + " frames");
+    }
+    if (!flags.tile.empty())
+        std::tie(scene.image.width, scene.image.height) = parse_pair("--tile", flags.tile, true);
+    const int tw = scene.image.width, th = scene.image.height;
+    if (double(tw) * columns * double(th) * rows > 1.1e9)
+        throw UsageError("the sheet would be " + std::to_string(tw * columns) + "x" + std::to_string(th * rows) +
+                         " pixels: choose a smaller --tile");
+
+    Image sheet(tw * columns, th * rows);
+    const auto start = std::chrono::steady_clock::now();
+    for (int n = 0; n < count; ++n) {
+        cmd::ProgressBar bar(!common.quiet, "frame " + std::to_string(frames[size_t(n)]) + " (" + std::to_string(n + 1) +
+                                                "/" + std::to_string(count) + ")");
+        RenderOptions options;
+        options.threads = threads;
+        options.cancel = &g_interrupted;
+        options.progress = [&](const RenderProgress &p) { bar.update(p); };
+        RenderStats stats;
+        const Image tile = render(scene_at_frame(scene, frames[size_t(n)]), options, &stats);
+        bar.finish();
+        if (stats.cancelled || g_interrupted) {
+            std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
+            return kExitInterrupted;
+        }
+        // Row-major from the top left.
+        const int x0 = (n % columns) * tw, y0 = (n / columns) * th;
+        for (int y = 0; y < th; ++y)
+            std::copy(tile.pixel(0, y), tile.pixel(0, y) + 4 * tw, sheet.pixel(x0, y0 + y));
+    }
+    ImageWriteOptions write = write_options(scene);
+    write.straight_alpha = format == ImageFormat::Png;
+    write_image(output, sheet, write);
+
+    // The layout, as flipbook nodes (Unity's Texture Sheet Animation, Unreal's Flipbook) take it.
+    toml::array frame_numbers;
+    for (int f : frames)
+        frame_numbers.push_back(f);
+    const toml::table layout{
+        {"image", fs::path(output).filename().string()},
+        {"frames", count},
+        {"columns", columns},
+        {"rows", rows},
+        {"tile_width", tw},
+        {"tile_height", th},
+        {"width", tw * columns},
+        {"height", th * rows},
+        {"fps", scene.animation.fps},
+        {"order", "row-major from the top left"},
+        {"alpha", format == ImageFormat::Png ? "straight" : "premultiplied"},
+        {"frame_numbers", std::move(frame_numbers)},
+    };
+    const fs::path json = fs::path(output).replace_extension(".json");
+    std::ostringstream os;
+    os << toml::json_formatter(layout) << "\n";
+    write_text_atomically(json, os.str());
+    if (!common.quiet)
+        std::fprintf(stderr, "%d frames as %dx%d tiles of %dx%d in %s -> %s, %s\n", count, columns, rows, tw, th,
+                     cmd::duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count())
+                         .c_str(),
+                     output.c_str(), json.string().c_str());
     return kExitOk;
 }
 
@@ -277,6 +514,11 @@ int main(int argc, char **argv) {
     render_cmd->add_option("--aov", render_flags.aovs,
                            "Extra EXR layers, comma-separated: depth (depth.Z), transmittance (transmittance.Y)")
         ->delimiter(',');
+    render_cmd->add_option("--frames", render_flags.frames,
+                           "Render a sequence: frames like 1-48, 1-100:4 or 1,5,10-12; the output's # run "
+                           "(out.####.exr) takes the zero-padded frame number");
+    render_cmd->add_flag("--skip-existing", render_flags.skip_existing,
+                         "Skip frames whose file exists (farm retries), removing temporaries a killed render left");
 
     CommonOptions bake_common;
     std::string bake_output;
@@ -288,6 +530,22 @@ int main(int argc, char **argv) {
     bake_cmd->add_option("--voxel-size", voxel_size, "Voxel size, world units (default: the scene's march.step)")
         ->check(CLI::PositiveNumber);
     bake_cmd->add_option("-t,--threads", bake_threads, "Worker threads, 0 = all cores")
+        ->check(CLI::NonNegativeNumber)
+        ->default_val(0);
+
+    CommonOptions flipbook_common;
+    std::string flipbook_output;
+    int flipbook_threads = 0;
+    FlipbookFlags flipbook_flags;
+    CLI::App *flipbook_cmd =
+        app.add_subcommand("flipbook", "Render frames into one sprite sheet with alpha, and its layout as JSON");
+    add_common(*flipbook_cmd, flipbook_common);
+    flipbook_cmd->add_option("-o,--output", flipbook_output, "Sprite sheet (.png straight alpha, .exr premultiplied)")
+        ->required();
+    flipbook_cmd->add_option("--frames", flipbook_flags.frames, "Frames, as for render (default: the scene's range)");
+    flipbook_cmd->add_option("--grid", flipbook_flags.grid, "Columns x rows, e.g. 4x4 (default: near-square)");
+    flipbook_cmd->add_option("--tile", flipbook_flags.tile, "Tile size in pixels, N or WxH (default: the scene's image)");
+    flipbook_cmd->add_option("-t,--threads", flipbook_threads, "Worker threads, 0 = all cores")
         ->check(CLI::NonNegativeNumber)
         ->default_val(0);
 
@@ -311,6 +569,8 @@ int main(int argc, char **argv) {
     try {
         if (*render_cmd)
             return run_render(render_common, render_output, threads, stats_path, render_flags);
+        if (*flipbook_cmd)
+            return run_flipbook(flipbook_common, flipbook_output, flipbook_threads, flipbook_flags);
         if (*bake_cmd)
             return run_bake(bake_common, bake_output, voxel_size, bake_threads);
         if (*check_cmd)

@@ -33,10 +33,15 @@ int DisplacementMap::resolution_for(const Puff &puff) {
     return std::clamp(int(std::ceil(16 * finest_noise_frequency(puff))), 16, 1024);
 }
 
-DisplacementMap::DisplacementMap(const PermutationTable &perm, const FbmParams &params, int n) : n_(n) {
+DisplacementMap::DisplacementMap(const PermutationTable &perm, const FbmParams &params, int n)
+    : DisplacementMap(
+          [tables = FbmBatchTables(perm, params)](const float *x, const float *y, const float *z, size_t count,
+                                                  float *out) { fbm_batch(tables, x, y, z, count, out); },
+          n) {}
+
+DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     const int side = n + 2;
     texels_.resize(size_t(6) * size_t(side) * size_t(side));
-    const FbmBatchTables tables(perm, params);
     tbb::parallel_for(tbb::blocked_range<int>(0, 6 * side), [&](const tbb::blocked_range<int> &rows) {
         float x[kBatch], y[kBatch], z[kBatch], out[kBatch];
         for (int row = rows.begin(); row != rows.end(); ++row) {
@@ -56,7 +61,7 @@ DisplacementMap::DisplacementMap(const PermutationTable &perm, const FbmParams &
                     y[k] = u.y;
                     z[k] = u.z;
                 }
-                fbm_batch(tables, x, y, z, size_t(count), out);
+                fbm(x, y, z, size_t(count), out);
                 for (int k = 0; k < count; ++k)
                     dst[i0 + k] = out[k];
             }

@@ -5,6 +5,7 @@
 #include "pyroclast/noise.h"
 #include "pyroclast/scene.h"
 
+#include <functional>
 #include <vector>
 
 namespace pyroclast {
@@ -17,8 +18,15 @@ class DisplacementMap {
   public:
     DisplacementMap() = default;
 
+    /// fBm of n directions (unit x, y, z): out[i].
+    using BatchFbm = std::function<void(const float *x, const float *y, const float *z, size_t n, float *out)>;
+
     /// Tabulates fbm<float> of `perm` and `params` at n×n texels per face, in parallel.
     DisplacementMap(const PermutationTable &perm, const FbmParams &params, int n);
+
+    /// Tabulates `fbm` (any function of the direction: the evolving noise at one time) at n×n
+    /// texels per face, in parallel.
+    DisplacementMap(const BatchFbm &fbm, int n);
 
     /// |fBm(u)| for a direction u (any length > 0): fBm bilinear between texel centres, then |·|.
     float lookup(const V3f &u) const;

@@ -39,13 +39,13 @@ PermutationTable make_permutation(uint32_t seed) {
     return table;
 }
 
-double fbm_bound(const FbmParams &params) {
+double fbm_bound(const FbmParams &params, double noise_bound) {
     double sum = 0, weight = 1;
     for (int l = 1; l <= params.octaves; ++l) {
         sum += weight;
         weight *= std::abs(params.amplitude);
     }
-    return kPerlinBound * sum;
+    return noise_bound * sum;
 }
 
 } // namespace pyroclast

@@ -29,7 +29,45 @@ template <typename Real> inline Real grad(int hash, Real x, Real y, Real z) {
     return ((h & 1) == 0 ? u : -u) + ((h & 2) == 0 ? v : -v);
 }
 
+// 4D gradients: the 32 edge midpoints of a tesseract, (0, ±1, ±1, ±1) and permutations.
+template <typename Real> inline Real grad4(int hash, Real x, Real y, Real z, Real w) {
+    const int h = hash & 31;
+    const Real a = h < 24 ? x : y, b = h < 16 ? y : z, c = h < 8 ? z : w;
+    return ((h & 1) == 0 ? a : -a) + ((h & 2) == 0 ? b : -b) + ((h & 4) == 0 ? c : -c);
+}
+
 } // namespace detail
+
+/// Improved noise in four dimensions, the fourth (w) time: the same fade, lattice hashing and
+/// lerps as perlin() with a fourth hash level. With w_period > 0 the lattice wraps in w every
+/// w_period cells, so the noise is periodic in w: a loop. |perlin4| < kPerlin4Bound.
+template <typename Real> Real perlin4(const PermutationTable &p, Real x, Real y, Real z, Real w, int w_period) {
+    using namespace detail;
+    const Real fx = std::floor(x), fy = std::floor(y), fz = std::floor(z), fw = std::floor(w);
+    const int X = static_cast<int>(fx) & 255, Y = static_cast<int>(fy) & 255, Z = static_cast<int>(fz) & 255;
+    int W0 = static_cast<int>(fw), W1 = W0 + 1;
+    if (w_period > 0) {
+        W0 = ((W0 % w_period) + w_period) % w_period;
+        W1 = (W0 + 1) % w_period;
+    }
+    W0 &= 255;
+    W1 &= 255;
+    x -= fx;
+    y -= fy;
+    z -= fz;
+    w -= fw;
+    const Real u = fade(x), v = fade(y), s = fade(z), t = fade(w);
+    const Real one = Real(1);
+    // Corner (i, j, k) of the cube, then its two w layers.
+    auto corner = [&](int i, int j, int k, Real cw) {
+        const int h = p[p[p[X + i] + Y + j] + Z + k];
+        const Real cx = x - Real(i), cy = y - Real(j), cz = z - Real(k);
+        return lerp(cw, grad4(p[h + W0], cx, cy, cz, w), grad4(p[h + W1], cx, cy, cz, w - one));
+    };
+    return lerp(s,
+                lerp(v, lerp(u, corner(0, 0, 0, t), corner(1, 0, 0, t)), lerp(u, corner(0, 1, 0, t), corner(1, 1, 0, t))),
+                lerp(v, lerp(u, corner(0, 0, 1, t), corner(1, 0, 1, t)), lerp(u, corner(0, 1, 1, t), corner(1, 1, 1, t))));
+}
 
 /// Improved noise at ns_p (noise space), with the corner order and lerps of the reference
 /// implementation and no rescaling: |Perlin| < 1.04.
@@ -103,7 +141,26 @@ const char *simd_target_name(int64_t target);
 /// Upper bound of |Perlin|, B in the scene format (the true maximum is about 1.036).
 inline constexpr double kPerlinBound = 1.04;
 
+/// Upper bound of |perlin4|, the evolving noise: the largest value found by hill-climbing from
+/// 3·10⁷ random points over three permutations is 1.4004; 1.5 keeps a margin. (The gradients'
+/// three unit components bound it by 3, far too loose for bounding spheres.)
+inline constexpr double kPerlin4Bound = 1.5;
+
+/// fBm of the evolving noise at (ns_p, w): Σ_ℓ A^(ℓ−1)·perlin4(u·f^ℓ, w), every octave at the
+/// same w (so a loop of w_period cells loops every octave), weights and frequencies as fbm().
+template <typename Real>
+Real fbm4(const PermutationTable &p, const FbmParams &params, Real x, Real y, Real z, Real w, int w_period) {
+    const Real A = static_cast<Real>(params.amplitude), f = static_cast<Real>(params.frequency);
+    Real sum = 0, weight = 1, freq = f;
+    for (int l = 1; l <= params.octaves; ++l) {
+        sum += weight * perlin4(p, x * freq, y * freq, z * freq, w, w_period);
+        weight *= A;
+        freq *= f;
+    }
+    return sum;
+}
+
 /// Σ_ℓ |A|^(ℓ−1) · B: an upper bound of |fBm| for any point.
-double fbm_bound(const FbmParams &params);
+double fbm_bound(const FbmParams &params, double noise_bound = kPerlinBound);
 
 } // namespace pyroclast

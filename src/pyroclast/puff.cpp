@@ -7,6 +7,7 @@ namespace pyroclast {
 
 PuffDensity::PuffDensity(const Puff &puff)
     : perm_(make_permutation(puff.seed)), fbm_{puff.amplitude, puff.frequency, puff.octaves},
+      evolving_(puff.evolve != 0), w_(static_cast<float>(puff.noise_w)), w_period_(puff.noise_period),
       batch_tables_(perm_, fbm_), map_resolution_(DisplacementMap::resolution_for(puff)),
       center_(puff.center), color_(float(puff.color.x), float(puff.color.y), float(puff.color.z)), bound_radius_(pyroclast::bounding_radius(puff)),
       bound_radius2_(static_cast<float>(bound_radius_ * bound_radius_)),
@@ -49,7 +50,7 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
     if (m == 0)
         return;
     if (fbm_.octaves > 0)
-        fbm_batch(batch_tables_, nx, ny, nz, m, noise);
+        fbm_of_directions(nx, ny, nz, m, noise);
     else
         std::fill(noise, noise + m, 0.0f);
     for (size_t k = 0; k < m; ++k) {
@@ -58,9 +59,22 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
     }
 }
 
+void PuffDensity::fbm_of_directions(const float *x, const float *y, const float *z, size_t n, float *out) const {
+    if (!evolving_) {
+        fbm_batch(batch_tables_, x, y, z, n, out);
+        return;
+    }
+    for (size_t i = 0; i < n; ++i)
+        out[i] = fbm4<float>(perm_, fbm_, x[i], y[i], z[i], w_, w_period_);
+}
+
 void PuffDensity::build_displacement_map() {
     if (fbm_.octaves > 0 && map_.resolution() == 0)
-        map_ = DisplacementMap(perm_, fbm_, map_resolution_);
+        map_ = DisplacementMap(
+            [this](const float *x, const float *y, const float *z, size_t n, float *out) {
+                fbm_of_directions(x, y, z, n, out);
+            },
+            map_resolution_);
 }
 
 void PuffDensity::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
@@ -94,7 +108,8 @@ float PuffDensity::density_local(const V3f &ls_p) const {
         const float d = std::sqrt(d2);
         // ns_p: the unit direction from the centre, so the displacement depends on it alone.
         const V3f ns_p = d > 0.0f ? ls_p / d : V3f(0, 0, 1);
-        noise = std::abs(fbm<float>(perm_, fbm_, ns_p.x, ns_p.y, ns_p.z));
+        noise = std::abs(evolving_ ? fbm4<float>(perm_, fbm_, ns_p.x, ns_p.y, ns_p.z, w_, w_period_)
+                                   : fbm<float>(perm_, fbm_, ns_p.x, ns_p.y, ns_p.z));
     }
     const float f = noise + thickness_ - q;
     return density_ * std::clamp(f * inv_softness_, 0.0f, 1.0f);

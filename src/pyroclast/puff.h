@@ -45,8 +45,15 @@ class PuffDensity {
     const Color &color() const { return color_; }
 
   private:
+    // fBm of n unit directions: the SIMD batch for still noise, fbm4 at this frame's w for
+    // evolving noise (scalar, the same bits on every machine).
+    void fbm_of_directions(const float *x, const float *y, const float *z, size_t n, float *out) const;
+
     PermutationTable perm_;
     FbmParams fbm_;
+    bool evolving_;     // evolve ≠ 0: fbm4 at (u, w_)
+    float w_;           // the evolving noise's fourth coordinate at this frame
+    int w_period_;      // its period in lattice cells, 0 for none
     FbmBatchTables batch_tables_;
     DisplacementMap map_;
     int map_resolution_;

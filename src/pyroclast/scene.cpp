@@ -9,11 +9,13 @@ namespace pyroclast {
 
 double bounding_radius(const Puff &puff) {
     const FbmParams params{puff.amplitude, puff.frequency, puff.octaves};
-    return puff.radius * std::sqrt(std::max(0.0, puff.thickness + fbm_bound(params)));
+    const double B = puff.evolve != 0 ? kPerlin4Bound : kPerlinBound;
+    return puff.radius * std::sqrt(std::max(0.0, puff.thickness + fbm_bound(params, B)));
 }
 
 const char *to_string(BackgroundBlend v) { return v == BackgroundBlend::Over ? "over" : "add"; }
 const char *to_string(Lighting v) { return v == Lighting::Emissive ? "emissive" : "lit"; }
 const char *to_string(Shadows v) { return v == Shadows::Cached ? "cached" : "exact"; }
+const char *to_string(Ease v) { return v == Ease::Linear ? "linear" : "smooth"; }
 
 } // namespace pyroclast

@@ -17,9 +17,12 @@ using Color = Imath::V3f;
 /// Linear RGB, as a scene holds it.
 using Rgb = Imath::V3d;
 
-/// The newest scene format this renderer reads. Format 2 adds [[volume]]; a format-1 file means
-/// what it always meant.
-inline constexpr int kSceneFormat = 2;
+/// The newest scene format this renderer reads. Format 2 adds [[volume]], format 3 animation
+/// ([animation], keyframes, evolving noise); an older file means what it always meant.
+inline constexpr int kSceneFormat = 3;
+
+/// The first scene format with animation.
+inline constexpr int kAnimationFormat = 3;
 
 /// The first scene format with [[volume]] entries.
 inline constexpr int kVolumeFormat = 2;
@@ -69,6 +72,12 @@ struct Puff {
     int octaves = 6;         ///< L
     double softness = 0.1;   ///< width of the edge ramp, in units of the implicit function
     uint32_t seed = 1;       ///< noise permutation seed
+    double evolve = 0;       ///< speed of the noise's evolution in time, lattice cells per second (0: still)
+    int loop = 0;            ///< frames after which the evolution repeats exactly (0: never)
+    /// Set per frame by scene_at_frame, not read from files: the evolving noise's fourth
+    /// coordinate and its period in lattice cells (0: none).
+    double noise_w = 0;
+    int noise_period = 0;
 };
 
 /// A density grid from an OpenVDB file, placed in the world: ws_p = scale · vdb_p + translate,
@@ -86,6 +95,27 @@ struct Volume {
     int line = 0, column = 0;   ///< where `file` is written in it
 };
 
+/// The [animation] table: the frame range and rate of a sequence.
+struct Animation {
+    int start = 1;   ///< first frame
+    int end = 1;     ///< last frame, inclusive
+    double fps = 24; ///< frames per second
+};
+
+enum class Ease { Linear, Smooth };
+
+/// A keyframed key of a [[puff]] or [[light]]: its value at frames, interpolated between them
+/// and held before the first and after the last.
+struct Track {
+    enum class Entity { Puff, Light } entity = Entity::Puff;
+    size_t index = 0;         ///< the entry, from 0
+    std::string key;          ///< as in the file ("radius", "center"…)
+    bool vector = false;      ///< a 3-vector key (values' x alone otherwise)
+    Ease ease = Ease::Linear; ///< smooth: smoothstep between each pair of keys
+    std::vector<double> frames; ///< strictly increasing
+    std::vector<V3d> values;
+};
+
 struct Scene {
     int format = 1;
     ImageSettings image;
@@ -94,13 +124,15 @@ struct Scene {
     std::vector<Light> lights;
     std::vector<Puff> puffs;
     std::vector<Volume> volumes;
+    Animation animation;       ///< meaningful in format 3; a still scene is frame 1 of 1
+    std::vector<Track> tracks; ///< keyframed keys; the entries hold their values at the first key
 };
 
 /// A scene colour in the renderer's precision.
 inline Color to_color(const Rgb &c) { return Color(float(c.x), float(c.y), float(c.z)); }
 
 /// Radius of the sphere outside which a puff's density is zero, in world units:
-/// r·sqrt(max(0, a + B·Σ_ℓ |A|^(ℓ−1))).
+/// r·sqrt(max(0, a + B·Σ_ℓ |A|^(ℓ−1))), B = 1.04, or 1.5 for evolving noise.
 double bounding_radius(const Puff &puff);
 
 /// Name of an enum value as written in a scene file.
@@ -109,5 +141,7 @@ const char *to_string(BackgroundBlend v);
 const char *to_string(Lighting v);
 /// Name of an enum value as written in a scene file.
 const char *to_string(Shadows v);
+/// Name of an enum value as written in a scene file.
+const char *to_string(Ease v);
 
 } // namespace pyroclast

@@ -17,13 +17,15 @@ namespace {
 using namespace std::string_view_literals;
 using Names = std::vector<std::string_view>;
 
-const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff", "volume"};
+const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff", "volume", "animation"};
+const Names kAnimationKeys = {"start", "end", "fps"};
+const Names kTrackKeys = {"keys", "ease"};
 const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
 const Names kCameraKeys = {"position", "look_at", "up", "fov"};
 const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "jitter", "seed"};
 const Names kLightKeys = {"position", "color"};
-const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness",
-                         "amplitude", "frequency", "octaves", "softness", "seed"};
+const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness", "amplitude",
+                         "frequency", "octaves",   "softness", "seed",    "evolve",    "loop"};
 const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
 
 // Overrides are parsed as TOML documents whose source path is this prefix and the option.
@@ -42,6 +44,8 @@ const Names *keys_of_table(std::string_view table) {
         return &kPuffKeys;
     if (table == "volume")
         return &kVolumeKeys;
+    if (table == "animation")
+        return &kAnimationKeys;
     return nullptr;
 }
 
@@ -209,6 +213,37 @@ class TableReader {
         return *string(key);
     }
 
+    // Where keyframes go: set for [[puff]] and [[light]] tables of an animated format.
+    void allow_keyframes(std::vector<Track> *tracks, Track::Entity entity, size_t index, int format) {
+        tracks_ = tracks;
+        entity_ = entity;
+        index_ = index;
+        format_ = format;
+    }
+
+    // A number, or keyframes { keys = [[frame, value], ...], ease = "linear" | "smooth" }:
+    // then the value at the first key.
+    double animated_number(std::string_view key, double fallback, const Range &range) const {
+        const toml::node *n = find(key);
+        if (n && n->is_table())
+            return track(key, *n->as_table(), false, range).values.front().x;
+        return number(key, fallback, range);
+    }
+
+    V3d required_animated_vec3(std::string_view key) const {
+        const toml::node *n = find(key);
+        if (n && n->is_table())
+            return track(key, *n->as_table(), true, kAny).values.front();
+        return required_vec3(key);
+    }
+
+    V3d animated_vec3(std::string_view key, const V3d &fallback, const Range &range = kAny) const {
+        const toml::node *n = find(key);
+        if (n && n->is_table())
+            return track(key, *n->as_table(), true, range).values.front();
+        return vec3(key, fallback, range);
+    }
+
     std::string name(std::string_view key) const { return context_ + " " + std::string(key); }
 
     // A string, or nullopt when the key is absent.
@@ -225,6 +260,70 @@ class TableReader {
     }
 
   private:
+    const Track &track(std::string_view key, const toml::table &t, bool vector, const Range &range) const {
+        if (!tracks_)
+            fail(t.source(), name(key) + ": keyframes are for [[puff]] and [[light]] keys");
+        if (format_ < kAnimationFormat)
+            fail(t.source(), name(key) + ": keyframes need scene format " + std::to_string(kAnimationFormat) +
+                                 ": write format = " + std::to_string(kAnimationFormat) + " at the top of the file");
+        for (auto &&[k, node] : t)
+            if (std::find(kTrackKeys.begin(), kTrackKeys.end(), k.str()) == kTrackKeys.end())
+                fail(k.source(), unknown_name_message("key", k.str(), name(key) + " keyframes", kTrackKeys));
+        Track tr;
+        tr.entity = entity_;
+        tr.index = index_;
+        tr.key = std::string(key);
+        tr.vector = vector;
+        const TableReader keys_reader(t, name(key) + " keyframes", kTrackKeys);
+        tr.ease = keys_reader.choice("ease", 0, {"linear", "smooth"}) == 0 ? Ease::Linear : Ease::Smooth;
+        const toml::node *keys = t.get("keys");
+        const toml::array *a = keys ? keys->as_array() : nullptr;
+        const std::string expected = vector ? "[[frame, [x, y, z]], ...]" : "[[frame, value], ...]";
+        if (!a || a->empty())
+            fail(keys ? keys->source() : t.source(), name(key) + ": keyframes need keys = " + expected);
+        for (const toml::node &e : *a) {
+            const toml::array *pair = e.as_array();
+            if (!pair || pair->size() != 2)
+                fail(e.source(), name(key) + ": each key is [frame, value], as in keys = " + expected);
+            const toml::node &f = *pair->get(0);
+            double frame;
+            if (auto i = f.as_integer())
+                frame = double(i->get());
+            else if (auto x = f.as_floating_point())
+                frame = x->get();
+            else
+                fail(f.source(), name(key) + ": a key's frame must be a number, got " + type_name(f));
+            if (!tr.frames.empty() && !(frame > tr.frames.back()))
+                fail(f.source(), name(key) + ": key frames must increase, got " + value_text(f) + " after " +
+                                     std::to_string(tr.frames.back()));
+            // The value, checked as the plain key would be.
+            const toml::node &v = *pair->get(1);
+            V3d value(0, 0, 0);
+            if (vector)
+                value = vec3_of(v, key, range);
+            else
+                value.x = number_at(v, key, range);
+            tr.frames.push_back(frame);
+            tr.values.push_back(value);
+        }
+        tracks_->push_back(std::move(tr));
+        return tracks_->back();
+    }
+
+    double number_at(const toml::node &n, std::string_view key, const Range &range) const {
+        double v;
+        if (auto i = n.as_integer())
+            v = double(i->get());
+        else if (auto f = n.as_floating_point())
+            v = f->get();
+        else
+            fail(n.source(), name(key) + ": expected a number, got " + type_name(n));
+        if (!std::isfinite(v) || !range.contains(v))
+            fail(n.source(), name(key) + ": must be " + (range.describe().empty() ? "finite" : range.describe()) +
+                                 ", got " + value_text(n));
+        return v;
+    }
+
     V3d vec3_of(const toml::node &n, std::string_view key, const Range &range) const {
         const toml::array *a = n.as_array();
         if (!a || a->size() != 3)
@@ -251,6 +350,10 @@ class TableReader {
 
     const toml::table &t_;
     std::string context_;
+    std::vector<Track> *tracks_ = nullptr;
+    Track::Entity entity_ = Track::Entity::Puff;
+    size_t index_ = 0;
+    int format_ = 1;
 };
 
 // The table `name` of the root, or nullptr; an error if it is there but not a table.
@@ -339,26 +442,35 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
     }
 
     for (const toml::table *t : table_array(root, "light")) {
-        const TableReader r(*t, "[[light]] " + std::to_string(scene.lights.size() + 1), kLightKeys);
+        TableReader r(*t, "[[light]] " + std::to_string(scene.lights.size() + 1), kLightKeys);
+        r.allow_keyframes(&scene.tracks, Track::Entity::Light, scene.lights.size(), scene.format);
         Light light;
-        light.position = r.required_vec3("position");
-        light.color = r.vec3("color", light.color, kNonNegative);
+        light.position = r.required_animated_vec3("position");
+        light.color = r.animated_vec3("color", light.color, kNonNegative);
         scene.lights.push_back(light);
     }
 
     for (const toml::table *t : table_array(root, "puff")) {
-        const TableReader r(*t, "[[puff]] " + std::to_string(scene.puffs.size() + 1), kPuffKeys);
+        TableReader r(*t, "[[puff]] " + std::to_string(scene.puffs.size() + 1), kPuffKeys);
+        r.allow_keyframes(&scene.tracks, Track::Entity::Puff, scene.puffs.size(), scene.format);
         Puff p;
-        p.center = r.required_vec3("center");
-        p.radius = r.number("radius", p.radius, kPositive);
-        p.color = r.vec3("color", p.color, kNonNegative);
-        p.density = r.number("density", p.density, kNonNegative);
-        p.thickness = r.number("thickness", p.thickness, kAny);
-        p.amplitude = r.number("amplitude", p.amplitude, kAny);
-        p.frequency = r.number("frequency", p.frequency, kPositive);
+        p.center = r.required_animated_vec3("center");
+        p.radius = r.animated_number("radius", p.radius, kPositive);
+        p.color = r.animated_vec3("color", p.color, kNonNegative);
+        p.density = r.animated_number("density", p.density, kNonNegative);
+        p.thickness = r.animated_number("thickness", p.thickness, kAny);
+        p.amplitude = r.animated_number("amplitude", p.amplitude, kAny);
+        p.frequency = r.animated_number("frequency", p.frequency, kPositive);
         p.octaves = int(r.integer("octaves", p.octaves, 0, 16));
-        p.softness = r.number("softness", p.softness, kPositive);
+        p.softness = r.animated_number("softness", p.softness, kPositive);
         p.seed = uint32_t(r.integer("seed", int64_t(scene.puffs.size() + 1), 0, 0xffffffffLL));
+        for (const char *key : {"evolve", "loop"})
+            if (scene.format < kAnimationFormat && r.find(key))
+                fail(r.find(key)->source(), r.name(key) + ": needs scene format " + std::to_string(kAnimationFormat) +
+                                                ": write format = " + std::to_string(kAnimationFormat) +
+                                                " at the top of the file");
+        p.evolve = r.number("evolve", p.evolve, kNonNegative);
+        p.loop = int(r.integer("loop", p.loop, 0, 1000000));
         scene.puffs.push_back(p);
     }
 
@@ -389,6 +501,21 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         v.translate = r.vec3("translate", v.translate);
         v.scale = r.number("scale", v.scale, kPositive);
         scene.volumes.push_back(v);
+    }
+
+    if (const toml::table *anim_t = sub_table(root, "animation")) {
+        if (scene.format < kAnimationFormat)
+            fail(anim_t->source(), "[animation] needs scene format " + std::to_string(kAnimationFormat) +
+                                       ": write format = " + std::to_string(kAnimationFormat) +
+                                       " at the top of the file");
+        const TableReader r(*anim_t, "[animation]", kAnimationKeys);
+        Animation &a = scene.animation;
+        a.start = int(r.integer("start", a.start, -1000000, 1000000));
+        a.end = int(r.integer("end", std::max(a.start, a.end), -1000000, 1000000));
+        if (a.end < a.start)
+            fail(r.find("end")->source(), "[animation] end: must be >= start (" + std::to_string(a.start) + "), got " +
+                                              std::to_string(a.end));
+        a.fps = r.number("fps", a.fps, kPositive);
     }
 
     const toml::table *march_t = sub_table(root, "march");
@@ -518,6 +645,28 @@ toml::table to_table(const Scene &s) {
                                     {"octaves", p.octaves},
                                     {"softness", p.softness},
                                     {"seed", int64_t(p.seed)}});
+    if (s.format >= kAnimationFormat)
+        for (size_t i = 0; i < s.puffs.size(); ++i) {
+            puffs.get(i)->as_table()->insert("evolve", s.puffs[i].evolve);
+            puffs.get(i)->as_table()->insert("loop", s.puffs[i].loop);
+        }
+    // Keyframed keys as written: { keys = [[frame, value], ...], ease = "..." }.
+    for (const Track &t : s.tracks) {
+        toml::array *entries = t.entity == Track::Entity::Puff ? &puffs : &lights;
+        if (t.index >= entries->size())
+            continue;
+        toml::array keys;
+        for (size_t k = 0; k < t.frames.size(); ++k) {
+            toml::array pair;
+            pair.push_back(t.frames[k]);
+            if (t.vector)
+                pair.push_back(to_array(t.values[k]));
+            else
+                pair.push_back(t.values[k].x);
+            keys.push_back(std::move(pair));
+        }
+        entries->get(t.index)->as_table()->insert_or_assign(t.key, toml::table{{"keys", std::move(keys)}, {"ease", to_string(t.ease)}});
+    }
     toml::table root{
         {"format", s.format},
         {"image", toml::table{{"width", s.image.width},
@@ -537,6 +686,8 @@ toml::table to_table(const Scene &s) {
                               {"jitter", s.march.jitter},
                               {"seed", int64_t(s.march.seed)}}},
     };
+    if (s.format >= kAnimationFormat)
+        root.insert("animation", toml::table{{"start", s.animation.start}, {"end", s.animation.end}, {"fps", s.animation.fps}});
     if (!lights.empty())
         root.insert("light", std::move(lights));
     if (!puffs.empty())
