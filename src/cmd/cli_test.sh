@@ -182,6 +182,52 @@ expect 2 "--alpha with exr" -- "$bin" render "$dir/scene.toml" -o "$dir/l.exr" -
 no_file "$dir/l.exr"
 no_file "$dir/l.png"
 
+# Sequences: frame lists, # patterns, frames outside the range, --skip-existing, bad lists.
+cat >"$dir/anim.toml" <<'TOML'
+format = 3
+[animation]
+start = 1
+end = 4
+[image]
+width = 24
+height = 16
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+[march]
+step = 0.1
+[[puff]]
+center = { keys = [[1, [-0.5, 0, 0]], [4, [0.5, 0, 0]]] }
+evolve = 1
+loop = 4
+TOML
+mkdir -p "$dir/seq"
+expect 0 "sequence" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.####.exr" --frames 1-6
+err_has "skipping 2 frame(s) outside the scene's range 1-4: 5, 6"
+for f in 0001 0002 0003 0004; do [ -s "$dir/seq/f.$f.exr" ] || fail "no frame $f"; done
+[ ! -e "$dir/seq/f.0005.exr" ] || fail "frame 5 is outside the range"
+cmp -s "$dir/seq/f.0001.exr" "$dir/seq/f.0002.exr" && fail "frames 1 and 2 are the same"
+touch "$dir/seq/.f.0003.exr.999999.tmp"
+rm "$dir/seq/f.0002.exr"
+expect 0 "skip existing" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.####.exr" --frames 1-4 --skip-existing
+err_has "f.0001.exr exists, skipped"
+[ -s "$dir/seq/f.0002.exr" ] || fail "the missing frame was not rendered"
+[ ! -e "$dir/seq/.f.0003.exr.999999.tmp" ] || fail "a killed render's temporary was left"
+expect 2 "bad frame list" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.####.exr" --frames 4-1
+err_has "--frames: '4-1'"
+expect 2 "sequence without #" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.exr" --frames 1-2
+err_has "need a # run"
+
+# Flipbook: a sheet with alpha and its JSON layout.
+expect 0 "flipbook" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/sheet.png" --frames 1-3 --tile 16
+[ -s "$dir/sheet.png" ] || fail "no sheet.png"
+grep -q '"columns" : 2' "$dir/sheet.json" || fail "sheet.json: $(cat "$dir/sheet.json")"
+grep -q '"rows" : 2' "$dir/sheet.json" || fail "sheet.json rows"
+grep -q '"tile_width" : 16' "$dir/sheet.json" || fail "sheet.json tile"
+expect 2 "flipbook grid too small" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/s2.png" --frames 1-4 --grid 1x3
+err_has "has 3 cells for 4 frames"
+no_file "$dir/s2.png"
+
 # Ctrl-C: exit 130 and no file, not even a temporary one.
 "$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q --set image.width=4000 --set image.height=4000 \
   --set march.step=0.005 2>"$dir/err" &
