@@ -28,7 +28,7 @@ demo: build
 $(VENV)/bin/pytest: | deps
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q "scikit-build-core>=0.10" "nanobind>=2.0" numpy pytest
+	$(VENV)/bin/pip install -q "scikit-build-core>=0.10" "nanobind>=2.0" numpy pytest "dask[distributed]"
 
 # `pip install .` of the module into the virtual environment (incremental: its CMake build
 # stays in $(BUILD)/python).

@@ -1,5 +1,6 @@
 // The pyroclast Python module (nanobind): the scene, its keys as attributes, rendering to numpy,
 // image writing and baking, mirroring the C++ library one to one in snake_case.
+#include "pyroclast/animation.h"
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/noise.h"
@@ -11,6 +12,7 @@
 #include <nanobind/stl/bind_vector.h>
 #include <nanobind/stl/filesystem.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
@@ -143,10 +145,10 @@ void run_interruptible(Work work, std::atomic<bool> &cancel, const std::function
         std::rethrow_exception(error);
 }
 
-RgbaArray render_scene(const Scene &scene, int threads, nb::object progress) {
+RgbaArray render_scene(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
     if (threads < 0)
         throw nb::value_error("threads: must be >= 0 (0 = all cores)");
-    const Scene checked = validated(scene);
+    const Scene checked = scene_at_frame(validated(scene), frame.value_or(scene.animation.start));
     std::atomic<bool> cancel{false};
     std::atomic<uint64_t> done{0}, total{0};
     RenderOptions options;
@@ -175,7 +177,8 @@ RgbaArray render_scene(const Scene &scene, int threads, nb::object progress) {
 
 void write_rgba(const std::filesystem::path &path,
                 nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
-                const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha) {
+                const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha,
+                std::optional<int> frame) {
     if (!image_format_for(path))
         throw nb::value_error((path.string() + ": unknown image extension '" + path.extension().string() +
                                "' (expected " + image_extensions() + ")")
@@ -191,6 +194,8 @@ void write_rgba(const std::filesystem::path &path,
     o.metadata = {{"Software", std::string("Pyroclast ") + PYROCLAST_VERSION}, {"pyroclast:version", PYROCLAST_VERSION}};
     if (scene)
         o.metadata.emplace_back("pyroclast:scene", to_toml(*scene));
+    if (frame)
+        o.metadata.emplace_back("pyroclast:frame", std::to_string(*frame));
     nb::gil_scoped_release release;
     write_image(path, image, o);
 }
@@ -332,6 +337,8 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("octaves", &Puff::octaves, "L")
         .def_rw("softness", &Puff::softness, "width of the edge ramp")
         .def_rw("seed", &Puff::seed, "noise permutation seed")
+        .def_rw("evolve", &Puff::evolve, "speed of the noise's evolution, lattice cells per second (format 3)")
+        .def_rw("loop", &Puff::loop, "frames after which the evolution repeats (format 3; 0: never)")
         .def_prop_ro("bounding_radius", [](const Puff &p) { return bounding_radius(p); },
                      "radius outside which the density is zero, world units");
 
@@ -387,6 +394,11 @@ NB_MODULE(_pyroclast, m) {
             "text"_a, "overrides"_a = std::vector<std::string>{}, "base_dir"_a = std::filesystem::path(),
             "Reads a scene from TOML text; [[volume]] files are found from base_dir")
         .def("to_toml", [](const Scene &s) { return to_toml(s); }, "The scene as a complete TOML document")
+        .def("at_frame", [](const Scene &s, double frame) { return scene_at_frame(s, frame); }, "frame"_a,
+             "The still scene at a frame: keyframes interpolated, evolving noise advanced")
+        .def_prop_ro("frames", [](const Scene &s) { return std::make_pair(s.animation.start, s.animation.end); },
+                     "(start, end) of the [animation] range, inclusive")
+        .def_prop_ro("fps", [](const Scene &s) { return s.animation.fps; })
         .def("validate", [](const Scene &s) { validated(s); },
              "Raises SceneError where the scene breaks the format's rules (as a file would)")
         .def_rw("format", &Scene::format)
@@ -396,8 +408,8 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("lights", &Scene::lights, "the [[light]] entries, indexed from 0")
         .def_rw("puffs", &Scene::puffs, "the [[puff]] entries, indexed from 0")
         .def_rw("volumes", &Scene::volumes, "the [[volume]] entries, indexed from 0")
-        .def("render", &render_scene, "threads"_a = 0, "progress"_a = nb::none(),
-             "Renders to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
+        .def("render", &render_scene, "threads"_a = 0, "progress"_a = nb::none(), "frame"_a = nb::none(),
+             "Renders `frame` (default: the scene's first) to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
              "without the background, row 0 at the top, alpha = 1 − T. The GIL is released; "
              "progress(fraction) is called on this thread; Ctrl-C stops the render")
         .def("bake", &bake_scene, "path"_a = nb::none(), "voxel_size"_a = 0.0, "threads"_a = 0,
@@ -414,14 +426,18 @@ NB_MODULE(_pyroclast, m) {
     m.def(
         "write_image",
         [](const std::filesystem::path &path, nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
-           const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha) {
-            write_rgba(path, rgba, background, blend, scene, alpha);
-        },
+           const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha,
+           std::optional<int> frame) { write_rgba(path, rgba, background, blend, scene, alpha, frame); },
         "path"_a, "rgba"_a, "background"_a = Imath::V3d(0, 0, 0), "blend"_a = "over", "scene"_a = nb::none(),
-        "alpha"_a = false,
+        "alpha"_a = false, "frame"_a = nb::none(),
         "Writes a (height, width, 4) premultiplied linear RGBA array: .exr as float RGBA as it is, "
         ".png and .bmp as 8-bit sRGB over background; atomically. alpha: a .png with straight alpha "
-        "and a transparent background instead. scene: stored as metadata");
+        "and a transparent background instead. scene (and frame): stored as metadata, as the "
+        "command line stores them");
+    m.def("parse_frames", [](const std::string &spec) { return parse_frames(spec); }, "spec"_a,
+          "The frames of a frame list as the command line's --frames reads it: '1-48', '1-100:4', '1,5,10-12'");
+    m.def("frame_path", [](const std::string &pattern, int frame) { return frame_path(pattern, frame); }, "pattern"_a,
+          "frame"_a, "The pattern with its last run of # replaced by the zero-padded frame: out.####.exr");
     m.def(
         "read_image",
         [](const std::filesystem::path &path) {

@@ -194,3 +194,15 @@ def test_missing_volume_file_is_a_scene_error(scene):
     scene.volumes.append(pyroclast.Volume("no_such.vdb"))
     with pytest.raises(pyroclast.SceneError, match="no such file"):
         scene.render()
+
+
+def test_frames_of_an_animated_scene():
+    scene = pyroclast.Scene.load(ROOT / "scenes" / "explosion.toml", overrides=["image.width=24", "image.height=24"])
+    assert scene.frames == (1, 24) and scene.fps == 24
+    assert scene.puffs[0].evolve == 2.0 and scene.puffs[0].loop == 24
+    one, two = scene.render(frame=1), scene.render(frame=2)
+    assert not np.array_equal(one, two), "the noise evolves"
+    assert np.array_equal(scene.render(frame=1), scene.render()), "the first frame by default"
+    assert scene.at_frame(12).lights[1].color != scene.lights[1].color, "keyframed light colour"
+    assert pyroclast.parse_frames("1-10:4") == [1, 5, 9]
+    assert pyroclast.frame_path("out.####.exr", 7) == "out.0007.exr"
