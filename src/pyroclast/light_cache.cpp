@@ -238,6 +238,9 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
             occluders_.push_back({0.5 * (lo + hi), 0.5 * (hi - lo).length(), volume->voxel_size()});
             h_ = std::min(h_, volume->voxel_size());
         }
+    // Along its rays the cache needs no finer steps than across them: with Δs′ below half a
+    // spacing, the build would cost more as the step shrinks and resolve nothing more.
+    const double cache_step = std::max(shadow_step, 0.5 * h_);
     frustums_.resize(lights.size());
     for (size_t l = 0; l < lights.size(); ++l) {
         for (const Occluder &o : occluders_) {
@@ -246,7 +249,7 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
                 frustums_[l].emplace_back(std::nullopt);
                 continue;
             }
-            frustums_[l].emplace_back(std::in_place, medium, lights[l], o.center, o.radius, o.h, shadow_step, kappa,
+            frustums_[l].emplace_back(std::in_place, medium, lights[l], o.center, o.radius, o.h, cache_step, kappa,
                                       kLightCacheTolerance);
             samples_ += frustums_[l].back()->samples();
         }
