@@ -130,7 +130,7 @@ TEST(Animation, KeyframeErrorsNameTheirPlace) {
         }
         return std::string("no error");
     };
-    EXPECT_NE(message("[[puff]]\ncenter = [0,0,0]\nradius = { keys = [[1, 0.5]] }\n").find("need scene format 3"),
+    EXPECT_NE(message("[[puff]]\ncenter = [0,0,0]\nradius = { keys = [[1, 0.5]] }\n").find("keyframes needs scene format 3"),
               std::string::npos);
     const std::string f3 = "format = 3\n[[puff]]\ncenter = [0,0,0]\n";
     EXPECT_NE(message(f3 + "radius = { keys = [[1, 0.5], [1, 0.7]] }\n").find("4: [[puff]] 1 radius: key frames must increase"),

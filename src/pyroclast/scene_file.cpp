@@ -66,6 +66,13 @@ std::string join(const Names &names) {
     throw SceneError(source, where.begin.line, where.begin.column, message);
 }
 
+// `what` exists from scene format `format` on: an error at `where` when the file is older.
+void require_format(const toml::source_region &where, int file_format, int format, const std::string &what) {
+    if (file_format < format)
+        fail(where, what + " needs scene format " + std::to_string(format) + ": write format = " +
+                        std::to_string(format) + " at the top of the file");
+}
+
 const char *type_name(const toml::node &n) {
     switch (n.type()) {
     case toml::node_type::string:
@@ -141,20 +148,7 @@ class TableReader {
 
     double number(std::string_view key, double fallback, const Range &range) const {
         const toml::node *n = find(key);
-        if (!n)
-            return fallback;
-        double v;
-        if (auto i = n->as_integer())
-            v = double(i->get());
-        else if (auto f = n->as_floating_point())
-            v = f->get();
-        else
-            fail(n->source(), name(key) + ": expected a number, got " + type_name(*n));
-        if (!std::isfinite(v))
-            fail(n->source(), name(key) + ": expected a finite number, got " + value_text(*n));
-        if (!range.contains(v))
-            fail(n->source(), name(key) + ": must be " + range.describe() + ", got " + value_text(*n));
-        return v;
+        return n ? number_of(*n, key, range) : fallback;
     }
 
     int64_t integer(std::string_view key, int64_t fallback, int64_t lo, int64_t hi) const {
@@ -263,9 +257,7 @@ class TableReader {
     const Track &track(std::string_view key, const toml::table &t, bool vector, const Range &range) const {
         if (!tracks_)
             fail(t.source(), name(key) + ": keyframes are for [[puff]] and [[light]] keys");
-        if (format_ < kAnimationFormat)
-            fail(t.source(), name(key) + ": keyframes need scene format " + std::to_string(kAnimationFormat) +
-                                 ": write format = " + std::to_string(kAnimationFormat) + " at the top of the file");
+        require_format(t.source(), format_, kAnimationFormat, name(key) + ": keyframes");
         for (auto &&[k, node] : t)
             if (std::find(kTrackKeys.begin(), kTrackKeys.end(), k.str()) == kTrackKeys.end())
                 fail(k.source(), unknown_name_message("key", k.str(), name(key) + " keyframes", kTrackKeys));
@@ -302,7 +294,7 @@ class TableReader {
             if (vector)
                 value = vec3_of(v, key, range);
             else
-                value.x = number_at(v, key, range);
+                value.x = number_of(v, key, range);
             tr.frames.push_back(frame);
             tr.values.push_back(value);
         }
@@ -310,7 +302,7 @@ class TableReader {
         return tracks_->back();
     }
 
-    double number_at(const toml::node &n, std::string_view key, const Range &range) const {
+    double number_of(const toml::node &n, std::string_view key, const Range &range) const {
         double v;
         if (auto i = n.as_integer())
             v = double(i->get());
@@ -318,9 +310,10 @@ class TableReader {
             v = f->get();
         else
             fail(n.source(), name(key) + ": expected a number, got " + type_name(n));
-        if (!std::isfinite(v) || !range.contains(v))
-            fail(n.source(), name(key) + ": must be " + (range.describe().empty() ? "finite" : range.describe()) +
-                                 ", got " + value_text(n));
+        if (!std::isfinite(v))
+            fail(n.source(), name(key) + ": expected a finite number, got " + value_text(n));
+        if (!range.contains(v))
+            fail(n.source(), name(key) + ": must be " + range.describe() + ", got " + value_text(n));
         return v;
     }
 
@@ -465,20 +458,16 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         p.softness = r.animated_number("softness", p.softness, kPositive);
         p.seed = uint32_t(r.integer("seed", int64_t(scene.puffs.size() + 1), 0, 0xffffffffLL));
         for (const char *key : {"evolve", "loop"})
-            if (scene.format < kAnimationFormat && r.find(key))
-                fail(r.find(key)->source(), r.name(key) + ": needs scene format " + std::to_string(kAnimationFormat) +
-                                                ": write format = " + std::to_string(kAnimationFormat) +
-                                                " at the top of the file");
+            if (const toml::node *n = r.find(key))
+                require_format(n->source(), scene.format, kAnimationFormat, r.name(key));
         p.evolve = r.number("evolve", p.evolve, kNonNegative);
         p.loop = int(r.integer("loop", p.loop, 0, 1000000));
         scene.puffs.push_back(p);
     }
 
     const std::vector<const toml::table *> volume_tables = table_array(root, "volume");
-    if (!volume_tables.empty() && scene.format < kVolumeFormat)
-        fail(root.get("volume")->source(), "[[volume]] needs scene format " + std::to_string(kVolumeFormat) +
-                                               ": write format = " + std::to_string(kVolumeFormat) +
-                                               " at the top of the file");
+    if (!volume_tables.empty())
+        require_format(root.get("volume")->source(), scene.format, kVolumeFormat, "[[volume]]");
     for (const toml::table *t : volume_tables) {
         const TableReader r(*t, "[[volume]] " + std::to_string(scene.volumes.size() + 1), kVolumeKeys);
         Volume v;
@@ -504,10 +493,7 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
     }
 
     if (const toml::table *anim_t = sub_table(root, "animation")) {
-        if (scene.format < kAnimationFormat)
-            fail(anim_t->source(), "[animation] needs scene format " + std::to_string(kAnimationFormat) +
-                                       ": write format = " + std::to_string(kAnimationFormat) +
-                                       " at the top of the file");
+        require_format(anim_t->source(), scene.format, kAnimationFormat, "[animation]");
         const TableReader r(*anim_t, "[animation]", kAnimationKeys);
         Animation &a = scene.animation;
         a.start = int(r.integer("start", a.start, -1000000, 1000000));

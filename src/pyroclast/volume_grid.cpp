@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 
 namespace pyroclast {
 
@@ -50,6 +51,11 @@ struct VolumeGrid::Impl {
     openvdb::Vec3d local(const V3d &ws_p) const {
         const V3d ls = (ws_p - translate) / scale;
         return {ls.x, ls.y, ls.z};
+    }
+
+    // ρ at ws_p: the density grid, trilinear between voxel centres, times the scale.
+    float density_at(const openvdb::FloatGrid::ConstUnsafeAccessor &acc, const V3d &ws_p) const {
+        return density_scale * openvdb::tools::BoxSampler::sample(acc, density->worldToIndex(local(ws_p)));
     }
 };
 
@@ -128,16 +134,17 @@ void VolumeGrid::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) cons
     if (!m.intersector)
         return;
     const auto density = m.density->getConstUnsafeAccessor();
+    std::optional<openvdb::Vec3SGrid::ConstUnsafeAccessor> color;
+    if (m.color)
+        color.emplace(m.color->getConstUnsafeAccessor());
     for (size_t i = 0; i < n; ++i) {
-        const openvdb::Vec3d is_p = m.density->worldToIndex(m.local(ws_p[i]));
-        const float rho = m.density_scale * openvdb::tools::BoxSampler::sample(density, is_p);
+        const float rho = m.density_at(density, ws_p[i]);
         if (!(rho > 0))
             continue;
         Color c = m.constant_color;
         if (m.color) {
-            const auto color = m.color->getConstUnsafeAccessor();
             const openvdb::Vec3s v =
-                openvdb::tools::BoxSampler::sample(color, m.color->worldToIndex(m.local(ws_p[i])));
+                openvdb::tools::BoxSampler::sample(*color, m.color->worldToIndex(m.local(ws_p[i])));
             c = Color(v.x(), v.y(), v.z());
         }
         out[i].rho += rho;
@@ -150,12 +157,9 @@ void VolumeGrid::add_density_batch(const V3d *ws_p, size_t n, float *rho) const 
     if (!m.intersector)
         return;
     const auto density = m.density->getConstUnsafeAccessor();
-    for (size_t i = 0; i < n; ++i) {
-        const float v =
-            m.density_scale * openvdb::tools::BoxSampler::sample(density, m.density->worldToIndex(m.local(ws_p[i])));
-        if (v > 0)
+    for (size_t i = 0; i < n; ++i)
+        if (const float v = m.density_at(density, ws_p[i]); v > 0)
             rho[i] += v;
-    }
 }
 
 void VolumeGrid::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
