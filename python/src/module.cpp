@@ -200,12 +200,14 @@ void write_rgba(const std::filesystem::path &path,
     write_image(path, image, o);
 }
 
-nb::dict bake_scene(const Scene &scene, std::optional<std::filesystem::path> path, double voxel_size, int threads) {
+nb::dict bake_scene(const Scene &scene, std::optional<std::filesystem::path> path, double voxel_size, int threads,
+                    std::optional<double> frame) {
     if (voxel_size < 0)
         throw nb::value_error("voxel_size: must be > 0 (or 0 for the scene's march.step)");
     if (threads < 0)
         throw nb::value_error("threads: must be >= 0 (0 = all cores)");
-    const Scene checked = validated(scene);
+    const Scene resolved = validated(scene);
+    const Scene checked = scene_at_frame(resolved, frame.value_or(resolved.animation.start));
     std::atomic<bool> cancel{false};
     BakeOptions options;
     options.voxel_size = voxel_size;
@@ -216,7 +218,7 @@ nb::dict bake_scene(const Scene &scene, std::optional<std::filesystem::path> pat
     if (path) {
         if (path->extension() != ".vdb")
             throw nb::value_error((path->string() + ": expected the extension .vdb").c_str());
-        run_interruptible([&] { stats = bake_vdb(checked, to_toml(checked), *path, options); }, cancel, [] {});
+        run_interruptible([&] { stats = bake_vdb(checked, to_toml(resolved), *path, options); }, cancel, [] {});
     } else {
         run_interruptible([&] { *dense = bake_dense(checked, options, &stats); }, cancel, [] {});
     }
@@ -412,7 +414,7 @@ NB_MODULE(_pyroclast, m) {
              "Renders `frame` (default: the scene's first) to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
              "without the background, row 0 at the top, alpha = 1 − T. The GIL is released; "
              "progress(fraction) is called on this thread; Ctrl-C stops the render")
-        .def("bake", &bake_scene, "path"_a = nb::none(), "voxel_size"_a = 0.0, "threads"_a = 0,
+        .def("bake", &bake_scene, "path"_a = nb::none(), "voxel_size"_a = 0.0, "threads"_a = 0, "frame"_a = nb::none(),
              "Bakes the density to an OpenVDB file at path (density and color grids), or with no "
              "path to dense arrays: a dict with density (nz, ny, nx), color (nz, ny, nx, 3), "
              "origin (the centre of voxel [0, 0, 0], world space) and voxel_size. voxel_size 0 = "

@@ -22,6 +22,7 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <optional>
 #include <thread>
 #include <tuple>
 
@@ -417,12 +418,14 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
     return kExitOk;
 }
 
-int run_bake(const CommonOptions &common, const std::string &output, double voxel_size, int threads) {
+int run_bake(const CommonOptions &common, const std::string &output, double voxel_size, int threads,
+             std::optional<double> frame) {
     if (fs::path(output).extension() != ".vdb")
         throw UsageError(output + ": a bake writes an OpenVDB file: expected the extension .vdb, got '" +
                          fs::path(output).extension().string() + "'");
     check_output(output, false);
-    const Scene scene = load_scene(common.scene, common.overrides);
+    const Scene loaded = load_scene(common.scene, common.overrides);
+    const Scene scene = scene_at_frame(loaded, frame.value_or(loaded.animation.start));
     cmd::ProgressBar bar(!common.quiet, "bake");
     BakeOptions options;
     options.voxel_size = voxel_size;
@@ -435,7 +438,7 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
         p.stats.camera_samples = done;
         bar.update(p);
     };
-    const BakeStats stats = bake_vdb(scene, to_toml(scene), output, options);
+    const BakeStats stats = bake_vdb(scene, to_toml(loaded), output, options);
     bar.finish();
     if (stats.cancelled || g_interrupted) {
         std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
@@ -524,11 +527,13 @@ int main(int argc, char **argv) {
     std::string bake_output;
     double voxel_size = 0;
     int bake_threads = 0;
+    std::optional<double> bake_frame;
     CLI::App *bake_cmd = app.add_subcommand("bake", "Bake the scene's density to an OpenVDB file (density and color grids)");
     add_common(*bake_cmd, bake_common);
     bake_cmd->add_option("-o,--output", bake_output, "Output OpenVDB file (.vdb)")->required();
     bake_cmd->add_option("--voxel-size", voxel_size, "Voxel size, world units (default: the scene's march.step)")
         ->check(CLI::PositiveNumber);
+    bake_cmd->add_option("--frame", bake_frame, "Frame of an animated scene to bake (default: its first)");
     bake_cmd->add_option("-t,--threads", bake_threads, "Worker threads, 0 = all cores")
         ->check(CLI::NonNegativeNumber)
         ->default_val(0);
@@ -572,7 +577,7 @@ int main(int argc, char **argv) {
         if (*flipbook_cmd)
             return run_flipbook(flipbook_common, flipbook_output, flipbook_threads, flipbook_flags);
         if (*bake_cmd)
-            return run_bake(bake_common, bake_output, voxel_size, bake_threads);
+            return run_bake(bake_common, bake_output, voxel_size, bake_threads, bake_frame);
         if (*check_cmd)
             return run_check(check_common);
         return run_preview(preview_common, preview_output);
