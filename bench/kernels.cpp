@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <random>
+#include <string>
 #include <vector>
 
 namespace {
@@ -48,8 +49,10 @@ void BM_FbmDefaultPuff(benchmark::State &state) {
 }
 BENCHMARK(BM_FbmDefaultPuff);
 
-// The same fBm over batches of 64 points on the widest SIMD unit.
+// The same fBm over batches of 64 points on the widest SIMD unit: still (Range 0) and evolving
+// (Range 1: the 4D noise of an animated puff at one frame).
 void BM_FbmBatchDefaultPuff(benchmark::State &state) {
+    const bool evolving = state.range(0) != 0;
     const PermutationTable p = make_permutation(1);
     const FbmBatchTables tables(p, FbmParams{});
     const auto dirs = directions(4096);
@@ -61,14 +64,17 @@ void BM_FbmBatchDefaultPuff(benchmark::State &state) {
     }
     size_t i = 0;
     for (auto _ : state) {
-        fbm_batch(tables, &x[i], &y[i], &z[i], 64, out.data());
+        if (evolving)
+            fbm4_batch(tables, 2.37f, 0, &x[i], &y[i], &z[i], 64, out.data());
+        else
+            fbm_batch(tables, &x[i], &y[i], &z[i], 64, out.data());
         benchmark::DoNotOptimize(out.data());
         i = (i + 64) & 4095;
     }
     state.SetItemsProcessed(state.iterations() * 64);
-    state.SetLabel(simd_target());
+    state.SetLabel(std::string(simd_target()) + (evolving ? " 4D" : ""));
 }
-BENCHMARK(BM_FbmBatchDefaultPuff);
+BENCHMARK(BM_FbmBatchDefaultPuff)->Arg(0)->Arg(1);
 
 // Density samples spread through the default puff's bounding sphere: some outside (cheap),
 // some in the saturated core (cheap), most in the displaced shell (one fBm each).

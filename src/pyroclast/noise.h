@@ -125,6 +125,11 @@ struct FbmBatchTables {
 /// code's operations in the scalar code's order, without fused multiply-add.
 void fbm_batch(const FbmBatchTables &tables, const float *x, const float *y, const float *z, size_t n, float *out);
 
+/// out[i] = fbm4<float>(x[i], y[i], z[i], w, w_period) for i < n, bit for bit, every point at the
+/// same w (one frame of one puff), on the widest SIMD unit, as fbm_batch.
+void fbm4_batch(const FbmBatchTables &tables, float w, int w_period, const float *x, const float *y, const float *z,
+                size_t n, float *out);
+
 /// The SIMD unit fbm_batch runs on ("AVX3", "AVX2", "SSE4", "EMU128", …).
 const char *simd_target();
 

@@ -12,6 +12,7 @@
 
 #include "pyroclast/noise.h"
 
+#include <cmath>
 #include <vector>
 
 HWY_BEFORE_NAMESPACE();
@@ -69,6 +70,93 @@ template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RES
                      Lerp(u, g(hn::Add(AB, one_i), x, y1, z1), g(hn::Add(BB, one_i), x1, y1, z1))));
 }
 
+template <class DF, class VF, class VI>
+HWY_INLINE VF Grad4(DF df, VI hash, VF x, VF y, VF z, VF w) {
+    const hn::RebindToSigned<DF> di;
+    const VI h = hn::And(hash, hn::Set(di, 31));
+    const VF a = hn::IfThenElse(hn::RebindMask(df, hn::Lt(h, hn::Set(di, 24))), x, y);
+    const VF b = hn::IfThenElse(hn::RebindMask(df, hn::Lt(h, hn::Set(di, 16))), y, z);
+    const VF c = hn::IfThenElse(hn::RebindMask(df, hn::Lt(h, hn::Set(di, 8))), z, w);
+    const auto bit1 = hn::RebindMask(df, hn::Eq(hn::And(h, hn::Set(di, 1)), hn::Zero(di)));
+    const auto bit2 = hn::RebindMask(df, hn::Eq(hn::And(h, hn::Set(di, 2)), hn::Zero(di)));
+    const auto bit4 = hn::RebindMask(df, hn::Eq(hn::And(h, hn::Set(di, 4)), hn::Zero(di)));
+    return hn::Add(hn::Add(hn::IfThenElse(bit1, a, hn::Neg(a)), hn::IfThenElse(bit2, b, hn::Neg(b))),
+                   hn::IfThenElse(bit4, c, hn::Neg(c)));
+}
+
+// perlin4<float> of noise.h for lanes that share one w: its lattice cells W0, W1 (already
+// wrapped), its fraction wf and fade(wf) come in as vectors of one value.
+template <class DF, class VF, class VI>
+HWY_INLINE VF Perlin4(DF df, const int32_t *HWY_RESTRICT p, VF x, VF y, VF z, VI W0, VI W1, VF wf, VF t) {
+    const hn::RebindToSigned<DF> di;
+    const auto m255 = hn::Set(di, 255);
+    const VF fx = hn::Floor(x), fy = hn::Floor(y), fz = hn::Floor(z);
+    const auto X = hn::And(hn::ConvertTo(di, fx), m255);
+    const auto Y = hn::And(hn::ConvertTo(di, fy), m255);
+    const auto Z = hn::And(hn::ConvertTo(di, fz), m255);
+    x = hn::Sub(x, fx);
+    y = hn::Sub(y, fy);
+    z = hn::Sub(z, fz);
+    const VF u = Fade(df, x), v = Fade(df, y), s = Fade(df, z);
+    const VF one = hn::Set(df, 1.0f);
+    const VF wf1 = hn::Sub(wf, one);
+    auto corner = [&](int i, int j, int k) {
+        const auto h = hn::GatherIndex(
+            di, p,
+            hn::Add(hn::GatherIndex(di, p, hn::Add(hn::GatherIndex(di, p, hn::Add(X, hn::Set(di, i))), hn::Add(Y, hn::Set(di, j)))),
+                    hn::Add(Z, hn::Set(di, k))));
+        const VF cx = i ? hn::Sub(x, one) : x, cy = j ? hn::Sub(y, one) : y, cz = k ? hn::Sub(z, one) : z;
+        return Lerp(t, Grad4(df, hn::GatherIndex(di, p, hn::Add(h, W0)), cx, cy, cz, wf),
+                    Grad4(df, hn::GatherIndex(di, p, hn::Add(h, W1)), cx, cy, cz, wf1));
+    };
+    return Lerp(s,
+                Lerp(v, Lerp(u, corner(0, 0, 0), corner(1, 0, 0)), Lerp(u, corner(0, 1, 0), corner(1, 1, 0))),
+                Lerp(v, Lerp(u, corner(0, 0, 1), corner(1, 0, 1)), Lerp(u, corner(0, 1, 1), corner(1, 1, 1))));
+}
+
+void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
+               int octaves, float w, int w_period, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+               const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT out) {
+    const hn::ScalableTag<float> df;
+    const hn::RebindToSigned<decltype(df)> di;
+    const size_t N = hn::Lanes(df);
+    // The w lattice, as perlin4 finds it, once for every lane and octave.
+    const float fw = std::floor(w);
+    int W0 = static_cast<int>(fw), W1 = W0 + 1;
+    if (w_period > 0) {
+        W0 = ((W0 % w_period) + w_period) % w_period;
+        W1 = (W0 + 1) % w_period;
+    }
+    const auto vW0 = hn::Set(di, W0 & 255), vW1 = hn::Set(di, W1 & 255);
+    const auto wf = hn::Sub(hn::Set(df, w), hn::Set(df, fw));
+    const auto t = Fade(df, wf);
+    auto fbm = [&](auto x, auto y, auto z) {
+        auto sum = hn::Zero(df);
+        for (int l = 0; l < octaves; ++l) {
+            const auto freq = hn::Set(df, freqs[l]);
+            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin4(df, perm, hn::Mul(x, freq), hn::Mul(y, freq),
+                                                                         hn::Mul(z, freq), vW0, vW1, wf, t)));
+        }
+        return sum;
+    };
+    size_t i = 0;
+    for (; i + N <= n; i += N)
+        hn::StoreU(fbm(hn::LoadU(df, xs + i), hn::LoadU(df, ys + i), hn::LoadU(df, zs + i)), df, out + i);
+    if (i < n) {
+        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
+        for (size_t k = 0; k < N; ++k) {
+            const size_t src = std::min(i + k, n - 1);
+            tx[k] = xs[src];
+            ty[k] = ys[src];
+            tz[k] = zs[src];
+        }
+        hn::Store(fbm(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
+        for (size_t k = 0; i + k < n; ++k)
+            out[i + k] = to[k];
+    }
+}
+
 void FbmBatch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
               int octaves, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
               size_t n, float *HWY_RESTRICT out) {
@@ -110,6 +198,7 @@ HWY_AFTER_NAMESPACE();
 namespace pyroclast {
 
 HWY_EXPORT(FbmBatch);
+HWY_EXPORT(Fbm4Batch);
 
 FbmBatchTables::FbmBatchTables(const PermutationTable &p, const FbmParams &params) : octaves(params.octaves) {
     for (size_t i = 0; i < p.size(); ++i)
@@ -127,6 +216,12 @@ FbmBatchTables::FbmBatchTables(const PermutationTable &p, const FbmParams &param
 
 void fbm_batch(const FbmBatchTables &t, const float *x, const float *y, const float *z, size_t n, float *out) {
     HWY_DYNAMIC_DISPATCH(FbmBatch)(t.perm.data(), t.weights.data(), t.freqs.data(), t.octaves, x, y, z, n, out);
+}
+
+void fbm4_batch(const FbmBatchTables &t, float w, int w_period, const float *x, const float *y, const float *z, size_t n,
+                float *out) {
+    HWY_DYNAMIC_DISPATCH(Fbm4Batch)(t.perm.data(), t.weights.data(), t.freqs.data(), t.octaves, w, w_period, x, y, z, n,
+                                    out);
 }
 
 std::vector<int64_t> simd_targets() { return hwy::SupportedAndGeneratedTargets(); }

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <random>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -183,6 +185,38 @@ TEST(FbmBatch, SameBitsAsScalarOnEverySimdUnit) {
         EXPECT_EQ(std::memcmp(&one, &expected[5], sizeof(float)), 0) << simd_target_name(target);
     }
     force_simd_target(0);
+}
+
+TEST(Noise, EvolvingFbmBatchIsTheScalarCodeOnEverySimdUnit) {
+    // fbm4_batch against fbm4<float>, bit for bit, on every SIMD unit, with and without a
+    // period in w (the looping evolution), at w values on and off the lattice.
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<float> u(-1, 1);
+    std::vector<float> x, y, z;
+    for (int i = 0; i < 203; ++i) {
+        const float a = u(rng), b = u(rng), c = u(rng);
+        const float len = std::sqrt(a * a + b * b + c * c);
+        x.push_back(len > 0 ? a / len : 0.0f);
+        y.push_back(len > 0 ? b / len : 0.0f);
+        z.push_back(len > 0 ? c / len : 1.0f);
+    }
+    const PermutationTable p = make_permutation(3);
+    const FbmParams params{0.55, 1.7, 6};
+    const FbmBatchTables tables(p, params);
+    for (const auto &[w, period] : {std::pair{0.0f, 0}, std::pair{2.37f, 0}, std::pair{5.0f, 0}, std::pair{-1.25f, 0},
+                                   std::pair{2.75f, 3}, std::pair{0.5f, 1}}) {
+        std::vector<float> expected(x.size());
+        for (size_t i = 0; i < x.size(); ++i)
+            expected[i] = fbm4<float>(p, params, x[i], y[i], z[i], w, period);
+        for (int64_t target : simd_targets()) {
+            force_simd_target(target);
+            std::vector<float> out(x.size());
+            fbm4_batch(tables, w, period, x.data(), y.data(), z.data(), x.size(), out.data());
+            EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
+                << simd_target_name(target) << " at w = " << w << ", period " << period;
+        }
+        force_simd_target(0);
+    }
 }
 
 } // namespace

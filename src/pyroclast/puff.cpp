@@ -64,8 +64,7 @@ void PuffDensity::fbm_of_directions(const float *x, const float *y, const float 
         fbm_batch(batch_tables_, x, y, z, n, out);
         return;
     }
-    for (size_t i = 0; i < n; ++i)
-        out[i] = fbm4<float>(perm_, fbm_, x[i], y[i], z[i], w_, w_period_);
+    fbm4_batch(batch_tables_, w_, w_period_, x, y, z, n, out);
 }
 
 void PuffDensity::build_displacement_map() {

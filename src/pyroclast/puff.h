@@ -45,8 +45,8 @@ class PuffDensity {
     const Color &color() const { return color_; }
 
   private:
-    // fBm of n unit directions: the SIMD batch for still noise, fbm4 at this frame's w for
-    // evolving noise (scalar, the same bits on every machine).
+    // fBm of n unit directions on the SIMD unit: fbm for still noise, fbm4 at this frame's w
+    // for evolving noise (the same bits as the scalar code on every unit).
     void fbm_of_directions(const float *x, const float *y, const float *z, size_t n, float *out) const;
 
     PermutationTable perm_;
