@@ -475,8 +475,14 @@ int run_check(const CommonOptions &common) {
                     hi.z);
     }
     std::printf("# estimated work (upper bounds: no early ray termination, no zero-density skipping)\n");
-    std::printf("#   camera samples: %s\n#   shadow samples: %s\n", cmd::si(est.camera_samples).c_str(),
-                cmd::si(est.shadow_samples).c_str());
+    std::printf("#   camera samples: %s\n#   shadow samples: %s%s\n", cmd::si(est.camera_samples).c_str(),
+                cmd::si(est.shadow_samples).c_str(),
+                scene.march.shadows == Shadows::Cached && est.shadow_samples > 0
+                    ? " with shadows = \"exact\" (the light cache takes far fewer)"
+                    : "");
+    if (scene.format >= kAnimationFormat)
+        std::printf("# frames %d-%d at %g fps (estimates for frame %d)\n", scene.animation.start, scene.animation.end,
+                    scene.animation.fps, scene.animation.start);
     return kExitOk;
 }
 
