@@ -109,19 +109,42 @@ TEST(Bake, VdbRenderConvergesToTheProceduralRenderAsVoxelsShrink) {
     EXPECT_GT(error[0] / error[1], 2.5) << error[0] << " " << error[1];
 }
 
-TEST(Bake, VdbOutsideEveryPuffIsSkippedButSamplesAreTheSame) {
-    // Empty-space skipping: the VDB render takes samples only near active leaves.
-    const Scene s = puff_scene();
-    const fs::path vdb = temp("skip.vdb");
+TEST(Bake, EmptyLeavesOfAVolumeAreSkipped) {
+    // Two small puffs 3 apart on the x axis, baked, seen end-on: every camera ray crosses the
+    // grid's whole 3.8-unit box, but only its stretches through active leaves are sampled.
+    const Scene s = parse_scene(R"(
+        format = 2
+        [image]
+        width = 8
+        height = 8
+        [camera]
+        position = [-5, 0, 0]
+        look_at = [0, 0, 0]
+        fov = 3
+        [march]
+        step = 0.01
+        [[puff]]
+        center = [-1.5, 0, 0]
+        radius = 0.2
+        [[puff]]
+        center = [1.5, 0, 0]
+        radius = 0.2
+    )",
+                                "two.toml");
+    const fs::path vdb = temp("two.vdb");
     BakeOptions o;
-    o.voxel_size = 0.04;
+    o.voxel_size = 0.02;
     bake_vdb(s, to_toml(s), vdb, o);
-    RenderStats procedural_stats, volume_stats;
-    render(s, {}, &procedural_stats);
-    render(volume_scene(vdb), {}, &volume_stats);
-    // The grid's leaves hug the puff far closer than its bounding sphere.
-    EXPECT_LT(volume_stats.samples.camera_samples, procedural_stats.samples.camera_samples);
-    EXPECT_GT(volume_stats.samples.camera_samples, 0u);
+    Scene v = s;
+    v.puffs.clear();
+    v.volumes = volume_scene(vdb).volumes;
+    RenderStats stats;
+    render(v, {}, &stats);
+    const double per_ray = double(stats.samples.camera_samples) / double(stats.camera_rays);
+    // The box: 3.8 units, 380 samples a ray; the two puffs' leaves, padded: under 150.
+    std::printf("volume camera samples per ray: %.0f\n", per_ray);
+    EXPECT_GT(per_ray, 20);
+    EXPECT_LT(per_ray, 150);
 }
 
 TEST(Bake, LitVolumeWithTheLightCacheIsWithinOnePercentOfExact) {

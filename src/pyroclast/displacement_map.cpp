@@ -69,6 +69,91 @@ DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     });
 }
 
+double fbm_lipschitz(const Puff &puff) {
+    const double G = puff.evolve != 0 ? kPerlin4GradientBound : kPerlinGradientBound;
+    double sum = 0, weight = 1, freq = puff.frequency;
+    for (int l = 1; l <= puff.octaves; ++l, weight *= std::abs(puff.amplitude), freq *= puff.frequency)
+        sum += weight * freq * G;
+    return sum;
+}
+
+namespace {
+
+// Which face and where on it, in tangent coordinates in [−1, 1], a direction points.
+struct FacePoint {
+    int face;
+    float s, t;
+};
+
+FacePoint face_point(const V3f &u) {
+    const float ax = std::abs(u.x), ay = std::abs(u.y), az = std::abs(u.z);
+    const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
+    const float major = u[axis];
+    const float inv = 1.0f / std::abs(major);
+    return {2 * axis + (major < 0 ? 1 : 0), u[kAxisB[axis]] * inv, u[kAxisC[axis]] * inv};
+}
+
+} // namespace
+
+DisplacementBound::DisplacementBound(const DisplacementMap::BatchFbm &fbm, double lipschitz, int cells) : n_(cells) {
+    constexpr int kSub = 8; // samples per cell side
+    const int side = cells * kSub + 1;
+    const double spacing = 2.0 / double(cells * kSub); // tangent units, ≥ the angle between samples
+    // A direction of a cell is within spacing·√2/2 (an angle, hence a chord) of a sample.
+    // (5% more: a direction within rounding of a border may fall in the neighbouring cell.)
+    const float rise = float(1.05 * lipschitz * spacing * std::sqrt(0.5));
+    std::vector<float> samples(size_t(6) * size_t(side) * size_t(side));
+    tbb::parallel_for(tbb::blocked_range<int>(0, 6 * side), [&](const tbb::blocked_range<int> &rows) {
+        float x[kBatch], y[kBatch], z[kBatch], out[kBatch];
+        for (int row = rows.begin(); row != rows.end(); ++row) {
+            const int face = row / side, j = row % side, axis = face / 2;
+            const float sign = face % 2 == 0 ? 1.0f : -1.0f;
+            float *dst = &samples[size_t(row) * size_t(side)];
+            for (int i0 = 0; i0 < side; i0 += int(kBatch)) {
+                const int count = std::min(int(kBatch), side - i0);
+                for (int k = 0; k < count; ++k) {
+                    float v[3];
+                    v[axis] = sign;
+                    v[kAxisB[axis]] = float(-1.0 + double(i0 + k) * spacing);
+                    v[kAxisC[axis]] = float(-1.0 + double(j) * spacing);
+                    const V3f u = V3f(v[0], v[1], v[2]).normalized();
+                    x[k] = u.x;
+                    y[k] = u.y;
+                    z[k] = u.z;
+                }
+                fbm(x, y, z, size_t(count), out);
+                for (int k = 0; k < count; ++k)
+                    dst[i0 + k] = std::abs(out[k]);
+            }
+        }
+    });
+    cells_.assign(size_t(6) * size_t(cells) * size_t(cells), 0.0f);
+    float largest = 0;
+    for (int face = 0; face < 6; ++face)
+        for (int cj = 0; cj < cells; ++cj)
+            for (int ci = 0; ci < cells; ++ci) {
+                float m = 0;
+                for (int j = cj * kSub; j <= (cj + 1) * kSub; ++j)
+                    for (int i = ci * kSub; i <= (ci + 1) * kSub; ++i)
+                        m = std::max(m, samples[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) + size_t(i)]);
+                const float b = m + rise;
+                cells_[(size_t(face) * size_t(cells) + size_t(cj)) * size_t(cells) + size_t(ci)] = b;
+                largest = std::max(largest, b);
+            }
+    max_ = largest;
+}
+
+float DisplacementBound::bound(const V3f &u) const {
+    if (n_ == 0)
+        return std::numeric_limits<float>::infinity();
+    const FacePoint f = face_point(u);
+    // Cell ci covers s in [−1 + ci·2/n, −1 + (ci + 1)·2/n]; a direction on a border may take
+    // either neighbour, both of which sampled that border.
+    const int ci = std::clamp(int((f.s + 1.0f) * 0.5f * float(n_)), 0, n_ - 1);
+    const int cj = std::clamp(int((f.t + 1.0f) * 0.5f * float(n_)), 0, n_ - 1);
+    return cells_[(size_t(f.face) * size_t(n_) + size_t(cj)) * size_t(n_) + size_t(ci)];
+}
+
 float DisplacementMap::lookup(const V3f &u) const {
     const float ax = std::abs(u.x), ay = std::abs(u.y), az = std::abs(u.z);
     const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);

@@ -6,6 +6,7 @@
 #include "pyroclast/scene.h"
 
 #include <functional>
+#include <limits>
 #include <vector>
 
 namespace pyroclast {
@@ -44,6 +45,40 @@ class DisplacementMap {
     int n_ = 0;
     std::vector<float> texels_; // 6 faces of (n + 2)² texels
 };
+
+/// An upper bound of |fBm(u)| over directions: a cube map of cells, each holding the largest
+/// |fBm| sampled on a grid over the cell plus the most the noise can rise between samples
+/// (its Lipschitz constant times the farthest a direction of the cell lies from a sample). Where
+/// d²/r² ≥ a + bound(u), a puff's density is exactly zero and the noise need not be evaluated;
+/// the largest bound gives a radius, usually far inside the format's bounding sphere, outside
+/// which the puff is empty.
+class DisplacementBound {
+  public:
+    DisplacementBound() = default;
+
+    /// Samples `fbm` on a (cells·8 + 1)² grid per face; `lipschitz` bounds |fBm(u) − fBm(v)|/|u − v|.
+    DisplacementBound(const DisplacementMap::BatchFbm &fbm, double lipschitz, int cells = 64);
+
+    /// An upper bound of |fBm(u)| for a direction u (any length > 0); +∞ when not built.
+    float bound(const V3f &u) const;
+    /// The largest bound over all directions; +∞ when not built.
+    float max_bound() const { return max_; }
+    /// Whether it was built.
+    bool built() const { return n_ > 0; }
+
+  private:
+    int n_ = 0; // cells per face side
+    float max_ = std::numeric_limits<float>::infinity();
+    std::vector<float> cells_; // 6 faces of n² cells
+};
+
+/// Largest |∇Perlin| (3D improved noise), and of perlin4 in x, y, z, with a margin: hill-climbing
+/// from 6·10⁶ random points over three permutations found 3.54 and 4.08.
+inline constexpr double kPerlinGradientBound = 4.5;
+inline constexpr double kPerlin4GradientBound = 5.0;
+
+/// The Lipschitz constant of a puff's fBm over unit directions: Σ_ℓ |A|^(ℓ−1)·f^ℓ·G.
+double fbm_lipschitz(const Puff &puff);
 
 /// The frequency f^ℓ of the finest octave of a puff's fBm whose amplitude |A|^(ℓ−1)·B moves
 /// the boundary by at least a tenth of the edge ramp (`softness`); 0 when no octave does.

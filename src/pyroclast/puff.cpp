@@ -5,7 +5,7 @@
 
 namespace pyroclast {
 
-PuffDensity::PuffDensity(const Puff &puff)
+PuffDensity::PuffDensity(const Puff &puff, bool bounds)
     : perm_(make_permutation(puff.seed)), fbm_{puff.amplitude, puff.frequency, puff.octaves},
       evolving_(puff.evolve != 0), w_(static_cast<float>(puff.noise_w)), w_period_(puff.noise_period),
       batch_tables_(perm_, fbm_), map_resolution_(DisplacementMap::resolution_for(puff)),
@@ -13,7 +13,19 @@ PuffDensity::PuffDensity(const Puff &puff)
       bound_radius2_(static_cast<float>(bound_radius_ * bound_radius_)),
       inv_r2_(static_cast<float>(1.0 / (puff.radius * puff.radius))), thickness_(static_cast<float>(puff.thickness)),
       density_(static_cast<float>(puff.density)), inv_softness_(static_cast<float>(1.0 / puff.softness)),
-      core2_(static_cast<float>(puff.thickness - puff.softness)) {}
+      core2_(static_cast<float>(puff.thickness - puff.softness)) {
+    if (!bounds || fbm_.octaves == 0)
+        return;
+    bound_ = DisplacementBound(
+        [this](const float *x, const float *y, const float *z, size_t n, float *out) { fbm_of_directions(x, y, z, n, out); },
+        fbm_lipschitz(puff));
+    // Outside r·sqrt(a + max bound + margin) every direction is provably empty.
+    const double tight = puff.radius * std::sqrt(std::max(0.0, puff.thickness + double(bound_.max_bound()) + 2 * kEmptyMargin));
+    if (tight < bound_radius_) {
+        bound_radius_ = tight;
+        bound_radius2_ = static_cast<float>(tight * tight);
+    }
+}
 
 float PuffDensity::density(const V3d &ws_p) const {
     const V3d ls_p = ws_p - center_;
@@ -40,6 +52,8 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         }
         const float dist = std::sqrt(d2);
         const V3f ns_p = dist > 0.0f ? ls_p / dist : V3f(0, 0, 1);
+        if (provably_empty(qi, ns_p))
+            continue;
         nx[m] = ns_p.x;
         ny[m] = ns_p.y;
         nz[m] = ns_p.z;
@@ -107,6 +121,9 @@ float PuffDensity::density_local(const V3f &ls_p) const {
         const float d = std::sqrt(d2);
         // ns_p: the unit direction from the centre, so the displacement depends on it alone.
         const V3f ns_p = d > 0.0f ? ls_p / d : V3f(0, 0, 1);
+        // Where the bound proves the density zero the noise is not needed.
+        if (provably_empty(q, ns_p))
+            return 0.0f;
         noise = std::abs(evolving_ ? fbm4<float>(perm_, fbm_, ns_p.x, ns_p.y, ns_p.z, w_, w_period_)
                                    : fbm<float>(perm_, fbm_, ns_p.x, ns_p.y, ns_p.z));
     }

@@ -11,7 +11,10 @@ namespace pyroclast {
 /// A puff ready for sampling: its permutation table and the constants of its density.
 class PuffDensity {
   public:
-    explicit PuffDensity(const Puff &puff);
+    /// With `bounds`, the puff tabulates an upper bound of its |fBm| over directions
+    /// (DisplacementBound) and skips the noise wherever that bound proves the density zero, and
+    /// shrinks its bounding radius to the bound's: the same densities, bit for bit, for less work.
+    explicit PuffDensity(const Puff &puff, bool bounds = true);
 
     /// ρ_puff at ws_p (world space): density · clamp(f / softness, 0, 1) with
     /// f = |fBm(u)| + a − d²/r², d = |ws_p − x_s|, u = (ws_p − x_s)/d (u = (0,0,1) at d = 0).
@@ -19,6 +22,17 @@ class PuffDensity {
 
     /// ρ_puff at ls_p = ws_p − x_s (puff-local space, world units).
     float density_local(const V3f &ls_p) const;
+
+    /// Whether the displacement bound proves ρ = 0 at q = d²/r² in direction ns_p (unit): then
+    /// f = |fBm| + a − q ≤ −10⁻⁴ and the clamp gives exactly 0.
+    bool provably_empty(float q, const V3f &ns_p) const {
+        return q >= thickness_ + bound_.bound(ns_p) + kEmptyMargin;
+    }
+
+    /// Margin of provably_empty over the bound, in units of the implicit function: far above
+    /// float rounding of a + |fBm| − q (~10⁻⁷), so that the skipped points are exactly those the
+    /// noise would have zeroed.
+    static constexpr float kEmptyMargin = 1e-4f;
 
     /// Most points density_batch takes at once.
     static constexpr size_t kMaxBatch = 64;
@@ -39,7 +53,8 @@ class PuffDensity {
 
     /// Centre x_s, world space.
     const V3d &center() const { return center_; }
-    /// Radius outside which ρ_puff = 0, world units (the scene format's bounding sphere).
+    /// Radius outside which ρ_puff = 0, world units: the scene format's bounding sphere, or the
+    /// tighter one of the displacement bound.
     double bounding_radius() const { return bound_radius_; }
     /// c, the puff's colour.
     const Color &color() const { return color_; }
@@ -56,6 +71,7 @@ class PuffDensity {
     int w_period_;      // its period in lattice cells, 0 for none
     FbmBatchTables batch_tables_;
     DisplacementMap map_;
+    DisplacementBound bound_; // |fBm| ≤ bound_.bound(u); not built without noise
     int map_resolution_;
     V3d center_;
     Color color_;

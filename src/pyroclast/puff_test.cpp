@@ -1,6 +1,8 @@
 #include "pyroclast/puff.h"
 
 #include <gtest/gtest.h>
+#include <vector>
+#include <cstring>
 
 #include <cmath>
 #include <random>
@@ -97,6 +99,62 @@ TEST(Puff, CentreUsesUpDirection) {
     const double f = std::abs(fbm<double>(make_permutation(p.seed), {p.amplitude, p.frequency, p.octaves}, 0, 0, 1)) +
                      p.thickness;
     EXPECT_NEAR(puff.density(p.center), p.density * std::clamp(f / 10, 0.0, 1.0), 1e-5);
+}
+
+TEST(Puff, DisplacementBoundSkipsOnlyWhatIsZero) {
+    // The bound tightens the bounding radius and skips the noise where it proves ρ = 0; every
+    // density stays the same float as without it, for still and evolving noise, and the bound
+    // holds |fBm| at every point tried.
+    for (const double evolve : {0.0, 2.0}) {
+        Puff puff;
+        puff.center = {0.3, -0.2, 0.1};
+        puff.evolve = evolve;
+        puff.noise_w = 1.37;
+        const PuffDensity fast(puff), plain(puff, false);
+        EXPECT_LT(fast.bounding_radius(), plain.bounding_radius() * 0.85) << "the bound is tighter than the format's";
+        std::mt19937 rng(3);
+        const double R = plain.bounding_radius();
+        std::uniform_real_distribution<double> c(-R, R);
+        std::vector<V3d> points(20000);
+        for (V3d &p : points)
+            p = puff.center + V3d(c(rng), c(rng), c(rng));
+        size_t skipped = 0;
+        for (size_t b = 0; b < points.size(); b += PuffDensity::kMaxBatch) {
+            float a[PuffDensity::kMaxBatch], e[PuffDensity::kMaxBatch];
+            fast.density_batch(&points[b], PuffDensity::kMaxBatch, a);
+            plain.density_batch(&points[b], PuffDensity::kMaxBatch, e);
+            for (size_t k = 0; k < PuffDensity::kMaxBatch; ++k) {
+                ASSERT_EQ(std::memcmp(&a[k], &e[k], sizeof(float)), 0) << "evolve " << evolve;
+                ASSERT_EQ(fast.density(points[b + k]), a[k]);
+                skipped += (points[b + k] - puff.center).length() >= fast.bounding_radius();
+            }
+        }
+        EXPECT_GT(skipped, points.size() / 4) << "a good part of the format's sphere is provably empty";
+    }
+}
+
+TEST(Puff, DisplacementBoundHoldsTheNoiseEverywhere) {
+    // |fBm(u)| ≤ bound(u) at 10⁵ random directions, and the largest bound is far below the
+    // format's Σ|A|^(ℓ−1)·B.
+    Puff puff;
+    const PermutationTable p = make_permutation(puff.seed);
+    const FbmParams params{puff.amplitude, puff.frequency, puff.octaves};
+    const FbmBatchTables tables(p, params);
+    const DisplacementBound bound(
+        [&](const float *x, const float *y, const float *z, size_t n, float *out) { fbm_batch(tables, x, y, z, n, out); },
+        fbm_lipschitz(puff));
+    std::mt19937 rng(8);
+    std::normal_distribution<float> g;
+    float worst_gap = 0;
+    for (int i = 0; i < 100000; ++i) {
+        const V3f u = V3f(g(rng), g(rng), g(rng)).normalized();
+        const float noise = std::abs(fbm<float>(p, params, u.x, u.y, u.z));
+        ASSERT_LE(noise, bound.bound(u)) << u;
+        worst_gap = std::max(worst_gap, bound.bound(u) - noise);
+    }
+    EXPECT_LT(bound.max_bound(), float(fbm_bound(params))) << "tighter than the format's bound";
+    std::printf("displacement bound: max %.3f (the format's %.3f), largest gap %.3f\n", bound.max_bound(),
+                fbm_bound(params), worst_gap);
 }
 
 } // namespace
