@@ -171,10 +171,13 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
             else
                 medium_.density_batch(ws_p, n, rho);
             stats.shadow_samples += n;
-            for (size_t j = 0; j < n; ++j)
+            // Stop at the first sample past the threshold, wherever the batches and intervals
+            // fall, so that the result depends on the samples alone.
+            for (size_t j = 0; j < n; ++j) {
                 tau += double(rho[j]) * w[j];
-            if (kappa_ * tau > kMaxOpticalDepth)
-                return tau;
+                if (kappa_ * tau > kMaxOpticalDepth)
+                    return tau;
+            }
         }
         next = std::max(next, k1 + 1);
     }
