@@ -96,7 +96,7 @@ FacePoint face_point(const V3f &u) {
 } // namespace
 
 DisplacementBound::DisplacementBound(const DisplacementMap::BatchFbm &fbm, double lipschitz, int cells) : n_(cells) {
-    constexpr int kSub = 8; // samples per cell side
+    constexpr int kSub = 4; // samples per cell side
     const int side = cells * kSub + 1;
     const double spacing = 2.0 / double(cells * kSub); // tangent units, ≥ the angle between samples
     // A direction of a cell is within spacing·√2/2 (an angle, hence a chord) of a sample.

@@ -56,7 +56,7 @@ class DisplacementBound {
   public:
     DisplacementBound() = default;
 
-    /// Samples `fbm` on a (cells·8 + 1)² grid per face; `lipschitz` bounds |fBm(u) − fBm(v)|/|u − v|.
+    /// Samples `fbm` on a (cells·4 + 1)² grid per face; `lipschitz` bounds |fBm(u) − fBm(v)|/|u − v|.
     DisplacementBound(const DisplacementMap::BatchFbm &fbm, double lipschitz, int cells = 64);
 
     /// An upper bound of |fBm(u)| for a direction u (any length > 0); +∞ when not built.
