@@ -104,7 +104,7 @@ inline constexpr double kLightCacheTolerance = 0.002;
 
 /// Largest spread of the four cached rays around a point for which the cache answers; beyond
 /// it a shadow edge lies between them and Q is marched exactly.
-inline constexpr double kLightCacheAgreement = 0.05;
+inline constexpr double kLightCacheAgreement = 0.04;
 
 /// The light cache's ray spacing for these puffs, world units, from their finest features: the
 /// smaller of the edge ramp's width and the period of the finest noise octave that still moves
