@@ -17,6 +17,35 @@ constexpr int kAxisC[3] = {2, 0, 1};
 // Texels whose noise is evaluated together (SIMD over texels).
 constexpr size_t kBatch = 64;
 
+// fbm at the directions of a side × side grid on each cube face, tangent coordinates
+// (coord(i), coord(j)) on the face's other two axes: out[(face·side + j)·side + i], in parallel.
+template <class Coord>
+void tabulate_faces(const DisplacementMap::BatchFbm &fbm, int side, const Coord &coord, float *out) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, 6 * side), [&](const tbb::blocked_range<int> &rows) {
+        float x[kBatch], y[kBatch], z[kBatch];
+        for (int row = rows.begin(); row != rows.end(); ++row) {
+            const int face = row / side, j = row % side, axis = face / 2;
+            const float sign = face % 2 == 0 ? 1.0f : -1.0f;
+            const float tc = coord(j);
+            float *dst = out + size_t(row) * size_t(side);
+            for (int i0 = 0; i0 < side; i0 += int(kBatch)) {
+                const int count = std::min(int(kBatch), side - i0);
+                for (int k = 0; k < count; ++k) {
+                    float v[3];
+                    v[axis] = sign;
+                    v[kAxisB[axis]] = coord(i0 + k);
+                    v[kAxisC[axis]] = tc;
+                    const V3f u = V3f(v[0], v[1], v[2]).normalized();
+                    x[k] = u.x;
+                    y[k] = u.y;
+                    z[k] = u.z;
+                }
+                fbm(x, y, z, size_t(count), dst + i0);
+            }
+        }
+    });
+}
+
 } // namespace
 
 double finest_noise_frequency(const Puff &p) {
@@ -42,31 +71,9 @@ DisplacementMap::DisplacementMap(const PermutationTable &perm, const FbmParams &
 DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     const int side = n + 2;
     texels_.resize(size_t(6) * size_t(side) * size_t(side));
-    tbb::parallel_for(tbb::blocked_range<int>(0, 6 * side), [&](const tbb::blocked_range<int> &rows) {
-        float x[kBatch], y[kBatch], z[kBatch], out[kBatch];
-        for (int row = rows.begin(); row != rows.end(); ++row) {
-            const int face = row / side, j = row % side, axis = face / 2;
-            const float sign = face % 2 == 0 ? 1.0f : -1.0f;
-            const float tc = -1.0f + (float(j - 1) + 0.5f) * 2.0f / float(n);
-            float *dst = &texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side)];
-            for (int i0 = 0; i0 < side; i0 += int(kBatch)) {
-                const int count = std::min(int(kBatch), side - i0);
-                for (int k = 0; k < count; ++k) {
-                    float v[3];
-                    v[axis] = sign;
-                    v[kAxisB[axis]] = -1.0f + (float(i0 + k - 1) + 0.5f) * 2.0f / float(n);
-                    v[kAxisC[axis]] = tc;
-                    const V3f u = V3f(v[0], v[1], v[2]).normalized();
-                    x[k] = u.x;
-                    y[k] = u.y;
-                    z[k] = u.z;
-                }
-                fbm(x, y, z, size_t(count), out);
-                for (int k = 0; k < count; ++k)
-                    dst[i0 + k] = out[k];
-            }
-        }
-    });
+    // Texel i (stored at i, with a border texel on each side) has its centre at −1 + (i − ½)·2/n.
+    tabulate_faces(fbm, side, [n](int i) { return -1.0f + (float(i - 1) + 0.5f) * 2.0f / float(n); },
+                   texels_.data());
 }
 
 double fbm_lipschitz(const Puff &puff) {
@@ -103,30 +110,9 @@ DisplacementBound::DisplacementBound(const DisplacementMap::BatchFbm &fbm, doubl
     // (5% more: a direction within rounding of a border may fall in the neighbouring cell.)
     const float rise = float(1.05 * lipschitz * spacing * std::sqrt(0.5));
     std::vector<float> samples(size_t(6) * size_t(side) * size_t(side));
-    tbb::parallel_for(tbb::blocked_range<int>(0, 6 * side), [&](const tbb::blocked_range<int> &rows) {
-        float x[kBatch], y[kBatch], z[kBatch], out[kBatch];
-        for (int row = rows.begin(); row != rows.end(); ++row) {
-            const int face = row / side, j = row % side, axis = face / 2;
-            const float sign = face % 2 == 0 ? 1.0f : -1.0f;
-            float *dst = &samples[size_t(row) * size_t(side)];
-            for (int i0 = 0; i0 < side; i0 += int(kBatch)) {
-                const int count = std::min(int(kBatch), side - i0);
-                for (int k = 0; k < count; ++k) {
-                    float v[3];
-                    v[axis] = sign;
-                    v[kAxisB[axis]] = float(-1.0 + double(i0 + k) * spacing);
-                    v[kAxisC[axis]] = float(-1.0 + double(j) * spacing);
-                    const V3f u = V3f(v[0], v[1], v[2]).normalized();
-                    x[k] = u.x;
-                    y[k] = u.y;
-                    z[k] = u.z;
-                }
-                fbm(x, y, z, size_t(count), out);
-                for (int k = 0; k < count; ++k)
-                    dst[i0 + k] = std::abs(out[k]);
-            }
-        }
-    });
+    tabulate_faces(fbm, side, [spacing](int i) { return float(-1.0 + double(i) * spacing); }, samples.data());
+    for (float &v : samples)
+        v = std::abs(v);
     cells_.assign(size_t(6) * size_t(cells) * size_t(cells), 0.0f);
     float largest = 0;
     for (int face = 0; face < 6; ++face)

@@ -70,6 +70,30 @@ template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RES
                      Lerp(u, g(hn::Add(AB, one_i), x, y1, z1), g(hn::Add(BB, one_i), x1, y1, z1))));
 }
 
+// out[i] = fbm(x[i], y[i], z[i]) for i < n, a vector at a time; the tail through a full vector
+// of copies of the last point, so that every lane does the same arithmetic.
+template <class DF, class Fbm>
+HWY_INLINE void ForEachVector(DF df, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+                              const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT out, const Fbm &fbm) {
+    const size_t N = hn::Lanes(df);
+    size_t i = 0;
+    for (; i + N <= n; i += N)
+        hn::StoreU(fbm(hn::LoadU(df, xs + i), hn::LoadU(df, ys + i), hn::LoadU(df, zs + i)), df, out + i);
+    if (i < n) {
+        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
+        for (size_t k = 0; k < N; ++k) {
+            const size_t src = std::min(i + k, n - 1);
+            tx[k] = xs[src];
+            ty[k] = ys[src];
+            tz[k] = zs[src];
+        }
+        hn::Store(fbm(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
+        for (size_t k = 0; i + k < n; ++k)
+            out[i + k] = to[k];
+    }
+}
+
 template <class DF, class VF, class VI>
 HWY_INLINE VF Grad4(DF df, VI hash, VF x, VF y, VF z, VF w) {
     const hn::RebindToSigned<DF> di;
@@ -119,7 +143,6 @@ void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weigh
                const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
     const hn::RebindToSigned<decltype(df)> di;
-    const size_t N = hn::Lanes(df);
     // The w lattice, as perlin4 finds it, once for every lane and octave.
     const float fw = std::floor(w);
     int W0 = static_cast<int>(fw), W1 = W0 + 1;
@@ -139,29 +162,13 @@ void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weigh
         }
         return sum;
     };
-    size_t i = 0;
-    for (; i + N <= n; i += N)
-        hn::StoreU(fbm(hn::LoadU(df, xs + i), hn::LoadU(df, ys + i), hn::LoadU(df, zs + i)), df, out + i);
-    if (i < n) {
-        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
-        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
-        for (size_t k = 0; k < N; ++k) {
-            const size_t src = std::min(i + k, n - 1);
-            tx[k] = xs[src];
-            ty[k] = ys[src];
-            tz[k] = zs[src];
-        }
-        hn::Store(fbm(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
-        for (size_t k = 0; i + k < n; ++k)
-            out[i + k] = to[k];
-    }
+    ForEachVector(df, xs, ys, zs, n, out, fbm);
 }
 
 void FbmBatch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
               int octaves, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
               size_t n, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
-    const size_t N = hn::Lanes(df);
     auto fbm = [&](auto x, auto y, auto z) {
         auto sum = hn::Zero(df);
         for (int l = 0; l < octaves; ++l) {
@@ -171,23 +178,7 @@ void FbmBatch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weight
         }
         return sum;
     };
-    size_t i = 0;
-    for (; i + N <= n; i += N)
-        hn::StoreU(fbm(hn::LoadU(df, xs + i), hn::LoadU(df, ys + i), hn::LoadU(df, zs + i)), df, out + i);
-    if (i < n) {
-        // The tail through a full vector of copies of the last point: same arithmetic per lane.
-        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
-        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
-        for (size_t k = 0; k < N; ++k) {
-            const size_t src = std::min(i + k, n - 1);
-            tx[k] = xs[src];
-            ty[k] = ys[src];
-            tz[k] = zs[src];
-        }
-        hn::Store(fbm(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
-        for (size_t k = 0; i + k < n; ++k)
-            out[i + k] = to[k];
-    }
+    ForEachVector(df, xs, ys, zs, n, out, fbm);
 }
 
 } // namespace HWY_NAMESPACE
