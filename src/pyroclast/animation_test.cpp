@@ -114,8 +114,9 @@ TEST(Animation, EvolvingNoiseStaysInsideItsBound) {
     for (int i = 0; i < 1000000; ++i) {
         const double x = u(rng), y = u(rng), z = u(rng), w = u(rng);
         worst = std::max(worst, std::abs(perlin4<double>(p, x, y, z, w, 0)));
-        if (i % 1000 == 0)
+        if (i % 1000 == 0) {
             EXPECT_EQ(perlin4<double>(p, x, y, z, w, 7), perlin4<double>(p, x, y, z, w + 7, 7));
+        }
     }
     EXPECT_LT(worst, kPerlin4Bound);
     EXPECT_GT(worst, 1.0) << "the bound is not absurdly loose";

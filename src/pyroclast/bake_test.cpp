@@ -81,8 +81,9 @@ TEST(Bake, DenseGridHoldsTheDensityAtVoxelCentres) {
                 const MediumSample m = medium.sample(ws_p);
                 // The same density function at the same point: the same float.
                 EXPECT_EQ(g.density[at], m.rho);
-                if (m.rho > 0)
+                if (m.rho > 0) {
                     EXPECT_FLOAT_EQ(g.color[3 * at + 1], 0.5f);
+                }
                 max_rho = std::max(max_rho, double(g.density[at]));
             }
     EXPECT_EQ(max_rho, 8.0) << "the saturated core holds `density`";
@@ -177,7 +178,7 @@ TEST(Bake, VolumePlacementTranslatesAndScales) {
     const Medium plain(volume_scene(vdb).puffs, volume_scene(vdb).volumes);
     const Scene moved = volume_scene(vdb, "translate = [1, 2, 3]\nscale = 2\n");
     const Medium placed(moved.puffs, moved.volumes);
-    for (const V3d p : {V3d(0.1, -0.05, 0.02), V3d(0.5, 0.2, -0.3), V3d(-0.9, 0.4, 0.1)})
+    for (const V3d &p : {V3d(0.1, -0.05, 0.02), V3d(0.5, 0.2, -0.3), V3d(-0.9, 0.4, 0.1)})
         EXPECT_FLOAT_EQ(placed.sample(2.0 * p + V3d(1, 2, 3)).rho, plain.sample(p).rho);
 }
 

@@ -42,7 +42,10 @@ TEST(ImageIO, SrgbCurveOfIec61966) {
 TEST(ImageIO, ExrRoundTripsFloatRgbaExactly) {
     const Image im = gradient(37, 21);
     const fs::path path = temp("roundtrip.exr");
-    write_image(path, im, {{0.5f, 0.5f, 0.5f}, BackgroundBlend::Over, {{"pyroclast:scene", "format = 1\n"}}});
+    ImageWriteOptions o;
+    o.background = Color(0.5f, 0.5f, 0.5f);
+    o.metadata = {{"pyroclast:scene", "format = 1\n"}};
+    write_image(path, im, o);
     const ImageFile f = read_image(path);
     ASSERT_EQ(f.image.width(), 37);
     ASSERT_EQ(f.image.height(), 21);
@@ -58,7 +61,11 @@ void expect_8bit_roundtrip(const std::string &name, bool has_metadata) {
     const Color bg(0.1f, 0.2f, 0.4f);
     for (BackgroundBlend blend : {BackgroundBlend::Over, BackgroundBlend::Add}) {
         const fs::path path = temp(name);
-        write_image(path, im, {bg, blend, {{"Software", "Pyroclast test"}}});
+        ImageWriteOptions o;
+        o.background = bg;
+        o.background_blend = blend;
+        o.metadata = {{"Software", "Pyroclast test"}};
+        write_image(path, im, o);
         const ImageFile f = read_image(path);
         ASSERT_EQ(f.image.width(), 29);
         for (int y = 0; y < 17; ++y)

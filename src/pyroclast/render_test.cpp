@@ -202,7 +202,9 @@ TEST(Render, ExrOverTheBackgroundIsTheOpaquePng) {
     const Image image = render(s);
     const fs::path exr = fs::path(testing::TempDir()) / "comp.exr", png = fs::path(testing::TempDir()) / "comp.png";
     write_image(exr, image);
-    write_image(png, image, {to_color(s.image.background), BackgroundBlend::Over, {}});
+    ImageWriteOptions over;
+    over.background = to_color(s.image.background);
+    write_image(png, image, over);
     const ImageFile e = read_image(exr), p = read_image(png);
     const Color bg = to_color(s.image.background);
     for (int y = 0; y < s.image.height; ++y)
@@ -241,7 +243,7 @@ TEST(Render, DepthOfAnOpaquePuffIsItsFrontSurface) {
     const Camera camera(s.camera, 21, 21);
     // Off-centre pixels tell camera-space depth from distance along the ray: at (15, 10) and
     // (14, 14) the two differ by 0.03 and 0.04.
-    for (const auto [x, y] : {std::pair{10, 10}, std::pair{15, 10}, std::pair{14, 14}}) {
+    for (const auto &[x, y] : {std::pair{10, 10}, std::pair{15, 10}, std::pair{14, 14}}) {
         const float *px = image.pixel(x, y);
         ASSERT_GT(px[3], 0.999f);
         // Where the ray through the pixel centre meets the unit sphere first.
