@@ -43,16 +43,24 @@ template <class DF, class VF> HWY_INLINE VF Fade(DF df, VF t) {
 
 template <class VF> HWY_INLINE VF Lerp(VF t, VF a, VF b) { return hn::Add(a, hn::Mul(t, hn::Sub(b, a))); }
 
-template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RESTRICT p, VF x, VF y, VF z) {
+// The lattice cell of improved noise: integer corner (X, Y, Z) & 255, and (x, y, z) made the
+// offsets from it, as the scalar code does.
+template <class DF, class VF, class VI> HWY_INLINE void Cell(DF df, VF &x, VF &y, VF &z, VI &X, VI &Y, VI &Z) {
     const hn::RebindToSigned<DF> di;
     const auto m255 = hn::Set(di, 255);
     const VF fx = hn::Floor(x), fy = hn::Floor(y), fz = hn::Floor(z);
-    const auto X = hn::And(hn::ConvertTo(di, fx), m255);
-    const auto Y = hn::And(hn::ConvertTo(di, fy), m255);
-    const auto Z = hn::And(hn::ConvertTo(di, fz), m255);
+    X = hn::And(hn::ConvertTo(di, fx), m255);
+    Y = hn::And(hn::ConvertTo(di, fy), m255);
+    Z = hn::And(hn::ConvertTo(di, fz), m255);
     x = hn::Sub(x, fx);
     y = hn::Sub(y, fy);
     z = hn::Sub(z, fz);
+}
+
+template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RESTRICT p, VF x, VF y, VF z) {
+    const hn::RebindToSigned<DF> di;
+    hn::Vec<decltype(di)> X, Y, Z;
+    Cell(df, x, y, z, X, Y, Z);
     const VF u = Fade(df, x), v = Fade(df, y), w = Fade(df, z);
     const auto one_i = hn::Set(di, 1);
     const auto A = hn::Add(hn::GatherIndex(di, p, X), Y);
@@ -113,14 +121,8 @@ HWY_INLINE VF Grad4(DF df, VI hash, VF x, VF y, VF z, VF w) {
 template <class DF, class VF, class VI>
 HWY_INLINE VF Perlin4(DF df, const int32_t *HWY_RESTRICT p, VF x, VF y, VF z, VI W0, VI W1, VF wf, VF t) {
     const hn::RebindToSigned<DF> di;
-    const auto m255 = hn::Set(di, 255);
-    const VF fx = hn::Floor(x), fy = hn::Floor(y), fz = hn::Floor(z);
-    const auto X = hn::And(hn::ConvertTo(di, fx), m255);
-    const auto Y = hn::And(hn::ConvertTo(di, fy), m255);
-    const auto Z = hn::And(hn::ConvertTo(di, fz), m255);
-    x = hn::Sub(x, fx);
-    y = hn::Sub(y, fy);
-    z = hn::Sub(z, fz);
+    hn::Vec<decltype(di)> X, Y, Z;
+    Cell(df, x, y, z, X, Y, Z);
     const VF u = Fade(df, x), v = Fade(df, y), s = Fade(df, z);
     const VF one = hn::Set(df, 1.0f);
     const VF wf1 = hn::Sub(wf, one);
