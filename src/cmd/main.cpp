@@ -102,6 +102,17 @@ void add_common(CLI::App &cmd, CommonOptions &o) {
     cmd.add_flag("-q,--quiet", o.quiet, "No progress and no summary");
 }
 
+// An image this large would not fit in this machine's memory: a clear error now rather than
+// an allocation failure, or the kernel's out-of-memory killer, later.
+void check_memory(double width, double height, const char *what) {
+    const double bytes = width * height * 5 * sizeof(float); // RGBA and depth per pixel
+    const double physical = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGESIZE));
+    if (physical > 0 && bytes > 0.8 * physical)
+        throw UsageError(std::string(what) + " of " + std::to_string(int64_t(width)) + "x" +
+                         std::to_string(int64_t(height)) + " pixels needs " + cmd::si(bytes) + "B of memory; this " +
+                         "machine has " + cmd::si(physical) + "B: make it smaller");
+}
+
 struct RenderFlags {
     bool alpha = false;
     std::vector<std::string> aovs;
@@ -233,6 +244,7 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         throw UsageError("--frames: " + std::to_string(asked.size()) + " frames need a # run in the output name for "
                          "the frame number, as in out.####.exr; got '" + output + "'");
     const Scene scene = load_scene(common.scene, common.overrides);
+    check_memory(scene.image.width, scene.image.height, "an image");
     const bool sequence = !flags.frames.empty();
     const std::vector<int> frames = sequence ? frames_in_range(scene, asked, common.quiet)
                                              : std::vector<int>{scene.animation.start};
@@ -359,6 +371,7 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
     if (!flags.tile.empty())
         std::tie(scene.image.width, scene.image.height) = parse_pair("--tile", flags.tile, true);
     const int tw = scene.image.width, th = scene.image.height;
+    check_memory(double(tw) * columns, double(th) * rows, "a sprite sheet");
     if (double(tw) * columns * double(th) * rows > 1.1e9)
         throw UsageError("the sheet would be " + std::to_string(tw * columns) + "x" + std::to_string(th * rows) +
                          " pixels: choose a smaller --tile");
