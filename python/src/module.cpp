@@ -16,6 +16,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -145,7 +146,8 @@ void run_interruptible(Work work, std::atomic<bool> &cancel, const std::function
         std::rethrow_exception(error);
 }
 
-RgbaArray render_scene(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
+// The render of a frame, on its own thread (see run_interruptible).
+std::unique_ptr<Image> render_image(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
     if (threads < 0)
         throw nb::value_error("threads: must be >= 0 (0 = all cores)");
     const Scene checked = scene_at_frame(validated(scene), frame.value_or(scene.animation.start));
@@ -169,16 +171,41 @@ RgbaArray render_scene(const Scene &scene, int threads, nb::object progress, std
     });
     if (!progress.is_none() && reported != total)
         progress(1.0);
+    return image;
+}
+
+// A numpy array that owns `values`, of the given shape.
+template <size_t D> nb::ndarray<nb::numpy, float, nb::ndim<D>> owned_array(std::vector<float> &&values, std::array<size_t, D> shape) {
+    auto *held = new std::vector<float>(std::move(values));
+    nb::capsule owner(held, [](void *p) noexcept { delete static_cast<std::vector<float> *>(p); });
+    return nb::ndarray<nb::numpy, float, nb::ndim<D>>(held->data(), D, shape.data(), owner);
+}
+
+RgbaArray render_scene(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
+    std::unique_ptr<Image> image = render_image(scene, threads, progress, frame);
     const size_t h = size_t(image->height()), w = size_t(image->width());
-    auto *pixels = new std::vector<float>(std::move(image->data()));
-    nb::capsule owner(pixels, [](void *p) noexcept { delete static_cast<std::vector<float> *>(p); });
-    return RgbaArray(pixels->data(), {h, w, 4}, owner);
+    return owned_array<3>(std::move(image->data()), {h, w, 4});
+}
+
+nb::dict render_layers(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
+    std::unique_ptr<Image> image = render_image(scene, threads, progress, frame);
+    const size_t h = size_t(image->height()), w = size_t(image->width());
+    std::vector<float> T(h * w);
+    for (size_t i = 0; i < h * w; ++i)
+        T[i] = 1.0f - image->data()[i * 4 + 3];
+    nb::dict out;
+    out["depth"] = owned_array<2>(std::move(image->depth()), {h, w});
+    out["transmittance"] = owned_array<2>(std::move(T), {h, w});
+    out["rgba"] = owned_array<3>(std::move(image->data()), {h, w, 4});
+    return out;
 }
 
 void write_rgba(const std::filesystem::path &path,
                 nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
                 const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha,
-                std::optional<int> frame) {
+                std::optional<int> frame,
+                std::optional<nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>> depth,
+                bool transmittance) {
     if (!image_format_for(path))
         throw nb::value_error((path.string() + ": unknown image extension '" + path.extension().string() +
                                "' (expected " + image_extensions() + ")")
@@ -191,6 +218,15 @@ void write_rgba(const std::filesystem::path &path,
     if (alpha && image_format_for(path) != ImageFormat::Png)
         throw nb::value_error("alpha: straight alpha is for .png files (EXR always carries premultiplied alpha)");
     o.straight_alpha = alpha;
+    if ((depth || transmittance) && image_format_for(path) != ImageFormat::Exr)
+        throw nb::value_error("depth and transmittance layers need an .exr file");
+    if (depth) {
+        if (depth->shape(0) != rgba.shape(0) || depth->shape(1) != rgba.shape(1))
+            throw nb::value_error("depth: expected the shape (height, width) of rgba");
+        image.depth().assign(depth->data(), depth->data() + depth->size());
+        o.aovs.depth = true;
+    }
+    o.aovs.transmittance = transmittance;
     o.metadata = {{"Software", std::string("Pyroclast ") + PYROCLAST_VERSION}, {"pyroclast:version", PYROCLAST_VERSION}};
     if (scene)
         o.metadata.emplace_back("pyroclast:scene", to_toml(*scene));
@@ -414,6 +450,10 @@ NB_MODULE(_pyroclast, m) {
              "Renders `frame` (default: the scene's first) to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
              "without the background, row 0 at the top, alpha = 1 − T. The GIL is released; "
              "progress(fraction) is called on this thread; Ctrl-C stops the render")
+        .def("render_layers", &render_layers, "threads"_a = 0, "progress"_a = nb::none(), "frame"_a = nb::none(),
+             "As render, with the command line's --aov layers: a dict of rgba (height, width, 4), depth "
+             "(height, width: opacity-weighted camera-space depth, 0 where alpha is 0) and "
+             "transmittance (height, width: 1 − alpha)")
         .def("bake", &bake_scene, "path"_a = nb::none(), "voxel_size"_a = 0.0, "threads"_a = 0, "frame"_a = nb::none(),
              "Bakes the density to an OpenVDB file at path (density and color grids), or with no "
              "path to dense arrays: a dict with density (nz, ny, nx), color (nz, ny, nx, 3), "
@@ -429,13 +469,18 @@ NB_MODULE(_pyroclast, m) {
         "write_image",
         [](const std::filesystem::path &path, nb::ndarray<const float, nb::shape<-1, -1, 4>, nb::c_contig, nb::device::cpu> rgba,
            const Imath::V3d &background, const std::string &blend, const Scene *scene, bool alpha,
-           std::optional<int> frame) { write_rgba(path, rgba, background, blend, scene, alpha, frame); },
+           std::optional<int> frame,
+           std::optional<nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>> depth,
+           bool transmittance) {
+            write_rgba(path, rgba, background, blend, scene, alpha, frame, depth, transmittance);
+        },
         "path"_a, "rgba"_a, "background"_a = Imath::V3d(0, 0, 0), "blend"_a = "over", "scene"_a = nb::none(),
-        "alpha"_a = false, "frame"_a = nb::none(),
+        "alpha"_a = false, "frame"_a = nb::none(), "depth"_a = nb::none(), "transmittance"_a = false,
         "Writes a (height, width, 4) premultiplied linear RGBA array: .exr as float RGBA as it is, "
         ".png and .bmp as 8-bit sRGB over background; atomically. alpha: a .png with straight alpha "
         "and a transparent background instead. scene (and frame): stored as metadata, as the "
-        "command line stores them");
+        "command line stores them. depth (height, width) and transmittance=True: the .exr's "
+        "depth.Z and transmittance.Y layers, as --aov writes them");
     m.def("parse_frames", [](const std::string &spec) { return parse_frames(spec); }, "spec"_a,
           "The frames of a frame list as the command line's --frames reads it: '1-48', '1-100:4', '1,5,10-12'");
     m.def("frame_path", [](const std::string &pattern, int frame) { return frame_path(pattern, frame); }, "pattern"_a,

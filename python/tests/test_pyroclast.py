@@ -206,3 +206,22 @@ def test_frames_of_an_animated_scene():
     assert scene.at_frame(12).lights[1].color != scene.lights[1].color, "keyframed light colour"
     assert pyroclast.parse_frames("1-10:4") == [1, 5, 9]
     assert pyroclast.frame_path("out.####.exr", 7) == "out.0007.exr"
+
+
+def test_layers_are_the_command_line_aovs(scene, tmp_path):
+    layers = scene.render_layers()
+    rgba, depth, T = layers["rgba"], layers["depth"], layers["transmittance"]
+    assert rgba.shape == (30, 40, 4) and depth.shape == (30, 40) and T.shape == (30, 40)
+    assert np.array_equal(rgba, scene.render())
+    assert np.array_equal(T, 1 - rgba[..., 3])
+    assert depth[0, 0] == 0 and 3.5 < depth[15, 20] < 5, "the puff's front is about 4 units from the camera"
+    pyroclast.write_image(tmp_path / "py.exr", rgba, scene=scene, depth=depth, transmittance=True)
+    cli = ROOT / "build" / "pyroclast"
+    if not cli.exists():
+        pytest.skip("build/pyroclast not built")
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(SMALL)
+    subprocess.run([cli, "render", scene_file, "-o", tmp_path / "cli.exr", "-q", "--aov", "depth,transmittance"], check=True)
+    assert (tmp_path / "py.exr").read_bytes() == (tmp_path / "cli.exr").read_bytes(), "the same file, layers and all"
+    with pytest.raises(ValueError, match="need an .exr"):
+        pyroclast.write_image(tmp_path / "py.png", rgba, depth=depth)
