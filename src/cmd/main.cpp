@@ -135,35 +135,53 @@ ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &outp
     return aovs;
 }
 
+// Density samples per second of a render: camera, shadow and light-cache samples together.
+double samples_per_second(const RenderStats &stats) {
+    const double samples =
+        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
+    return stats.seconds > 0 ? samples / stats.seconds : 0.0;
+}
+
 // One frame's render and write; false when interrupted (nothing written).
 struct FrameResult {
     bool written = false;
     RenderStats stats;
 };
 
-FrameResult render_frame(const Scene &scene, const std::string &output, int threads, const ImageAovs &aovs,
-                         bool alpha, bool quiet, const std::string &label, int frame) {
+// Renders `scene` under a progress bar labelled `label`; nullopt when interrupted.
+std::optional<Image> render_with_bar(const Scene &scene, int threads, bool quiet, const std::string &label,
+                                     RenderStats &stats) {
     cmd::ProgressBar bar(!quiet, label);
     RenderOptions options;
     options.threads = threads;
     options.cancel = &g_interrupted;
     options.progress = [&](const RenderProgress &p) { bar.update(p); };
-    FrameResult result;
-    const Image image = render(scene, options, &result.stats);
+    Image image = render(scene, options, &stats);
     bar.finish();
-    if (result.stats.cancelled || g_interrupted)
+    if (stats.cancelled || g_interrupted)
+        return std::nullopt;
+    return image;
+}
+
+// "frame 7 (3/24)": the bar's label for the n-th (from 0) of `count` frames.
+std::string frame_label(int frame, size_t n, size_t count) {
+    return "frame " + std::to_string(frame) + " (" + std::to_string(n + 1) + "/" + std::to_string(count) + ")";
+}
+
+FrameResult render_frame(const Scene &scene, const std::string &output, int threads, const ImageAovs &aovs,
+                         bool alpha, bool quiet, const std::string &label, int frame) {
+    FrameResult result;
+    const std::optional<Image> image = render_with_bar(scene, threads, quiet, label, result.stats);
+    if (!image)
         return result;
     ImageWriteOptions write = write_options(scene);
     if (scene.format >= kAnimationFormat)
         write.metadata.emplace_back("pyroclast:frame", std::to_string(frame));
     write.straight_alpha = alpha;
     write.aovs = aovs;
-    write_image(output, image, write);
+    write_image(output, *image, write);
     result.written = true;
     const RenderStats &stats = result.stats;
-    const double samples =
-        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
-    const double rate = stats.seconds > 0 ? samples / stats.seconds : 0;
     if (!quiet) {
         std::string cache;
         if (stats.light_cache_bytes > 0)
@@ -173,15 +191,14 @@ FrameResult render_frame(const Scene &scene, const std::string &output, int thre
         std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
                      scene.image.width, scene.image.height, cmd::duration(stats.seconds).c_str(),
                      cmd::si(double(stats.samples.camera_samples)).c_str(),
-                     cmd::si(double(stats.samples.shadow_samples)).c_str(), cache.c_str(), cmd::si(rate).c_str(),
+                     cmd::si(double(stats.samples.shadow_samples)).c_str(), cache.c_str(),
+                     cmd::si(samples_per_second(stats)).c_str(),
                      output.c_str());
     }
     return result;
 }
 
 toml::table stats_table(const RenderStats &stats) {
-    const double samples =
-        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
     return toml::table{
         {"seconds", stats.seconds},
         {"camera_rays", int64_t(stats.camera_rays)},
@@ -190,7 +207,7 @@ toml::table stats_table(const RenderStats &stats) {
         {"light_cache_samples", int64_t(stats.light_cache_samples)},
         {"light_cache_bytes", int64_t(stats.light_cache_bytes)},
         {"light_cache_seconds", stats.light_cache_seconds},
-        {"samples_per_second", stats.seconds > 0 ? samples / stats.seconds : 0.0},
+        {"samples_per_second", samples_per_second(stats)},
     };
 }
 
@@ -267,9 +284,7 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
                 continue;
             }
         }
-        const std::string label = sequence ? "frame " + std::to_string(frame) + " (" + std::to_string(n + 1) + "/" +
-                                                 std::to_string(frames.size()) + ")"
-                                           : "render";
+        const std::string label = sequence ? frame_label(frame, n, frames.size()) : "render";
         FrameResult r;
         try {
             r = render_frame(scene_at_frame(scene, frame), path, threads, aovs, flags.alpha, common.quiet, label, frame);
@@ -306,7 +321,7 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         }
     }
     if (!stats_path.empty()) {
-        toml::table summary = stats_table(sequence ? total : (per_frame.empty() ? RenderStats{} : total));
+        toml::table summary = stats_table(total);
         summary.insert("version", PYROCLAST_VERSION);
         summary.insert("scene", common.scene);
         summary.insert("output", output);
@@ -379,23 +394,18 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
     Image sheet(tw * columns, th * rows);
     const auto start = std::chrono::steady_clock::now();
     for (int n = 0; n < count; ++n) {
-        cmd::ProgressBar bar(!common.quiet, "frame " + std::to_string(frames[size_t(n)]) + " (" + std::to_string(n + 1) +
-                                                "/" + std::to_string(count) + ")");
-        RenderOptions options;
-        options.threads = threads;
-        options.cancel = &g_interrupted;
-        options.progress = [&](const RenderProgress &p) { bar.update(p); };
         RenderStats stats;
-        const Image tile = render(scene_at_frame(scene, frames[size_t(n)]), options, &stats);
-        bar.finish();
-        if (stats.cancelled || g_interrupted) {
+        const std::optional<Image> tile =
+            render_with_bar(scene_at_frame(scene, frames[size_t(n)]), threads, common.quiet,
+                            frame_label(frames[size_t(n)], size_t(n), size_t(count)), stats);
+        if (!tile) {
             std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
             return kExitInterrupted;
         }
         // Row-major from the top left.
         const int x0 = (n % columns) * tw, y0 = (n / columns) * th;
         for (int y = 0; y < th; ++y)
-            std::copy(tile.pixel(0, y), tile.pixel(0, y) + 4 * tw, sheet.pixel(x0, y0 + y));
+            std::copy(tile->pixel(0, y), tile->pixel(0, y) + 4 * tw, sheet.pixel(x0, y0 + y));
     }
     ImageWriteOptions write = write_options(scene);
     write.straight_alpha = format == ImageFormat::Png;
