@@ -18,9 +18,8 @@ namespace fs = std::filesystem;
 
 fs::path temp(const std::string &name) { return fs::path(testing::TempDir()) / name; }
 
-// One default puff of radius 1 in front of the camera, emissive, Δs = 0.01.
-Scene puff_scene() {
-    return parse_scene(R"(
+// The image, camera and step that the puff and its bakes are seen with: emissive, Δs = 0.01.
+const std::string kView = R"(
         format = 2
         [image]
         width = 64
@@ -31,6 +30,11 @@ Scene puff_scene() {
         fov = 35
         [march]
         step = 0.01
+)";
+
+// One default puff of radius 1 in front of the camera.
+Scene puff_scene() {
+    return parse_scene(kView + R"(
         [[puff]]
         center = [0.1, -0.05, 0.02]
         color = [1, 0.5, 0.25]
@@ -38,21 +42,9 @@ Scene puff_scene() {
                        "puff.toml");
 }
 
+// The same view of a [[volume]] (its `file` on line 13) with `extra` keys.
 Scene volume_scene(const fs::path &vdb, const std::string &extra = "") {
-    return parse_scene(R"(
-        format = 2
-        [image]
-        width = 64
-        height = 64
-        [camera]
-        position = [0, 0, 5]
-        look_at = [0, 0, 0]
-        fov = 35
-        [march]
-        step = 0.01
-        [[volume]]
-        file = ")" + vdb.string() + "\"\n" + extra,
-                       "volume.toml");
+    return parse_scene(kView + "        [[volume]]\n        file = \"" + vdb.string() + "\"\n" + extra, "volume.toml");
 }
 
 // Mean over pixels and channels of |a − b|.
