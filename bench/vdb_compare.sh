@@ -25,9 +25,12 @@ read -r nx ny nz ox oy oz < <(build/pyroclast_dense_density scenes/demo.toml $vo
 # One light, the key light's direction from the scene's middle; vdb_render's light is
 # directional. Extinction 1 per unit density (our κ = 1), -gain 0, the same 1e-4 cutoff.
 vstep=$(python3 -c "print($step / $voxel)")
+# vdb_render applies its coefficients per voxel of path (RayTracer.h: exp(-sigma·rho·step) with
+# the step in voxels), so κ = 1 per world unit is sigma = κ·voxel per voxel.
+sigma=$(python3 -c "print(1.0 * $voxel)")
 start=$(date +%s.%N)
 vdb_render "$out/demo.vdb" "$out/vdb.exr" -res 1280x720 -translate 0,0.6,8 -lookat 0,0.3,0 -up 0,1,0 \
-  -fov 65.8 -step "$vstep" -shadowstep "$vstep" -absorb 0,0,0 -scatter 1,1,1 \
+  -fov 65.8 -step "$vstep" -shadowstep "$vstep" -absorb 0,0,0 -scatter "$sigma","$sigma","$sigma" \
   -light 0.59,0.66,0.46,1,0.85,0.65 -gain 0 -cutoff 0.0001 -cpus 0
 tv=$(python3 -c "import time; print($(date +%s.%N) - $start)")
 build/pyroclast render scenes/demo.toml -o "$out/pyroclast.exr" -q --set image.width=1280 --set image.height=720 \
