@@ -256,13 +256,13 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
     }
 }
 
-LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, double &Q) const {
+LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double agreement) const {
     for (size_t p = 0; p < occluders_.size(); ++p) {
         const double R = occluders_[p].radius;
         if ((ws_x - occluders_[p].center).length2() < R * R) {
             if (!frustums_[light][p])
                 return Lookup::Outside;
-            return frustums_[light][p]->transmittance(ws_x, kLightCacheAgreement, Q) ? Lookup::Answered
+            return frustums_[light][p]->transmittance(ws_x, agreement, Q) ? Lookup::Answered
                                                                                        : Lookup::Disagree;
         }
     }

@@ -56,6 +56,14 @@ class ShadowFrustum {
     uint64_t samples_ = 0;
 };
 
+/// Largest error of a cached Q against the marched one along each ray, before interpolation
+/// across rays: 0.2% of a fully lit sample.
+inline constexpr double kLightCacheTolerance = 0.002;
+
+/// Largest spread of the four cached rays around a point for which the cache answers; beyond
+/// it a shadow edge lies between them and Q is marched exactly.
+inline constexpr double kLightCacheAgreement = 0.04;
+
 /// Q for every light at any point with density: the shadow frustums of every (light, puff)
 /// pair. A light closer than 1.25 bounding radii to a puff's centre sees it too wide for one
 /// frustum: Q there is left to the exact march.
@@ -74,8 +82,10 @@ class LightCache {
         Outside,  ///< outside every bounding sphere, or the light is too close: march
     };
 
-    /// Q(ws_x, light) at a point inside some puff's bounding sphere or volume's sphere.
-    Lookup transmittance(size_t light, const V3d &ws_x, double &Q) const;
+    /// Q(ws_x, light) at a point inside some puff's bounding sphere or volume's sphere, where the
+    /// four cached rays around it agree within `agreement`.
+    Lookup transmittance(size_t light, const V3d &ws_x, double &Q,
+                         double agreement = kLightCacheAgreement) const;
 
     /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;
@@ -97,14 +107,6 @@ class LightCache {
     std::vector<std::vector<std::optional<ShadowFrustum>>> frustums_; // [light][occluder]
     uint64_t samples_ = 0;
 };
-
-/// Largest error of a cached Q against the marched one along each ray, before interpolation
-/// across rays: 0.2% of a fully lit sample.
-inline constexpr double kLightCacheTolerance = 0.002;
-
-/// Largest spread of the four cached rays around a point for which the cache answers; beyond
-/// it a shadow edge lies between them and Q is marched exactly.
-inline constexpr double kLightCacheAgreement = 0.04;
 
 /// The light cache's ray spacing for these puffs, world units, from their finest features: the
 /// smaller of the edge ramp's width and the period of the finest noise octave that still moves

@@ -22,6 +22,11 @@ const double kMaxOpticalDepth = -std::log(kMinTransmittance);
 constexpr size_t kCameraBatch = 16;
 constexpr size_t kShadowBatch = 32;
 
+// How far past a bounding sphere's surface a shadow ray's point moves to be inside it, world
+// units: far above the rounding of the intersection, far below any puff's detail (ρ is zero at
+// the bounding sphere).
+constexpr double kSphereNudge = 1e-6;
+
 } // namespace
 
 RayMarcher::RayMarcher(const Scene &scene)
@@ -55,25 +60,42 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats
     // Where the cache's rays disagree (the point lies near the lit side of a bumpy surface, or
     // near a shadow edge), march a short stretch towards the light, where that detail is, and
     // ask the cache again at its end (on the same cache rays, closer to the light); hop on
-    // until the cache agrees, the light is reached or the way is opaque.
+    // until the cache agrees, the light is reached or the way is opaque. Behind a stretch of
+    // transmittance T_hop, an error δ of the cache's answer is an error T_hop·δ of Q: the cache
+    // is asked to agree within kLightCacheAgreement / T_hop, the same bound on Q's error.
     const V3d &ws_light = lights_[light].position;
     const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
     const double hop = double(steps) * near_step_;
     V3d ws_p = ws_x;
     double tau = 0;
-    while (found == LightCache::Lookup::Disagree) {
+    for (;;) {
         const V3d to_light = ws_light - ws_p;
         const double D = to_light.length();
-        tau += optical_depth(ws_p, ws_light, near_step_, steps, true, stats);
-        if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
-            return std::exp(-kappa_ * tau);
-        ws_p += (hop / D) * to_light;
-        found = cache_->transmittance(light, ws_p, Q);
+        if (found == LightCache::Lookup::Disagree) {
+            tau += optical_depth(ws_p, ws_light, near_step_, steps, true, stats);
+            if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
+                return std::exp(-kappa_ * tau);
+            ws_p += (hop / D) * to_light;
+        } else {
+            // Outside every bounding sphere, where the density is zero: on to the next sphere
+            // towards the light, just inside it, and ask its cache there.
+            const Ray ray{ws_p, to_light / D};
+            std::vector<Interval> &intervals = interval_scratch(1);
+            medium_.intersect(ray, 0.0, D, intervals);
+            if (intervals.empty())
+                return std::exp(-kappa_ * tau);
+            ws_p = ray.origin + (intervals.front().t0 + kSphereNudge) * ray.dir;
+        }
+        const double T_hop = std::exp(-kappa_ * tau);
+        const LightCache::Lookup was = found;
+        found = cache_->transmittance(light, ws_p, Q, kLightCacheAgreement / T_hop);
         if (found == LightCache::Lookup::Answered)
-            return std::exp(-kappa_ * tau) * Q;
+            return T_hop * Q;
+        if (found == LightCache::Lookup::Outside && was == LightCache::Lookup::Outside)
+            // Still outside just past a sphere's surface: the light is too close for that
+            // sphere's frustum. The rest by marching.
+            return T_hop * light_transmittance(ws_p, ws_light, stats, true);
     }
-    // Out of every bounding sphere (or a light too close for a frustum): the rest by marching.
-    return std::exp(-kappa_ * tau) * light_transmittance(ws_p, ws_light, stats, true);
 }
 
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {
