@@ -60,9 +60,10 @@ class ShadowFrustum {
 /// across rays: 0.2% of a fully lit sample.
 inline constexpr double kLightCacheTolerance = 0.002;
 
-/// Largest spread of the four cached rays around a point for which the cache answers; beyond
-/// it a shadow edge lies between them and Q is marched exactly.
-inline constexpr double kLightCacheAgreement = 0.04;
+/// Largest spread of the four cached rays around a point for which the cache answers, at the
+/// front of a camera ray (the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge
+/// lies between them and Q is marched.
+inline constexpr double kLightCacheAgreement = 0.03;
 
 /// Q for every light at any point with density: the shadow frustums of every (light, puff)
 /// pair. A light closer than 1.25 bounding radii to a puff's centre sees it too wide for one

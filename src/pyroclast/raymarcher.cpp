@@ -50,11 +50,15 @@ RayMarcher::RayMarcher(const Scene &scene)
     }
 }
 
-double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const {
+double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, MarchStats &stats) const {
+    // A sample behind camera transmittance T_cam adds w ∝ T_cam·(1 − ΔT) of its Q to the pixel:
+    // an error δ ≤ a/√T_cam there adds at most a·Σ√T_i·(1 − ΔT_i) ≤ 2a over the whole ray
+    // (∫ e^(−x/2) dx = 2), so deep samples may take the cache's answer where it agrees less.
+    const double agreement = kLightCacheAgreement / std::sqrt(T_cam);
     double Q;
     if (!cache_)
         return light_transmittance(ws_x, lights_[light].position, stats);
-    LightCache::Lookup found = cache_->transmittance(light, ws_x, Q);
+    LightCache::Lookup found = cache_->transmittance(light, ws_x, Q, agreement);
     if (found == LightCache::Lookup::Answered)
         return Q;
     // Where the cache's rays disagree (the point lies near the lit side of a bumpy surface, or
@@ -88,7 +92,7 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, MarchStats
         }
         const double T_hop = std::exp(-kappa_ * tau);
         const LightCache::Lookup was = found;
-        found = cache_->transmittance(light, ws_p, Q, kLightCacheAgreement / T_hop);
+        found = cache_->transmittance(light, ws_p, Q, agreement / T_hop);
         if (found == LightCache::Lookup::Answered)
             return T_hop * Q;
         if (found == LightCache::Lookup::Outside && was == LightCache::Lookup::Outside)
@@ -129,7 +133,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 if (lit_) {
                     Color in_scatter(0, 0, 0);
                     for (size_t l = 0; l < lights_.size(); ++l)
-                        in_scatter += lights_[l].color * float(light_transmittance(l, ws_x[k], stats));
+                        in_scatter += lights_[l].color * float(light_transmittance(l, ws_x[k], T, stats));
                     c *= in_scatter;
                 }
                 out.L += float(w) * c;

@@ -65,8 +65,9 @@ class RayMarcher {
     const LightCache *light_cache() const { return cache_.get(); }
 
   private:
-    // Q towards lights_[light] at ws_x: from the light cache where it answers, else marched.
-    double light_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
+    // Q towards lights_[light] at ws_x, a camera sample behind transmittance T_cam: from the
+    // light cache where it answers, else marched.
+    double light_transmittance(size_t light, const V3d &ws_x, double T_cam, MarchStats &stats) const;
 
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
