@@ -40,6 +40,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/noise.cpp
   src/pyroclast/noise_simd.cpp
   src/pyroclast/displacement_map.cpp
+  src/pyroclast/displacement_map_simd.cpp
   src/pyroclast/puff.cpp
   src/pyroclast/medium.cpp
   src/pyroclast/scene.cpp

@@ -32,6 +32,9 @@ class DisplacementMap {
     /// |fBm(u)| for a direction u (any length > 0): fBm bilinear between texel centres, then |·|.
     float lookup(const V3f &u) const;
 
+    /// out[k] = lookup((x[k], y[k], z[k])) for k < count, bit for bit, on the widest SIMD unit.
+    void lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const;
+
     /// Texels per face side.
     int resolution() const { return n_; }
     /// Bytes held.

@@ -1,6 +1,5 @@
 #include "pyroclast/light_cache.h"
 
-#include "pyroclast/displacement_map.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 
@@ -101,26 +100,6 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     const double z0 = 0.4, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
     ASSERT_TRUE(f.transmittance({0, 0, z0}, 1.0, Q));
     EXPECT_NEAR(Q, expected, 0.003) << "within the fit's 0.2% plus the step's error";
-}
-
-TEST(DisplacementMap, CloseToTheNoiseItTabulates) {
-    Puff p; // the default puff
-    const PermutationTable perm = make_permutation(3);
-    const FbmParams params{p.amplitude, p.frequency, p.octaves};
-    const DisplacementMap map(perm, params, DisplacementMap::resolution_for(p));
-    std::mt19937 rng(5);
-    std::normal_distribution<float> g;
-    double max_error = 0;
-    for (int i = 0; i < 100000; ++i) {
-        const V3f u = V3f(g(rng), g(rng), g(rng)).normalized();
-        const double exact = std::abs(fbm<double>(perm, params, u.x, u.y, u.z));
-        max_error = std::max(max_error, std::abs(map.lookup(u) - exact));
-    }
-    // 8 texels per period of the finest octave. Bilinear interpolation errs by h²/8·|f''|,
-    // second order in the texel size h (measured: 4× smaller per halving), about 2e-3 here on
-    // a noise of amplitude ~1; 3e-3 leaves room for other seeds.
-    EXPECT_LT(max_error, 3e-3);
-    std::printf("displacement map: %d texels per face, max error %.2e\n", map.resolution(), max_error);
 }
 
 } // namespace

@@ -91,6 +91,10 @@ void PuffDensity::build_displacement_map() {
 }
 
 void PuffDensity::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
+    // As density_batch: classify, one SIMD lookup of the map for the points that need it, finish.
+    float lx[kMaxBatch], ly[kMaxBatch], lz[kMaxBatch], q[kMaxBatch], noise[kMaxBatch];
+    uint8_t which[kMaxBatch];
+    size_t m = 0;
     for (size_t i = 0; i < n; ++i) {
         const V3d d = ws_p[i] - center_;
         const V3f ls_p(static_cast<float>(d.x), static_cast<float>(d.y), static_cast<float>(d.z));
@@ -98,14 +102,28 @@ void PuffDensity::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) co
         rho[i] = 0.0f;
         if (!(d2 < bound_radius2_))
             continue;
-        const float q = d2 * inv_r2_;
-        if (q <= core2_) {
+        const float qi = d2 * inv_r2_;
+        if (qi <= core2_) {
             rho[i] = density_;
             continue;
         }
-        const float noise = fbm_.octaves > 0 ? map_.lookup(d2 > 0.0f ? ls_p : V3f(0, 0, 1)) : 0.0f;
-        rho[i] = density_ * std::clamp((noise + thickness_ - q) * inv_softness_, 0.0f, 1.0f);
+        // The map takes any direction's length: ls_p itself (the +z axis at the centre).
+        const V3f u = d2 > 0.0f ? ls_p : V3f(0, 0, 1);
+        lx[m] = u.x;
+        ly[m] = u.y;
+        lz[m] = u.z;
+        q[m] = qi;
+        which[m] = uint8_t(i);
+        ++m;
     }
+    if (m == 0)
+        return;
+    if (fbm_.octaves > 0)
+        map_.lookup_batch(lx, ly, lz, m, noise);
+    else
+        std::fill(noise, noise + m, 0.0f);
+    for (size_t k = 0; k < m; ++k)
+        rho[which[k]] = density_ * std::clamp((noise[k] + thickness_ - q[k]) * inv_softness_, 0.0f, 1.0f);
 }
 
 float PuffDensity::density_local(const V3f &ls_p) const {

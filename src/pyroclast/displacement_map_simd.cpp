@@ -1,0 +1,95 @@
+// DisplacementMap::lookup over many directions at once on the widest SIMD unit (Google Highway,
+// run-time dispatch). Every lane does exactly the operations of the scalar lookup in
+// displacement_map.cpp, in the same order, with no fused multiply-add, so every target gives
+// the same bits.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "pyroclast/displacement_map_simd.cpp"
+#ifndef HWY_COMPILE_ALL_ATTAINABLE
+#define HWY_COMPILE_ALL_ATTAINABLE
+#endif
+#include <hwy/foreach_target.h> // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "pyroclast/displacement_map.h"
+
+#include <algorithm>
+
+HWY_BEFORE_NAMESPACE();
+namespace pyroclast {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+template <class DF, class VF>
+HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y, VF z) {
+    const hn::RebindToSigned<DF> di;
+    // The major axis as the scalar code picks it: x where |x| ≥ |y| and |x| ≥ |z|, else y where
+    // |y| ≥ |z|, else z; the face's other two axes follow (x: y, z; y: z, x; z: x, y).
+    const VF ax = hn::Abs(x), ay = hn::Abs(y), az = hn::Abs(z);
+    const auto is_x = hn::And(hn::Ge(ax, ay), hn::Ge(ax, az));
+    const auto is_y = hn::AndNot(is_x, hn::Ge(ay, az));
+    const VF major = hn::IfThenElse(is_x, x, hn::IfThenElse(is_y, y, z));
+    const VF b = hn::IfThenElse(is_x, y, hn::IfThenElse(is_y, z, x));
+    const VF c = hn::IfThenElse(is_x, z, hn::IfThenElse(is_y, x, y));
+    const auto axis = hn::IfThenElse(hn::RebindMask(di, is_x), hn::Zero(di),
+                                     hn::IfThenElse(hn::RebindMask(di, is_y), hn::Set(di, 1), hn::Set(di, 2)));
+    const auto negative = hn::RebindMask(di, hn::Lt(major, hn::Zero(df)));
+    const auto face = hn::Add(hn::Add(axis, axis), hn::IfThenElseZero(negative, hn::Set(di, 1)));
+    const VF inv = hn::Div(hn::Set(df, 1.0f), hn::Abs(major));
+    const VF sc = hn::Mul(b, inv), tc = hn::Mul(c, inv);
+    const int side = n + 2;
+    const VF one = hn::Set(df, 1.0f), half = hn::Set(df, 0.5f), fn = hn::Set(df, float(n));
+    const VF lo = hn::Zero(df), hi = hn::Set(df, float(side - 1) - 1e-3f);
+    const VF fi = hn::Min(hn::Max(hn::Add(hn::Mul(hn::Mul(hn::Add(sc, one), half), fn), half), lo), hi);
+    const VF fj = hn::Min(hn::Max(hn::Add(hn::Mul(hn::Mul(hn::Add(tc, one), half), fn), half), lo), hi);
+    const auto i = hn::ConvertTo(di, fi), j = hn::ConvertTo(di, fj);
+    const VF wi = hn::Sub(fi, hn::ConvertTo(df, i)), wj = hn::Sub(fj, hn::ConvertTo(df, j));
+    const auto vside = hn::Set(di, side);
+    const auto base = hn::Add(hn::Mul(hn::Add(hn::Mul(face, vside), j), vside), i);
+    const VF t00 = hn::GatherIndex(df, texels, base);
+    const VF t10 = hn::GatherIndex(df, texels, hn::Add(base, hn::Set(di, 1)));
+    const VF t01 = hn::GatherIndex(df, texels, hn::Add(base, vside));
+    const VF t11 = hn::GatherIndex(df, texels, hn::Add(base, hn::Set(di, side + 1)));
+    const VF top = hn::Add(t00, hn::Mul(wi, hn::Sub(t10, t00)));
+    const VF bottom = hn::Add(t01, hn::Mul(wi, hn::Sub(t11, t01)));
+    return hn::Abs(hn::Add(top, hn::Mul(wj, hn::Sub(bottom, top))));
+}
+
+void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
+    const hn::ScalableTag<float> df;
+    const size_t N = hn::Lanes(df);
+    size_t k = 0;
+    for (; k + N <= count; k += N)
+        hn::StoreU(Lookup(df, texels, n, hn::LoadU(df, xs + k), hn::LoadU(df, ys + k), hn::LoadU(df, zs + k)), df,
+                   out + k);
+    if (k < count) {
+        // The tail through a full vector of copies of the last direction.
+        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
+        for (size_t l = 0; l < N; ++l) {
+            const size_t src = std::min(k + l, count - 1);
+            tx[l] = xs[src];
+            ty[l] = ys[src];
+            tz[l] = zs[src];
+        }
+        hn::Store(Lookup(df, texels, n, hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
+        for (size_t l = 0; k + l < count; ++l)
+            out[k + l] = to[l];
+    }
+}
+
+} // namespace HWY_NAMESPACE
+} // namespace pyroclast
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace pyroclast {
+
+HWY_EXPORT(LookupBatch);
+
+void DisplacementMap::lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
+    HWY_DYNAMIC_DISPATCH(LookupBatch)(texels_.data(), n_, x, y, z, count, out);
+}
+
+} // namespace pyroclast
+#endif
