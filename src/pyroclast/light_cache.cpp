@@ -21,66 +21,11 @@ constexpr int kMaxResolution = 1024;
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
 
-// Greedy piecewise-linear fit of Q(t) (Lokovic & Veach's compression): from the last vertex,
-// keep the window of slopes whose line passes within ±tolerance of every sample since; when it
-// closes, put a vertex at the previous sample, on the window's middle slope. Appends one ray's
-// vertices to vectors that may already hold other rays'.
-class Compressor {
-  public:
-    Compressor(std::vector<float> &out_t, std::vector<float> &out_Q, double tolerance)
-        : t_(out_t), Q_(out_Q), eps_(tolerance) {}
-
-    void add(double t, double Q) {
-        if (!started_) {
-            started_ = true;
-            push(t, Q);
-            return;
-        }
-        const double dt = t - t0_;
-        if (dt <= 0)
-            return;
-        const double lo = (Q - eps_ - Q0_) / dt, hi = (Q + eps_ - Q0_) / dt;
-        const double new_lo = std::max(lo_, lo), new_hi = std::min(hi_, hi);
-        if (have_prev_ && new_lo > new_hi) {
-            const double slope = 0.5 * (lo_ + hi_);
-            push(prev_t_, Q0_ + slope * (prev_t_ - t0_));
-            add(t, Q);
-            return;
-        }
-        lo_ = new_lo;
-        hi_ = new_hi;
-        prev_t_ = t;
-        prev_Q_ = Q;
-        have_prev_ = true;
-    }
-
-    void finish() {
-        if (have_prev_)
-            push(prev_t_, Q0_ + 0.5 * (lo_ + hi_) * (prev_t_ - t0_));
-    }
-
-  private:
-    void push(double t, double Q) {
-        t_.push_back(float(t));
-        Q_.push_back(float(Q));
-        t0_ = t;
-        Q0_ = Q;
-        lo_ = -std::numeric_limits<double>::infinity();
-        hi_ = std::numeric_limits<double>::infinity();
-        have_prev_ = false;
-    }
-
-    std::vector<float> &t_, &Q_;
-    double eps_;
-    double t0_ = 0, Q0_ = 1, lo_ = 0, hi_ = 0, prev_t_ = 0, prev_Q_ = 1;
-    bool have_prev_ = false, started_ = false;
-};
-
 } // namespace
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
-                             double h, double shadow_step, double kappa, double tolerance)
-    : light_(ws_light) {
+                             double h, double shadow_step, double kappa)
+    : light_(ws_light), ds_(shadow_step) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     axis_ = to_center / dist;
@@ -95,36 +40,40 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
 
     const double ds = shadow_step;
     const double max_depth = -std::log(kMinTransmittance) / kappa;
-    const size_t rays = size_t(n_) * size_t(n_);
     const size_t rows = size_t(n_);
-    auto row_t = std::vector<std::vector<float>>(rows), row_Q = std::vector<std::vector<float>>(rows);
-    auto row_counts = std::vector<std::vector<uint32_t>>(rows);
-    std::vector<uint64_t> row_samples(size_t(n_), 0);
+    std::vector<std::vector<uint16_t>> row_Q(rows);
+    std::vector<std::vector<Span>> row_spans(rows);
+    std::vector<uint64_t> row_samples(rows, 0);
 
     tbb::parallel_for(tbb::blocked_range<int>(0, n_), [&](const tbb::blocked_range<int> &range) {
         std::vector<Interval> intervals;
         for (int j = range.begin(); j != range.end(); ++j) {
-            std::vector<float> &ts = row_t[size_t(j)], &Qs = row_Q[size_t(j)];
+            std::vector<uint16_t> &Qs = row_Q[size_t(j)];
             const double v = -tan_half_ + 2 * tan_half_ * j / (n_ - 1);
             for (int i = 0; i < n_; ++i) {
                 const double u = -tan_half_ + 2 * tan_half_ * i / (n_ - 1);
                 const Ray ray{light_, (axis_ + u * e1_ + v * e2_).normalized()};
                 intervals.clear();
                 medium.intersect(ray, 0.0, t_far, intervals);
-                const size_t before = ts.size();
-                Compressor fit(ts, Qs, tolerance);
-                // Midpoint samples in steps of Δs', as the format's shadow rays take them but
-                // counted from the light; τ is linear within a step, so the steps' ends, clipped
-                // to [t_near, t_far], are the points to fit.
+                Span span{uint32_t(Qs.size()), 0, 0};
+                // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
+                // take them but counted from the light: τ is linear within a step, so Q at the
+                // steps' ends, from the first step with density past t_near on, is the march.
                 double tau = 0;
-                bool started = false, opaque = false;
-                auto record = [&](double t, double tau_t) {
-                    if (!started) {
-                        fit.add(t_near, std::exp(-kappa * tau_t));
-                        started = true;
+                int64_t last = -1; // the last step end stored
+                auto store = [&](int64_t k, double tau_k) {
+                    if (last < 0) {
+                        span.k0 = int32_t(k);
+                        last = k - 1;
                     }
-                    fit.add(t, std::exp(-kappa * tau_t));
+                    // Steps without density keep Q.
+                    const uint16_t before = Qs.empty() || Qs.size() == span.offset ? 0 : Qs.back();
+                    for (; last + 1 < k; ++last)
+                        Qs.push_back(before);
+                    Qs.push_back(uint16_t(std::lround(std::exp(-kappa * tau_k) * 65535.0)));
+                    last = k;
                 };
+                bool opaque = false;
                 int64_t next = 0; // first step not yet taken: merged intervals may share a step
                 for (const Interval &iv : intervals) {
                     const int64_t m0 = std::max(next, int64_t(std::floor(iv.t0 / ds)));
@@ -140,13 +89,13 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
                         for (size_t k = 0; k < count && !opaque; ++k) {
                             if (rho[k] <= 0)
                                 continue;
-                            const double t_start = double(b0 + int64_t(k)) * ds, t_end = t_start + ds;
-                            const double tau_start = tau, r = double(rho[k]);
-                            tau += r * ds;
-                            if (t_end > t_near) {
-                                const double a = std::max(t_start, t_near), b = std::min(t_end, t_far);
-                                record(a, tau_start + r * (a - t_start));
-                                record(b, tau_start + r * (b - t_start));
+                            const int64_t step = b0 + int64_t(k);
+                            const double tau_start = tau;
+                            tau += double(rho[k]) * ds;
+                            if (double(step + 1) * ds > t_near) {
+                                if (last < step)
+                                    store(step, tau_start);
+                                store(step + 1, tau);
                             }
                             opaque = tau > max_depth;
                         }
@@ -155,36 +104,34 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
                     if (opaque)
                         break;
                 }
-                record(t_far, tau);
-                fit.finish();
-                row_counts[size_t(j)].push_back(uint32_t(ts.size() - before));
+                if (last < 0) // no density past t_near: Q is what the way there left
+                    store(int64_t(std::floor(t_near / ds)), tau);
+                span.count = uint32_t(Qs.size() - span.offset);
+                row_spans[size_t(j)].push_back(span);
             }
         }
     });
 
-    offsets_.reserve(rays + 1);
-    offsets_.push_back(0);
-    for (int j = 0; j < n_; ++j) {
-        for (uint32_t c : row_counts[size_t(j)])
-            offsets_.push_back(offsets_.back() + c);
-        for (size_t k = 0; k < row_t[size_t(j)].size(); ++k)
-            vertices_.push_back({row_t[size_t(j)][k], row_Q[size_t(j)][k]});
-        samples_ += row_samples[size_t(j)];
+    spans_.reserve(rows * rows);
+    for (size_t j = 0; j < rows; ++j) {
+        const uint32_t base = uint32_t(Q_.size());
+        for (Span sp : row_spans[j]) {
+            sp.offset += base;
+            spans_.push_back(sp);
+        }
+        Q_.insert(Q_.end(), row_Q[j].begin(), row_Q[j].end());
+        samples_ += row_samples[j];
     }
 }
 
 double ShadowFrustum::ray_transmittance(size_t ray, double t) const {
-    const Vertex *begin = vertices_.data() + offsets_[ray], *end = vertices_.data() + offsets_[ray + 1];
-    if (begin == end)
-        return 1.0;
-    const Vertex *it = std::upper_bound(begin, end, float(t), [](float v, const Vertex &x) { return v < x.t; });
-    if (it == begin)
-        return begin->Q;
-    if (it == end)
-        return (end - 1)->Q;
-    const Vertex &a = *(it - 1), &b = *it;
-    const double w = (t - a.t) / double(b.t - a.t);
-    return a.Q + w * (b.Q - a.Q);
+    const Span &sp = spans_[ray];
+    const uint16_t *q = Q_.data() + sp.offset;
+    // Q is stored at the step ends k·Δs', k = k0 … k0 + count − 1, and constant beyond them.
+    const double m = std::clamp(t / ds_ - double(sp.k0), 0.0, double(sp.count - 1));
+    const uint32_t i = std::min(uint32_t(m), sp.count - 1), i1 = std::min(i + 1, sp.count - 1);
+    const double w = m - double(i);
+    return (double(q[i]) + w * (double(q[i1]) - double(q[i]))) * (1.0 / 65535.0);
 }
 
 bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) const {
@@ -207,7 +154,7 @@ bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) 
 }
 
 size_t ShadowFrustum::memory_bytes() const {
-    return offsets_.size() * sizeof(uint32_t) + vertices_.size() * sizeof(Vertex);
+    return spans_.size() * sizeof(Span) + Q_.size() * sizeof(uint16_t);
 }
 
 double light_cache_spacing(const std::vector<Puff> &puffs) {
@@ -249,8 +196,7 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
                 frustums_[l].emplace_back(std::nullopt);
                 continue;
             }
-            frustums_[l].emplace_back(std::in_place, medium, lights[l], o.center, o.radius, o.h, cache_step, kappa,
-                                      kLightCacheTolerance);
+            frustums_[l].emplace_back(std::in_place, medium, lights[l], o.center, o.radius, o.h, cache_step, kappa);
             samples_ += frustums_[l].back()->samples();
         }
     }

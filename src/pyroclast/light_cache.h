@@ -13,9 +13,10 @@ namespace pyroclast {
 
 /// One light's view of one puff's bounding sphere (a deep shadow map, Lokovic & Veach 2000):
 /// n×n rays from the light through a square window that covers the sphere, each holding its
-/// transmittance Q(t) from the light over the sphere's depth range as a piecewise-linear
-/// function within `tolerance` of the marched values. Memory grows with the puff's area as seen
-/// from the light and the number of vertices each ray needs, not with the step.
+/// transmittance Q(t) from the light at the ends of its march's steps, from its first step with
+/// density in the sphere until it is opaque or has no density left (16-bit fixed point, linear
+/// in between; constant before and after). Memory grows with the puff's area as seen from the
+/// light and the depth its rays see into it over the cache's step, not with the camera's step.
 class ShadowFrustum {
   public:
     /// Builds the frustum of the light at ws_light over the sphere (ws_center, radius), marching
@@ -25,9 +26,10 @@ class ShadowFrustum {
     /// the sphere's far side, world units. Runs in parallel (oneTBB) and gives the same table
     /// whatever the thread count.
     ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
-                  double shadow_step, double kappa, double tolerance);
+                  double shadow_step, double kappa);
 
-    /// Q from the light to ws_x: bilinear across the four nearest rays, each linear in depth.
+    /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
+    /// step ends (an O(1) lookup).
     /// False where those four differ by more than `agreement`: a shadow edge passes between
     /// them, where interpolation could be far off. ws_x must lie in the sphere (elsewhere the
     /// window coordinates are clamped to its edge).
@@ -41,24 +43,23 @@ class ShadowFrustum {
     uint64_t samples() const { return samples_; }
 
   private:
-    struct Vertex {
-        float t; // distance from the light, world units
-        float Q; // transmittance from the light to there
+    // Ray r's Q at distance (k0 + m)·Δs' from the light is Q_[offset + m] / 65535, m < count.
+    struct Span {
+        uint32_t offset;
+        int32_t k0;
+        uint32_t count; // ≥ 1
     };
 
     double ray_transmittance(size_t ray, double t) const;
 
     V3d light_, axis_, e1_, e2_;
     double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
+    double ds_;       // the cache's step Δs', world units
     int n_;           // rays per side
-    std::vector<uint32_t> offsets_; // ray r's vertices are [offsets_[r], offsets_[r + 1])
-    std::vector<Vertex> vertices_;
+    std::vector<Span> spans_; // per ray, row by row
+    std::vector<uint16_t> Q_;
     uint64_t samples_ = 0;
 };
-
-/// Largest error of a cached Q against the marched one along each ray, before interpolation
-/// across rays: 0.2% of a fully lit sample.
-inline constexpr double kLightCacheTolerance = 0.002;
 
 /// Largest spread of the four cached rays around a point for which the cache answers, at the
 /// front of a camera ray (the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge

@@ -65,7 +65,7 @@ TEST(LightCache, WithinOnePercentOfExactShadows) {
 
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
-    // (its rays keep their spacing; only the piecewise-linear fits may gain a few vertices).
+    // (its rays keep their spacing, and their steps are at least half of it).
     RenderStats coarse, fine;
     Scene s = three_puffs(0.01);
     s.image.width = s.image.height = 4; // the cache is what is measured, not the image
@@ -90,16 +90,19 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     s.puffs.push_back(p);
     Medium medium(s.puffs);
     medium.build_displacement_maps();
-    const ShadowFrustum f(medium, {0, 0, 5}, p.center, 1.0, 0.02, 0.01, 1.0, kLightCacheTolerance);
+    const ShadowFrustum f(medium, {0, 0, 5}, p.center, 1.0, 0.02, 0.01, 1.0);
     double Q = -1;
     ASSERT_TRUE(f.transmittance({0.1, 0.1, 0.999}, 0.05, Q));
     EXPECT_NEAR(Q, 1.0, 0.01) << "in front of the ball";
     ASSERT_TRUE(f.transmittance({0.1, 0.1, -0.9}, 0.05, Q));
     EXPECT_LT(Q, 1e-3) << "behind it";
-    // Along the axis: Q = exp(−κ·density·∫(1 − z²)dz) from z = 1 down to z0 (midpoint rule).
-    const double z0 = 0.4, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
+    // Along the axis: Q = exp(−κ·density·∫(1 − z²)dz) from z = 1 down to z0, about 0.30.
+    const double z0 = 0.84, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
     ASSERT_TRUE(f.transmittance({0, 0, z0}, 1.0, Q));
-    EXPECT_NEAR(Q, expected, 0.003) << "within the fit's 0.2% plus the step's error";
+    std::printf("Q on the axis %.5f, expected %.5f\n", Q, expected);
+    // Linear in Q between step ends errs by at most (κρΔs')²/8·Q ≈ 8e-4 here (ρ ≤ 14.7); the
+    // midpoint rule's error is far smaller.
+    EXPECT_NEAR(Q, expected, 1e-3);
 }
 
 } // namespace
