@@ -5,6 +5,39 @@
 
 namespace pyroclast {
 
+namespace {
+
+// The box around a batch of points (a stretch of one ray, usually).
+struct Box {
+    V3d lo, hi;
+};
+
+Box box_around(const V3d *ws_p, size_t n) {
+    Box b{ws_p[0], ws_p[0]};
+    for (size_t i = 1; i < n; ++i)
+        for (int a = 0; a < 3; ++a) {
+            b.lo[a] = std::min(b.lo[a], ws_p[i][a]);
+            b.hi[a] = std::max(b.hi[a], ws_p[i][a]);
+        }
+    return b;
+}
+
+// Whether the puff's bounding sphere misses the box by more than the float rounding of the
+// puff's own test (relative 10⁻⁵ ≫ 2⁻²³): then its density is exactly 0 at every point of the
+// batch and the puff can be left out without changing a bit.
+bool misses(const PuffDensity &puff, const Box &b) {
+    double d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+        const double c = puff.center()[a];
+        const double gap = c < b.lo[a] ? b.lo[a] - c : (c > b.hi[a] ? c - b.hi[a] : 0.0);
+        d2 += gap * gap;
+    }
+    const double R = puff.bounding_radius() * (1 + 1e-5) + 1e-9;
+    return d2 > R * R;
+}
+
+} // namespace
+
 Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes) {
     puffs_.reserve(puffs.size());
     for (const Puff &p : puffs)
@@ -30,9 +63,14 @@ MediumSample Medium::sample(const V3d &ws_p) const {
 void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
     for (size_t i = 0; i < n; ++i)
         out[i] = MediumSample{};
+    if (n == 0)
+        return;
     float rho[PuffDensity::kMaxBatch];
+    const Box box = box_around(ws_p, n);
     // Puff by puff, in the order of sample(): the sums are the same floats.
     for (const PuffDensity &puff : puffs_) {
+        if (misses(puff, box))
+            continue;
         puff.density_batch(ws_p, n, rho);
         for (size_t i = 0; i < n; ++i)
             if (rho[i] > 0) {
@@ -46,8 +84,13 @@ void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
     std::fill(rho, rho + n, 0.0f);
+    if (n == 0)
+        return;
     float one[PuffDensity::kMaxBatch];
+    const Box box = box_around(ws_p, n);
     for (const PuffDensity &puff : puffs_) {
+        if (misses(puff, box))
+            continue;
         puff.density_batch(ws_p, n, one);
         for (size_t i = 0; i < n; ++i)
             if (one[i] > 0)
@@ -64,8 +107,13 @@ void Medium::build_displacement_maps() {
 
 void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
     std::fill(rho, rho + n, 0.0f);
+    if (n == 0)
+        return;
     float one[PuffDensity::kMaxBatch];
+    const Box box = box_around(ws_p, n);
     for (const PuffDensity &puff : puffs_) {
+        if (misses(puff, box))
+            continue;
         puff.density_mapped_batch(ws_p, n, one);
         for (size_t i = 0; i < n; ++i)
             rho[i] += one[i];
