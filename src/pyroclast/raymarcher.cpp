@@ -47,6 +47,7 @@ RayMarcher::RayMarcher(const Scene &scene)
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
         near_step_ = std::max(shadow_step_, 0.5 * cache_->spacing());
+        knot_stride_ = std::max<size_t>(1, size_t(std::floor(kKnotSpacings * cache_->spacing() / step_)));
     }
 }
 
@@ -102,6 +103,49 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
     }
 }
 
+void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n,
+                                  Color *in_scatter, MarchStats &stats) const {
+    // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
+    // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
+    // Q agree within what the cache itself is asked to agree there takes their linear blend,
+    // others are looked up. The cache resolves nothing finer than its spacing: reading it at
+    // every camera sample as Δs shrinks would cost more and tell no more.
+    size_t lit[kCameraBatch], count = 0;
+    for (size_t k = 0; k < n; ++k) {
+        in_scatter[k] = Color(0, 0, 0);
+        if (m[k].rho > 0)
+            lit[count++] = k;
+    }
+    if (count == 0)
+        return;
+    const size_t stride = cache_ ? knot_stride_ : 1;
+    for (size_t l = 0; l < lights_.size(); ++l) {
+        double Q[kCameraBatch];
+        size_t prev = 0; // the last knot, an index into lit
+        for (size_t a = 0; a < count; ++a) {
+            // Knots: every stride-th sample with density, and those next to an empty one, so that
+            // no blend spans a gap (where the ray leaves a bump and enters another).
+            const bool edge = a == 0 || a + 1 == count || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
+            if (a % stride != 0 && !edge)
+                continue;
+            Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], stats);
+            // The samples between the previous knot and this one.
+            for (size_t b = prev + 1; b < a; ++b) {
+                const double agreement = kLightCacheAgreement / std::sqrt(T_cam[lit[b]]);
+                if (std::abs(Q[a] - Q[prev]) <= agreement) {
+                    const double u = double(lit[b] - lit[prev]) / double(lit[a] - lit[prev]);
+                    Q[b] = Q[prev] + u * (Q[a] - Q[prev]);
+                } else {
+                    Q[b] = light_transmittance(l, ws_x[lit[b]], T_cam[lit[b]], stats);
+                }
+            }
+            prev = a;
+        }
+        for (size_t a = 0; a < count; ++a)
+            in_scatter[lit[a]] += lights_[l].color * float(Q[a]);
+    }
+}
+
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {
     std::vector<Interval> &intervals = interval_scratch(0);
     medium_.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
@@ -122,23 +166,36 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 ws_x[k] = ray.origin + ((double(b0 + int64_t(k)) + zeta) * step_) * ray.dir;
             medium_.sample_batch(ws_x, n, m);
             stats.camera_samples += n;
-            for (size_t k = 0; k < n; ++k) {
+            // T before each sample depends on ρ alone: find it, and where the ray stops, first.
+            double T_before[kCameraBatch], dT[kCameraBatch];
+            size_t end = n;
+            {
+                double t = T;
+                for (size_t k = 0; k < n; ++k) {
+                    T_before[k] = t;
+                    dT[k] = m[k].rho > 0 ? std::exp(-kappa_ * step_ * double(m[k].rho)) : 1.0;
+                    t *= dT[k];
+                    if (m[k].rho > 0 && t < kMinTransmittance) {
+                        end = k + 1;
+                        break;
+                    }
+                }
+            }
+            Color in_scatter[kCameraBatch];
+            if (lit_)
+                in_scatter_batch(ws_x, m, T_before, end, in_scatter, stats);
+            for (size_t k = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;
                 // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T
                 // before the step; T *= ΔT.
-                const double dT = std::exp(-kappa_ * step_ * double(m[k].rho));
-                const double w = (1.0 - dT) / kappa_ * T;
+                const double w = (1.0 - dT[k]) / kappa_ * T;
                 Color c = m[k].color();
-                if (lit_) {
-                    Color in_scatter(0, 0, 0);
-                    for (size_t l = 0; l < lights_.size(); ++l)
-                        in_scatter += lights_[l].color * float(light_transmittance(l, ws_x[k], T, stats));
-                    c *= in_scatter;
-                }
+                if (lit_)
+                    c *= in_scatter[k];
                 out.L += float(w) * c;
-                out.s_alpha += (double(b0 + int64_t(k)) + zeta) * step_ * T * (1.0 - dT);
-                T *= dT;
+                out.s_alpha += (double(b0 + int64_t(k)) + zeta) * step_ * T * (1.0 - dT[k]);
+                T *= dT[k];
                 if (T < kMinTransmittance) {
                     out.T = T;
                     return out;

@@ -21,6 +21,12 @@ inline constexpr double kMinTransmittance = 1e-4;
 /// towards the light before the cache is asked again (see RayMarcher::light_transmittance).
 inline constexpr double kNearMarchSpacings = 4.0;
 
+/// Along a camera ray, Q is looked up in the light cache at samples this many cache spacings
+/// apart at most (knots), and blended linearly between two that agree (see in_scatter_batch):
+/// 0.8 kept the demo's largest difference from "exact" at 0.76% of its brightest value where
+/// 1.15 spacings gave 1.4%.
+inline constexpr double kKnotSpacings = 0.8;
+
 /// Work counters, summed over rays.
 struct MarchStats {
     uint64_t camera_samples = 0; ///< density samples along camera rays
@@ -69,6 +75,10 @@ class RayMarcher {
     // light cache where it answers, else marched.
     double light_transmittance(size_t light, const V3d &ws_x, double T_cam, MarchStats &stats) const;
 
+    // Σ_l F_l·Q_l at each of the n samples with density, T_cam the camera transmittance before each.
+    void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n, Color *in_scatter,
+                          MarchStats &stats) const;
+
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
@@ -82,6 +92,7 @@ class RayMarcher {
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
     double near_march_ = 0;             // world units marched before a disagreeing cache lookup
     double near_step_ = 0;              // the step of that march
+    size_t knot_stride_ = 1;            // camera samples with density per cached Q found
     double step_, shadow_step_, kappa_;
     bool lit_;
 };
