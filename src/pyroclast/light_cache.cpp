@@ -124,11 +124,11 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     }
 }
 
-double ShadowFrustum::ray_transmittance(size_t ray, double t) const {
+double ShadowFrustum::ray_transmittance(size_t ray, double steps) const {
     const Span &sp = spans_[ray];
     const uint16_t *q = Q_.data() + sp.offset;
     // Q is stored at the step ends k·Δs', k = k0 … k0 + count − 1, and constant beyond them.
-    const double m = std::clamp(t / ds_ - double(sp.k0), 0.0, double(sp.count - 1));
+    const double m = std::clamp(steps - double(sp.k0), 0.0, double(sp.count - 1));
     const uint32_t i = std::min(uint32_t(m), sp.count - 1), i1 = std::min(i + 1, sp.count - 1);
     const double w = m - double(i);
     return (double(q[i]) + w * (double(q[i1]) - double(q[i]))) * (1.0 / 65535.0);
@@ -145,8 +145,9 @@ bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) 
     const int i = std::min(int(fu), n_ - 2), j = std::min(int(fv), n_ - 2);
     const double wu = fu - i, wv = fv - j;
     const size_t r = size_t(j) * size_t(n_) + size_t(i);
-    const double q00 = ray_transmittance(r, t), q10 = ray_transmittance(r + 1, t);
-    const double q01 = ray_transmittance(r + size_t(n_), t), q11 = ray_transmittance(r + size_t(n_) + 1, t);
+    const double steps = t / ds_;
+    const double q00 = ray_transmittance(r, steps), q10 = ray_transmittance(r + 1, steps);
+    const double q01 = ray_transmittance(r + size_t(n_), steps), q11 = ray_transmittance(r + size_t(n_) + 1, steps);
     if (std::max({q00, q10, q01, q11}) - std::min({q00, q10, q01, q11}) > agreement)
         return false;
     Q = (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);
