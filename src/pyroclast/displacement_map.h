@@ -64,6 +64,8 @@ class DisplacementBound {
 
     /// An upper bound of |fBm(u)| for a direction u (any length > 0); +∞ when not built.
     float bound(const V3f &u) const;
+    /// out[k] = bound((x[k], y[k], z[k])) for k < count, bit for bit, on the widest SIMD unit.
+    void bound_batch(const float *x, const float *y, const float *z, size_t count, float *out) const;
     /// The largest bound over all directions; +∞ when not built.
     float max_bound() const { return max_; }
     /// Whether it was built.

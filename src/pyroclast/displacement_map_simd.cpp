@@ -1,7 +1,7 @@
-// DisplacementMap::lookup over many directions at once on the widest SIMD unit (Google Highway,
-// run-time dispatch). Every lane does exactly the operations of the scalar lookup in
-// displacement_map.cpp, in the same order, with no fused multiply-add, so every target gives
-// the same bits.
+// DisplacementMap::lookup and DisplacementBound::bound over many directions at once on the
+// widest SIMD unit (Google Highway, run-time dispatch). Every lane does exactly the operations
+// of the scalar code in displacement_map.cpp, in the same order, with no fused multiply-add, so
+// every target gives the same bits.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "pyroclast/displacement_map_simd.cpp"
 #ifndef HWY_COMPILE_ALL_ATTAINABLE
@@ -13,17 +13,19 @@
 #include "pyroclast/displacement_map.h"
 
 #include <algorithm>
+#include <limits>
 
 HWY_BEFORE_NAMESPACE();
 namespace pyroclast {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-template <class DF, class VF>
-HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y, VF z) {
+// The cube face a direction points to and its tangent coordinates (s, t) on it, as the scalar
+// face_point finds them: the major axis is x where |x| ≥ |y| and |x| ≥ |z|, else y where
+// |y| ≥ |z|, else z; the face's other two axes follow (x: y, z; y: z, x; z: x, y).
+template <class DF, class VF, class VI>
+HWY_INLINE void FacePoint(DF df, VF x, VF y, VF z, VI &face, VF &sc, VF &tc) {
     const hn::RebindToSigned<DF> di;
-    // The major axis as the scalar code picks it: x where |x| ≥ |y| and |x| ≥ |z|, else y where
-    // |y| ≥ |z|, else z; the face's other two axes follow (x: y, z; y: z, x; z: x, y).
     const VF ax = hn::Abs(x), ay = hn::Abs(y), az = hn::Abs(z);
     const auto is_x = hn::And(hn::Ge(ax, ay), hn::Ge(ax, az));
     const auto is_y = hn::AndNot(is_x, hn::Ge(ay, az));
@@ -33,9 +35,18 @@ HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y,
     const auto axis = hn::IfThenElse(hn::RebindMask(di, is_x), hn::Zero(di),
                                      hn::IfThenElse(hn::RebindMask(di, is_y), hn::Set(di, 1), hn::Set(di, 2)));
     const auto negative = hn::RebindMask(di, hn::Lt(major, hn::Zero(df)));
-    const auto face = hn::Add(hn::Add(axis, axis), hn::IfThenElseZero(negative, hn::Set(di, 1)));
+    face = hn::Add(hn::Add(axis, axis), hn::IfThenElseZero(negative, hn::Set(di, 1)));
     const VF inv = hn::Div(hn::Set(df, 1.0f), hn::Abs(major));
-    const VF sc = hn::Mul(b, inv), tc = hn::Mul(c, inv);
+    sc = hn::Mul(b, inv);
+    tc = hn::Mul(c, inv);
+}
+
+template <class DF, class VF>
+HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y, VF z) {
+    const hn::RebindToSigned<DF> di;
+    hn::Vec<decltype(di)> face;
+    VF sc, tc;
+    FacePoint(df, x, y, z, face, sc, tc);
     const int side = n + 2;
     const VF one = hn::Set(df, 1.0f), half = hn::Set(df, 0.5f), fn = hn::Set(df, float(n));
     const VF lo = hn::Zero(df), hi = hn::Set(df, float(side - 1) - 1e-3f);
@@ -54,16 +65,31 @@ HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y,
     return hn::Abs(hn::Add(top, hn::Mul(wj, hn::Sub(bottom, top))));
 }
 
-void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
-                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
-    const hn::ScalableTag<float> df;
+template <class DF, class VF>
+HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, VF z) {
+    const hn::RebindToSigned<DF> di;
+    hn::Vec<decltype(di)> face;
+    VF sc, tc;
+    FacePoint(df, x, y, z, face, sc, tc);
+    const VF one = hn::Set(df, 1.0f), half = hn::Set(df, 0.5f), fn = hn::Set(df, float(n));
+    const auto zero = hn::Zero(di), last = hn::Set(di, n - 1);
+    const auto ci = hn::Min(hn::Max(hn::ConvertTo(di, hn::Mul(hn::Mul(hn::Add(sc, one), half), fn)), zero), last);
+    const auto cj = hn::Min(hn::Max(hn::ConvertTo(di, hn::Mul(hn::Mul(hn::Add(tc, one), half), fn)), zero), last);
+    const auto vn = hn::Set(di, n);
+    return hn::GatherIndex(df, cells, hn::Add(hn::Mul(hn::Add(hn::Mul(face, vn), cj), vn), ci));
+}
+
+// out[k] = kernel(x[k], y[k], z[k]) for k < count, a vector at a time; the tail through a full
+// vector of copies of the last direction, so that every lane does the same arithmetic.
+template <class DF, class Kernel>
+HWY_INLINE void ForEachDirection(DF df, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+                                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out,
+                                 const Kernel &kernel) {
     const size_t N = hn::Lanes(df);
     size_t k = 0;
     for (; k + N <= count; k += N)
-        hn::StoreU(Lookup(df, texels, n, hn::LoadU(df, xs + k), hn::LoadU(df, ys + k), hn::LoadU(df, zs + k)), df,
-                   out + k);
+        hn::StoreU(kernel(hn::LoadU(df, xs + k), hn::LoadU(df, ys + k), hn::LoadU(df, zs + k)), df, out + k);
     if (k < count) {
-        // The tail through a full vector of copies of the last direction.
         constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
         HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
         for (size_t l = 0; l < N; ++l) {
@@ -72,10 +98,22 @@ void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTR
             ty[l] = ys[src];
             tz[l] = zs[src];
         }
-        hn::Store(Lookup(df, texels, n, hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
+        hn::Store(kernel(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
         for (size_t l = 0; k + l < count; ++l)
             out[k + l] = to[l];
     }
+}
+
+void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
+    const hn::ScalableTag<float> df;
+    ForEachDirection(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Lookup(df, texels, n, x, y, z); });
+}
+
+void BoundBatch(const float *HWY_RESTRICT cells, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+                const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
+    const hn::ScalableTag<float> df;
+    ForEachDirection(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Bound(df, cells, n, x, y, z); });
 }
 
 } // namespace HWY_NAMESPACE
@@ -86,9 +124,18 @@ HWY_AFTER_NAMESPACE();
 namespace pyroclast {
 
 HWY_EXPORT(LookupBatch);
+HWY_EXPORT(BoundBatch);
 
 void DisplacementMap::lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
     HWY_DYNAMIC_DISPATCH(LookupBatch)(texels_.data(), n_, x, y, z, count, out);
+}
+
+void DisplacementBound::bound_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
+    if (n_ == 0) {
+        std::fill(out, out + count, std::numeric_limits<float>::infinity());
+        return;
+    }
+    HWY_DYNAMIC_DISPATCH(BoundBatch)(cells_.data(), n_, x, y, z, count, out);
 }
 
 } // namespace pyroclast

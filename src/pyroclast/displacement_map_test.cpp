@@ -65,5 +65,41 @@ TEST(DisplacementMap, BatchLookupIsTheScalarLookupOnEverySimdUnit) {
     force_simd_target(0);
 }
 
+TEST(DisplacementBound, BatchBoundIsTheScalarBoundOnEverySimdUnit) {
+    Puff p;
+    const FbmBatchTables tables(make_permutation(6), FbmParams{p.amplitude, p.frequency, p.octaves});
+    const DisplacementBound bound(
+        [&](const float *x, const float *y, const float *z, size_t n, float *out) { fbm_batch(tables, x, y, z, n, out); },
+        fbm_lipschitz(p), 16);
+    std::mt19937 rng(10);
+    std::normal_distribution<float> g;
+    std::vector<float> x, y, z;
+    for (int i = 0; i < 997; ++i) {
+        const V3f u = V3f(g(rng), g(rng), g(rng)).normalized();
+        x.push_back(u.x);
+        y.push_back(u.y);
+        z.push_back(u.z);
+    }
+    // Cell borders, face edges and corners, where truncation and the clamps decide.
+    for (float a : {-1.0f, -0.5f, 0.0f, 0.5f, 1.0f})
+        for (float b : {-1.0f, 0.0f, 0.125f, 1.0f}) {
+            const V3f u = V3f(a, b, 1.0f).normalized();
+            x.push_back(u.x);
+            y.push_back(u.y);
+            z.push_back(u.z);
+        }
+    std::vector<float> expected(x.size());
+    for (size_t i = 0; i < x.size(); ++i)
+        expected[i] = bound.bound(V3f(x[i], y[i], z[i]));
+    for (int64_t target : simd_targets()) {
+        force_simd_target(target);
+        std::vector<float> out(x.size());
+        bound.bound_batch(x.data(), y.data(), z.data(), x.size(), out.data());
+        EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
+            << simd_target_name(target) << " differs from the scalar bound";
+    }
+    force_simd_target(0);
+}
+
 } // namespace
 } // namespace pyroclast

@@ -33,8 +33,9 @@ float PuffDensity::density(const V3d &ws_p) const {
 }
 
 void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
-    // The scalar density_local, split in two passes: classify every point and gather the
-    // directions that need noise, then one fbm_batch call, then finish those points.
+    // The scalar density_local, split in passes: classify every point and gather the
+    // directions that may need noise, look up their bounds together, drop those the bound proves
+    // empty, then one fbm_batch call, then finish those points.
     float nx[kMaxBatch], ny[kMaxBatch], nz[kMaxBatch], q[kMaxBatch], noise[kMaxBatch];
     uint8_t which[kMaxBatch];
     size_t m = 0;
@@ -52,8 +53,6 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         }
         const float dist = std::sqrt(d2);
         const V3f ns_p = dist > 0.0f ? ls_p / dist : V3f(0, 0, 1);
-        if (provably_empty(qi, ns_p))
-            continue;
         nx[m] = ns_p.x;
         ny[m] = ns_p.y;
         nz[m] = ns_p.z;
@@ -63,11 +62,27 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
     }
     if (m == 0)
         return;
-    if (fbm_.octaves > 0)
-        fbm_of_directions(nx, ny, nz, m, noise);
-    else
-        std::fill(noise, noise + m, 0.0f);
+    // provably_empty, for all of them at once.
+    float bound[kMaxBatch];
+    bound_.bound_batch(nx, ny, nz, m, bound);
+    size_t kept = 0;
     for (size_t k = 0; k < m; ++k) {
+        if (q[k] >= thickness_ + bound[k] + kEmptyMargin)
+            continue;
+        nx[kept] = nx[k];
+        ny[kept] = ny[k];
+        nz[kept] = nz[k];
+        q[kept] = q[k];
+        which[kept] = which[k];
+        ++kept;
+    }
+    if (kept == 0)
+        return;
+    if (fbm_.octaves > 0)
+        fbm_of_directions(nx, ny, nz, kept, noise);
+    else
+        std::fill(noise, noise + kept, 0.0f);
+    for (size_t k = 0; k < kept; ++k) {
         const float f = std::abs(noise[k]) + thickness_ - q[k];
         rho[which[k]] = density_ * std::clamp(f * inv_softness_, 0.0f, 1.0f);
     }
