@@ -11,6 +11,19 @@
 
 namespace pyroclast {
 
+/// What a puff's density needs besides its displacement map, in float, puff-local units as in
+/// PuffDensity (centre x_s world space).
+struct MappedPuff {
+    float cx, cy, cz;      // x_s
+    float bound_r2;        // bounding radius², world units²
+    float inv_r2;          // 1/r²
+    float core2;           // d²/r² at or below which ρ = density
+    float thickness;       // a
+    float density;         // scale of ρ
+    float inv_softness;    // 1/softness
+    bool has_noise;        // octaves > 0
+};
+
 /// fBm(u) on a cube map of n×n texels per face (gnomonic: a face's texel centres are evenly
 /// spaced in tangent coordinates), each face with a one-texel border so that bilinear lookups
 /// never cross faces. Used where its error, about 0.2% of the noise's amplitude at the default
@@ -34,6 +47,13 @@ class DisplacementMap {
 
     /// out[k] = lookup((x[k], y[k], z[k])) for k < count, bit for bit, on the widest SIMD unit.
     void lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const;
+
+    /// rho[k] += ρ of `puff` at world point (x, y, z)[k], k < count, with |fBm| from this map:
+    /// l = p − x_s in float, q = |l|²/r², ρ = 0 where |l|² ≥ bound_r2, density where q ≤ core2,
+    /// else density·clamp((lookup(l) + a − q)/softness, 0, 1) (l = +z at the centre). On the
+    /// widest SIMD unit, the same bits on every one.
+    void add_mapped_density(const MappedPuff &puff, const float *x, const float *y, const float *z, size_t count,
+                            float *rho) const;
 
     /// Texels per face side.
     int resolution() const { return n_; }

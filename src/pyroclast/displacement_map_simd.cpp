@@ -1,7 +1,8 @@
-// DisplacementMap::lookup and DisplacementBound::bound over many directions at once on the
-// widest SIMD unit (Google Highway, run-time dispatch). Every lane does exactly the operations
-// of the scalar code in displacement_map.cpp, in the same order, with no fused multiply-add, so
-// every target gives the same bits.
+// The displacement map's kernels on the widest SIMD unit (Google Highway, run-time dispatch):
+// DisplacementMap::lookup and DisplacementBound::bound over many directions at once, every lane
+// doing exactly the operations of the scalar code in displacement_map.cpp, in the same order,
+// and a puff's density read through its map. No fused multiply-add, so every target gives the
+// same bits.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "pyroclast/displacement_map_simd.cpp"
 #ifndef HWY_COMPILE_ALL_ATTAINABLE
@@ -104,6 +105,50 @@ HWY_INLINE void ForEachDirection(DF df, const float *HWY_RESTRICT xs, const floa
     }
 }
 
+// rho[k] += the puff's density at (x, y, z)[k] with |fBm| read from its map, as
+// DisplacementMap::add_mapped_density documents it, for k < count.
+void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs,
+                        const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count,
+                        float *HWY_RESTRICT rho) {
+    const hn::ScalableTag<float> df;
+    const size_t N = hn::Lanes(df);
+    const auto cx = hn::Set(df, p.cx), cy = hn::Set(df, p.cy), cz = hn::Set(df, p.cz);
+    const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    auto density = [&](auto x, auto y, auto z) {
+        const auto lx = hn::Sub(x, cx), ly = hn::Sub(y, cy), lz = hn::Sub(z, cz);
+        const auto d2 = hn::Add(hn::Add(hn::Mul(lx, lx), hn::Mul(ly, ly)), hn::Mul(lz, lz));
+        const auto q = hn::Mul(d2, hn::Set(df, p.inv_r2));
+        // At the centre the direction is +z, as everywhere in the puff.
+        const auto centre = hn::Le(d2, zero);
+        auto noise = zero;
+        if (p.has_noise)
+            noise = Lookup(df, texels, n, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
+                           hn::IfThenElse(centre, one, lz));
+        const auto f = hn::Mul(hn::Sub(hn::Add(noise, hn::Set(df, p.thickness)), q), hn::Set(df, p.inv_softness));
+        auto r = hn::Mul(hn::Set(df, p.density), hn::Min(hn::Max(f, zero), one));
+        r = hn::IfThenElse(hn::Le(q, hn::Set(df, p.core2)), hn::Set(df, p.density), r);
+        return hn::IfThenElseZero(hn::Lt(d2, hn::Set(df, p.bound_r2)), r);
+    };
+    size_t k = 0;
+    for (; k + N <= count; k += N)
+        hn::StoreU(hn::Add(hn::LoadU(df, rho + k), density(hn::LoadU(df, xs + k), hn::LoadU(df, ys + k), hn::LoadU(df, zs + k))),
+                   df, rho + k);
+    if (k < count) {
+        // The tail through a full vector of copies of the last point.
+        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
+        for (size_t l = 0; l < N; ++l) {
+            const size_t src = std::min(k + l, count - 1);
+            tx[l] = xs[src];
+            ty[l] = ys[src];
+            tz[l] = zs[src];
+        }
+        hn::Store(density(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
+        for (size_t l = 0; k + l < count; ++l)
+            rho[k + l] += to[l];
+    }
+}
+
 void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
                  const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
@@ -125,9 +170,15 @@ namespace pyroclast {
 
 HWY_EXPORT(LookupBatch);
 HWY_EXPORT(BoundBatch);
+HWY_EXPORT(MappedDensityBatch);
 
 void DisplacementMap::lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
     HWY_DYNAMIC_DISPATCH(LookupBatch)(texels_.data(), n_, x, y, z, count, out);
+}
+
+void DisplacementMap::add_mapped_density(const MappedPuff &puff, const float *x, const float *y, const float *z,
+                                         size_t count, float *rho) const {
+    HWY_DYNAMIC_DISPATCH(MappedDensityBatch)(puff, texels_.data(), n_, x, y, z, count, rho);
 }
 
 void DisplacementBound::bound_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {

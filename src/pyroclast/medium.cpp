@@ -109,15 +109,16 @@ void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
     std::fill(rho, rho + n, 0.0f);
     if (n == 0)
         return;
-    float one[PuffDensity::kMaxBatch];
-    const Box box = box_around(ws_p, n);
-    for (const PuffDensity &puff : puffs_) {
-        if (misses(puff, box))
-            continue;
-        puff.density_mapped_batch(ws_p, n, one);
-        for (size_t i = 0; i < n; ++i)
-            rho[i] += one[i];
+    float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
+    for (size_t i = 0; i < n; ++i) {
+        x[i] = float(ws_p[i].x);
+        y[i] = float(ws_p[i].y);
+        z[i] = float(ws_p[i].z);
     }
+    const Box box = box_around(ws_p, n);
+    for (const PuffDensity &puff : puffs_)
+        if (!misses(puff, box))
+            puff.add_density_mapped(x, y, z, n, rho);
     for (const auto &volume : volumes_)
         volume->add_density_batch(ws_p, n, rho);
 }

@@ -105,40 +105,10 @@ void PuffDensity::build_displacement_map() {
             map_resolution_);
 }
 
-void PuffDensity::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
-    // As density_batch: classify, one SIMD lookup of the map for the points that need it, finish.
-    float lx[kMaxBatch], ly[kMaxBatch], lz[kMaxBatch], q[kMaxBatch], noise[kMaxBatch];
-    uint8_t which[kMaxBatch];
-    size_t m = 0;
-    for (size_t i = 0; i < n; ++i) {
-        const V3d d = ws_p[i] - center_;
-        const V3f ls_p(static_cast<float>(d.x), static_cast<float>(d.y), static_cast<float>(d.z));
-        const float d2 = ls_p.length2();
-        rho[i] = 0.0f;
-        if (!(d2 < bound_radius2_))
-            continue;
-        const float qi = d2 * inv_r2_;
-        if (qi <= core2_) {
-            rho[i] = density_;
-            continue;
-        }
-        // The map takes any direction's length: ls_p itself (the +z axis at the centre).
-        const V3f u = d2 > 0.0f ? ls_p : V3f(0, 0, 1);
-        lx[m] = u.x;
-        ly[m] = u.y;
-        lz[m] = u.z;
-        q[m] = qi;
-        which[m] = uint8_t(i);
-        ++m;
-    }
-    if (m == 0)
-        return;
-    if (fbm_.octaves > 0)
-        map_.lookup_batch(lx, ly, lz, m, noise);
-    else
-        std::fill(noise, noise + m, 0.0f);
-    for (size_t k = 0; k < m; ++k)
-        rho[which[k]] = density_ * std::clamp((noise[k] + thickness_ - q[k]) * inv_softness_, 0.0f, 1.0f);
+void PuffDensity::add_density_mapped(const float *x, const float *y, const float *z, size_t n, float *rho) const {
+    const MappedPuff p{float(center_.x), float(center_.y), float(center_.z), bound_radius2_, inv_r2_, core2_,
+                       thickness_, density_, inv_softness_, fbm_.octaves > 0};
+    map_.add_mapped_density(p, x, y, z, n, rho);
 }
 
 float PuffDensity::density_local(const V3f &ls_p) const {

@@ -44,9 +44,10 @@ class PuffDensity {
     /// Tabulates |fBm| over directions (DisplacementMap::resolution_for) for density_mapped_batch.
     void build_displacement_map();
 
-    /// As density_batch, with |fBm(u)| read from the displacement map (bilinear) instead of
-    /// evaluated: for the light cache. build_displacement_map must have run.
-    void density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const;
+    /// rho[i] += ρ_puff at world point (x, y, z)[i], i < n, with |fBm(u)| read from the
+    /// displacement map (bilinear) instead of evaluated, in float throughout: for the light
+    /// cache (DisplacementMap::add_mapped_density). build_displacement_map must have run.
+    void add_density_mapped(const float *x, const float *y, const float *z, size_t n, float *rho) const;
 
     /// The displacement map (empty until build_displacement_map).
     const DisplacementMap &displacement_map() const { return map_; }

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 namespace pyroclast {
@@ -155,6 +156,67 @@ TEST(Puff, DisplacementBoundHoldsTheNoiseEverywhere) {
     EXPECT_LT(bound.max_bound(), float(fbm_bound(params))) << "tighter than the format's bound";
     std::printf("displacement bound: max %.3f (the format's %.3f), largest gap %.3f\n", bound.max_bound(),
                 fbm_bound(params), worst_gap);
+}
+
+TEST(Puff, MappedDensityIsTheDensityWithinTheMapsError) {
+    PuffDensity puff(default_puff());
+    puff.build_displacement_map();
+    std::mt19937 rng(21);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    const double R = puff.bounding_radius();
+    double max_error = 0;
+    for (int b = 0; b < 2000; ++b) {
+        V3d ws_p[PuffDensity::kMaxBatch];
+        float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
+        float exact[PuffDensity::kMaxBatch], mapped[PuffDensity::kMaxBatch] = {};
+        const size_t n = 1 + size_t(b) % PuffDensity::kMaxBatch;
+        for (size_t i = 0; i < n; ++i) {
+            ws_p[i] = puff.center() + 1.05 * R * V3d(u(rng), u(rng), u(rng));
+            x[i] = float(ws_p[i].x);
+            y[i] = float(ws_p[i].y);
+            z[i] = float(ws_p[i].z);
+        }
+        puff.density_batch(ws_p, n, exact);
+        puff.add_density_mapped(x, y, z, n, mapped);
+        for (size_t i = 0; i < n; ++i)
+            max_error = std::max(max_error, double(std::abs(mapped[i] - exact[i])));
+    }
+    // |Δρ| ≤ density·|Δ|fBm||/softness: the map's 3e-3 (DisplacementMap's test) over the ramp's
+    // 0.1 and the density's 8 is 0.24, plus float rounding of the positions.
+    EXPECT_LT(max_error, 0.25);
+    EXPECT_GT(max_error, 0.0) << "the map is not the noise";
+    std::printf("mapped density: max |error| %.3f of density 8\n", max_error);
+}
+
+TEST(Puff, MappedDensityIsTheSameOnEverySimdUnit) {
+    PuffDensity puff(default_puff());
+    puff.build_displacement_map();
+    std::mt19937 rng(22);
+    std::uniform_real_distribution<float> u(-1.8f, 1.8f);
+    std::vector<float> x, y, z;
+    for (int i = 0; i < 1001; ++i) {
+        x.push_back(0.5f + u(rng));
+        y.push_back(-0.25f + u(rng));
+        z.push_back(2.0f + u(rng));
+    }
+    x.push_back(0.5f); // the centre itself
+    y.push_back(-0.25f);
+    z.push_back(2.0f);
+    auto run = [&] {
+        std::vector<float> rho(x.size(), 0.0f);
+        for (size_t i = 0; i < x.size(); i += PuffDensity::kMaxBatch)
+            puff.add_density_mapped(&x[i], &y[i], &z[i], std::min(PuffDensity::kMaxBatch, x.size() - i), &rho[i]);
+        return rho;
+    };
+    const std::vector<int64_t> targets = simd_targets();
+    force_simd_target(targets.back()); // the scalar fallback
+    const std::vector<float> expected = run();
+    for (int64_t target : targets) {
+        force_simd_target(target);
+        const std::vector<float> rho = run();
+        EXPECT_EQ(std::memcmp(rho.data(), expected.data(), rho.size() * sizeof(float)), 0) << simd_target_name(target);
+    }
+    force_simd_target(0);
 }
 
 } // namespace
