@@ -19,7 +19,10 @@ inline constexpr double kMinTransmittance = 1e-4;
 
 /// Where the light cache's rays disagree around a point, Q is marched this many cache spacings
 /// towards the light before the cache is asked again (see RayMarcher::light_transmittance).
-inline constexpr double kNearMarchSpacings = 4.0;
+/// With the mapped density on the SIMD unit a sample costs less than a lookup: 8 spacings took
+/// the demo 12% less time than 4 (2 and 3 were slower still), for a largest difference from
+/// "exact" of 0.85% instead of 0.76% of the brightest value.
+inline constexpr double kNearMarchSpacings = 8.0;
 
 /// Along a camera ray, Q is looked up in the light cache at samples this many cache spacings
 /// apart at most (knots), and blended linearly between two that agree (see in_scatter_batch):
