@@ -124,16 +124,6 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     }
 }
 
-double ShadowFrustum::ray_transmittance(size_t ray, double steps) const {
-    const Span &sp = spans_[ray];
-    const uint16_t *q = Q_.data() + sp.offset;
-    // Q is stored at the step ends k·Δs', k = k0 … k0 + count − 1, and constant beyond them.
-    const double m = std::clamp(steps - double(sp.k0), 0.0, double(sp.count - 1));
-    const uint32_t i = std::min(uint32_t(m), sp.count - 1), i1 = std::min(i + 1, sp.count - 1);
-    const double w = m - double(i);
-    return (double(q[i]) + w * (double(q[i1]) - double(q[i]))) * (1.0 / 65535.0);
-}
-
 bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) const {
     const V3d d = ws_x - light_;
     const double z = d.dot(axis_);
@@ -146,8 +136,18 @@ bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) 
     const double wu = fu - i, wv = fv - j;
     const size_t r = size_t(j) * size_t(n_) + size_t(i);
     const double steps = t / ds_;
-    const double q00 = ray_transmittance(r, steps), q10 = ray_transmittance(r + 1, steps);
-    const double q01 = ray_transmittance(r + size_t(n_), steps), q11 = ray_transmittance(r + size_t(n_) + 1, steps);
+    // Q is stored at the step ends k·Δs', k = k0 … k0 + count − 1, and constant beyond them.
+    // The four rays' spans first, then their values: the loads of one ray do not wait for
+    // another's.
+    const Span *sp[4] = {&spans_[r], &spans_[r + 1], &spans_[r + size_t(n_)], &spans_[r + size_t(n_) + 1]};
+    double q[4];
+    for (int k = 0; k < 4; ++k) {
+        const double m = std::clamp(steps - double(sp[k]->k0), 0.0, double(sp[k]->count - 1));
+        const uint32_t a = uint32_t(m), b = std::min(a + 1, sp[k]->count - 1);
+        const uint16_t *v = Q_.data() + sp[k]->offset;
+        q[k] = (double(v[a]) + (m - double(a)) * (double(v[b]) - double(v[a]))) * (1.0 / 65535.0);
+    }
+    const double q00 = q[0], q10 = q[1], q01 = q[2], q11 = q[3];
     if (std::max({q00, q10, q01, q11}) - std::min({q00, q10, q01, q11}) > agreement)
         return false;
     Q = (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);

@@ -50,8 +50,6 @@ class ShadowFrustum {
         uint32_t count; // ≥ 1
     };
 
-    // Q along one ray at `steps` = t/Δs' cache steps from the light.
-    double ray_transmittance(size_t ray, double steps) const;
 
     V3d light_, axis_, e1_, e2_;
     double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
