@@ -17,9 +17,11 @@ std::vector<Interval> &interval_scratch(int which) {
 
 const double kMaxOpticalDepth = -std::log(kMinTransmittance);
 
-// Samples whose densities are evaluated together: a camera ray usually ends within a few dozen
-// samples of entering a puff, so its batches are short; shadow rays run on.
-constexpr size_t kCameraBatch = 16;
+// Samples whose densities are evaluated together. A camera ray usually ends within a few dozen
+// samples of entering a puff, so a long batch wastes samples past its end, a short one SIMD
+// lanes and knots (in_scatter_batch starts them anew per batch): 32 ran the lit demo 1.5%
+// faster than 16 and 20% faster than 8 (three interleaved runs each).
+constexpr size_t kCameraBatch = 32;
 constexpr size_t kShadowBatch = 32;
 
 // How far past a bounding sphere's surface a shadow ray's point moves to be inside it, world
