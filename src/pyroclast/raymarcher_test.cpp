@@ -147,7 +147,8 @@ TEST(RayMarcher, StopsEarlyOnceOpaque) {
     MarchStats stats;
     const RaySample r = marcher.march({{-3, 0, 0}, {1, 0, 0}}, 0.5, stats);
     EXPECT_LT(r.T, kMinTransmittance);
-    EXPECT_LT(stats.camera_samples, 20u) << "a full chord would take 200 samples";
+    // Densities are taken a batch of 32 at a time: one batch, where a full chord takes 200.
+    EXPECT_LE(stats.camera_samples, 32u) << "a full chord would take 200 samples";
     // Emissive with c = 1: L = (1 − T)/κ.
     EXPECT_NEAR(r.L.x, (1 - r.T) / s.march.kappa, 1e-5);
 }
