@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The side-by-side with OpenVDB's vdb_render on the same work: the demo's density baked to a
 # VDB grid (voxel 0.02), both rendered at 1280x720 with the same camera and step, one light,
-# shadowed single scattering. Installs libopenvdb-tools and python3-openvdb if missing.
+# shadowed single scattering. Both times are of the whole command (start, read, render, write).
+# Installs libopenvdb-tools and python3-openvdb if missing.
 # Usage: bench/vdb_compare.sh [STEP=0.01]   (after `make`)
 set -euo pipefail
 step=${1:-0.01}
@@ -33,9 +34,10 @@ vdb_render "$out/demo.vdb" "$out/vdb.exr" -res 1280x720 -translate 0,0.6,8 -look
   -fov 65.8 -step "$vstep" -shadowstep "$vstep" -absorb 0,0,0 -scatter "$sigma","$sigma","$sigma" \
   -light 0.59,0.66,0.46,1,0.85,0.65 -gain 0 -cutoff 0.0001 -cpus 0
 tv=$(python3 -c "import time; print($(date +%s.%N) - $start)")
+start=$(date +%s.%N)
 build/pyroclast render scenes/demo.toml -o "$out/pyroclast.exr" -q --set image.width=1280 --set image.height=720 \
-  --set march.step="$step" --set 'light.2.color=[0,0,0]' --stats "$out/p.json"
-tp=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$out/p.json")
-printf 'step %s (%s voxels): vdb_render %.2f s, pyroclast %.2f s: pyroclast/vdb_render time = %.2f\n' \
-  "$step" "$vstep" "$tv" "$tp" "$(python3 -c "print($tp/$tv)")"
+  --set march.step="$step" --set 'light.2.color=[0,0,0]'
+tp=$(python3 -c "import time; print($(date +%s.%N) - $start)")
+printf 'step %s (%s voxels): vdb_render %.2f s, pyroclast %.2f s: pyroclast %.1fx faster\n' \
+  "$step" "$vstep" "$tv" "$tp" "$(python3 -c "print($tv/$tp)")"
 if [ -n "${KEEP:-}" ]; then cp "$out/vdb.exr" "$out/pyroclast.exr" "$KEEP"/; fi
