@@ -2,7 +2,8 @@
 # Speed of lit rendering (the speed issue's figures), on the demo scene:
 #  1. cached shadows at 1280x720 as the step halves (should roughly double, not quadruple);
 #  2. shadows "exact" vs "cached" at 1280x720, Δs = 0.01: time ratio and largest pixel difference;
-#  3. 1 vs 2 threads, emissive and lit, 640x360, Δs = 0.01: medians of REPEAT interleaved runs.
+#  3. 1 vs 2 threads, emissive and lit, 1280x720, Δs = 0.01: medians of REPEAT interleaved runs
+#     (a 640x360 emissive render takes 0.2 s, short enough for this shared machine to scatter it).
 # Usage: bench/speed.sh [REPEAT=3]   (after `make`; needs oiiotool, from openimageio-tools)
 set -euo pipefail
 repeat=${1:-3}
@@ -38,13 +39,13 @@ printf 'exact %.1f s, cached %.2f s: %.1fx faster; largest difference %s = %.2f%
   "$te" "$tc" "$(python3 -c "print($te/$tc)")" "$maxdiff" "$(python3 -c "print(100*$maxdiff/$brightest)")" "$brightest"
 
 echo
-echo "## 3. Threads, 640x360, step 0.01 (median of $repeat interleaved runs)"
+echo "## 3. Threads, 1280x720, step 0.01 (median of $repeat interleaved runs)"
 for lighting in emissive lit; do
   one=(); two=()
   for i in $(seq "$repeat"); do
-    render -o "$out/t.exr" --set march.step=0.01 --set march.lighting=$lighting --threads 1 --stats "$out/1.json"
+    render -o "$out/t.exr" "${big[@]}" --set march.step=0.01 --set march.lighting=$lighting --threads 1 --stats "$out/1.json"
     one+=("$(seconds "$out/1.json")")
-    render -o "$out/t.exr" --set march.step=0.01 --set march.lighting=$lighting --threads 2 --stats "$out/2.json"
+    render -o "$out/t.exr" "${big[@]}" --set march.step=0.01 --set march.lighting=$lighting --threads 2 --stats "$out/2.json"
     two+=("$(seconds "$out/2.json")")
   done
   m1=$(median "${one[@]}"); m2=$(median "${two[@]}")
