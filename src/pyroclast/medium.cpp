@@ -106,32 +106,19 @@ void Medium::build_displacement_maps() {
 }
 
 void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
+    if (n == 0)
+        return;
     float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
     for (size_t i = 0; i < n; ++i) {
         x[i] = float(ws_p[i].x);
         y[i] = float(ws_p[i].y);
         z[i] = float(ws_p[i].z);
     }
-    density_mapped_batch(x, y, z, n, rho);
-}
-
-void Medium::density_mapped_batch(const float *x, const float *y, const float *z, size_t n, float *rho) const {
-    std::fill(rho, rho + n, 0.0f);
-    if (n == 0)
-        return;
-    Box box{V3d(x[0], y[0], z[0]), V3d(x[0], y[0], z[0])};
-    for (size_t i = 1; i < n; ++i) {
-        box.lo = V3d(std::min(box.lo.x, double(x[i])), std::min(box.lo.y, double(y[i])), std::min(box.lo.z, double(z[i])));
-        box.hi = V3d(std::max(box.hi.x, double(x[i])), std::max(box.hi.y, double(y[i])), std::max(box.hi.z, double(z[i])));
-    }
+    const Box box = box_around(ws_p, n);
     for (const PuffDensity &puff : puffs_)
         if (!misses(puff, box))
             puff.add_density_mapped(x, y, z, n, rho);
-    if (volumes_.empty())
-        return;
-    V3d ws_p[PuffDensity::kMaxBatch];
-    for (size_t i = 0; i < n; ++i)
-        ws_p[i] = V3d(x[i], y[i], z[i]);
     for (const auto &volume : volumes_)
         volume->add_density_batch(ws_p, n, rho);
 }

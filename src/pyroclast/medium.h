@@ -47,8 +47,6 @@ class Medium {
     /// ρ at ws_p[i], i < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps: within
     /// their tabulation error of sample(), for the light cache (volumes are sampled as ever).
     void density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const;
-    /// As density_mapped_batch, at the world points (x, y, z)[i].
-    void density_mapped_batch(const float *x, const float *y, const float *z, size_t n, float *rho) const;
 
     /// Bytes held by the displacement maps.
     size_t displacement_map_bytes() const;

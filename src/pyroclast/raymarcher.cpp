@@ -79,7 +79,7 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
         const V3d to_light = ws_light - ws_p;
         const double D = to_light.length();
         if (found == LightCache::Lookup::Disagree) {
-            tau += near_depth(ws_p, to_light / D, D, steps, stats);
+            tau += optical_depth(ws_p, ws_light, near_step_, steps, true, stats);
             if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
                 return std::exp(-kappa_ * tau);
             ws_p += (hop / D) * to_light;
@@ -213,42 +213,6 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
 double RayMarcher::light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats, bool mapped) const {
     return std::exp(-kappa_ *
                     optical_depth(ws_x, ws_light, shadow_step_, std::numeric_limits<int64_t>::max(), mapped, stats));
-}
-
-double RayMarcher::near_depth(const V3d &ws_x, const V3d &dir, double D, int64_t steps, MarchStats &stats) const {
-    // Midpoint steps of near_step_ from ws_x, the last one clipped to end at the light, as
-    // optical_depth takes them, but with no search for the spheres (a hop starts in one and is
-    // short) and the points in float, as the mapped density takes them.
-    const double ds = near_step_;
-    const int64_t k_last = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D / ds)) - 1);
-    const int64_t k_end = std::min(k_last, steps - 1);
-    double tau = 0;
-    for (int64_t b0 = 0; b0 <= k_end; b0 += int64_t(kShadowBatch)) {
-        const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), k_end - b0 + 1));
-        float x[kShadowBatch], y[kShadowBatch], z[kShadowBatch], rho[kShadowBatch];
-        double w[kShadowBatch];
-        for (size_t j = 0; j < n; ++j) {
-            const int64_t k = b0 + int64_t(j);
-            double s = (double(k) + 0.5) * ds;
-            w[j] = ds;
-            if (k == k_last) {
-                s = 0.5 * (double(k) * ds + D);
-                w[j] = D - double(k) * ds;
-            }
-            const V3d p = ws_x + s * dir;
-            x[j] = float(p.x);
-            y[j] = float(p.y);
-            z[j] = float(p.z);
-        }
-        medium_.density_mapped_batch(x, y, z, n, rho);
-        stats.shadow_samples += n;
-        for (size_t j = 0; j < n; ++j) {
-            tau += double(rho[j]) * w[j];
-            if (kappa_ * tau > kMaxOpticalDepth)
-                return tau;
-        }
-    }
-    return tau;
 }
 
 double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,

@@ -82,10 +82,6 @@ class RayMarcher {
     void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n, Color *in_scatter,
                           MarchStats &stats) const;
 
-    // ∫ρ ds' of the mapped density over `steps` steps of near_step_ from ws_x along the unit
-    // direction dir to the light, D away (a hop of light_transmittance).
-    double near_depth(const V3d &ws_x, const V3d &dir, double D, int64_t steps, MarchStats &stats) const;
-
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
