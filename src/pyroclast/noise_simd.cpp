@@ -45,7 +45,7 @@ template <class VF> HWY_INLINE VF Lerp(VF t, VF a, VF b) { return hn::Add(a, hn:
 
 // The lattice cell of improved noise: integer corner (X, Y, Z) & 255, and (x, y, z) made the
 // offsets from it, as the scalar code does.
-template <class DF, class VF, class VI> HWY_INLINE void Cell(DF df, VF &x, VF &y, VF &z, VI &X, VI &Y, VI &Z) {
+template <class DF, class VF, class VI> HWY_INLINE void Cell(DF, VF &x, VF &y, VF &z, VI &X, VI &Y, VI &Z) {
     const hn::RebindToSigned<DF> di;
     const auto m255 = hn::Set(di, 255);
     const VF fx = hn::Floor(x), fy = hn::Floor(y), fz = hn::Floor(z);
