@@ -106,12 +106,13 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
 }
 
 void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n,
-                                  Color *in_scatter, MarchStats &stats) const {
+                                  double *Q_last, Color *in_scatter, MarchStats &stats) const {
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
     // Q agree within what the cache itself is asked to agree there takes their linear blend,
     // others are looked up. The cache resolves nothing finer than its spacing: reading it at
-    // every camera sample as Δs shrinks would cost more and tell no more.
+    // every camera sample as Δs shrinks would cost more and tell no more. Behind a camera
+    // transmittance below kTailTransmittance a sample keeps the last Q found (see there).
     size_t lit[kCameraBatch], count = 0;
     for (size_t k = 0; k < n; ++k) {
         in_scatter[k] = Color(0, 0, 0);
@@ -121,13 +122,18 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
     if (count == 0)
         return;
     const size_t stride = cache_ ? knot_stride_ : 1;
+    // Samples [0, head) are looked up or blended; T falls along the ray, so the rest are the tail.
+    size_t head = count;
+    if (cache_)
+        while (head > 0 && T_cam[lit[head - 1]] < kTailTransmittance && !std::isnan(Q_last[0]))
+            --head;
     for (size_t l = 0; l < lights_.size(); ++l) {
         double Q[kCameraBatch];
         size_t prev = 0; // the last knot, an index into lit
-        for (size_t a = 0; a < count; ++a) {
+        for (size_t a = 0; a < head; ++a) {
             // Knots: every stride-th sample with density, and those next to an empty one, so that
             // no blend spans a gap (where the ray leaves a bump and enters another).
-            const bool edge = a == 0 || a + 1 == count || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
+            const bool edge = a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
             if (a % stride != 0 && !edge)
                 continue;
             Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], stats);
@@ -143,6 +149,10 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             }
             prev = a;
         }
+        if (head > 0)
+            Q_last[l] = Q[head - 1];
+        for (size_t a = head; a < count; ++a)
+            Q[a] = Q_last[l];
         for (size_t a = 0; a < count; ++a)
             in_scatter[lit[a]] += lights_[l].color * float(Q[a]);
     }
@@ -154,6 +164,9 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
 
     RaySample out;
     double T = 1;
+    // The last Q found towards each light along this ray (NaN: none yet), for its tail.
+    thread_local std::vector<double> Q_last;
+    Q_last.assign(std::max<size_t>(1, lights_.size()), std::numeric_limits<double>::quiet_NaN());
     int64_t next = 0; // first sample index not yet taken
     for (const Interval &iv : intervals) {
         const int64_t i0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 / step_ - zeta)));
@@ -185,7 +198,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             }
             Color in_scatter[kCameraBatch];
             if (lit_)
-                in_scatter_batch(ws_x, m, T_before, end, in_scatter, stats);
+                in_scatter_batch(ws_x, m, T_before, end, Q_last.data(), in_scatter, stats);
             for (size_t k = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;

@@ -30,6 +30,13 @@ inline constexpr double kNearMarchSpacings = 8.0;
 /// 1.15 spacings gave 1.4%.
 inline constexpr double kKnotSpacings = 0.8;
 
+/// Behind this camera transmittance a sample takes the last Q found along its ray instead of
+/// asking the light cache (shadows "cached"): what all such samples add is at most this
+/// fraction of a fully lit opaque pixel (Σ (1 − ΔT_i)·T_i ≤ T), so their Q can be off by up to
+/// 1 and the pixel by at most 0.2%. A quarter of a dense puff's samples lie there (from
+/// T = 2·10⁻³ down to kMinTransmittance is 2.9 of the 9.2 units of optical depth a ray takes).
+inline constexpr double kTailTransmittance = 2e-3;
+
 /// Work counters, summed over rays.
 struct MarchStats {
     uint64_t camera_samples = 0; ///< density samples along camera rays
@@ -79,8 +86,9 @@ class RayMarcher {
     double light_transmittance(size_t light, const V3d &ws_x, double T_cam, MarchStats &stats) const;
 
     // Σ_l F_l·Q_l at each of the n samples with density, T_cam the camera transmittance before each.
-    void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n, Color *in_scatter,
-                          MarchStats &stats) const;
+    // Q_last[l]: the last Q found towards light l along the ray (NaN: none), updated.
+    void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n, double *Q_last,
+                          Color *in_scatter, MarchStats &stats) const;
 
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
