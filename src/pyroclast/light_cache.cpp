@@ -18,6 +18,9 @@ namespace {
 // Rays per side at most: bounds the memory of one frustum whatever the scene.
 constexpr int kMaxResolution = 1024;
 
+// The cache's step, at most, in units of the densest puff's extinction length 1/(κρ).
+constexpr double kExtinctionSteps = 0.1;
+
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
 
@@ -28,17 +31,34 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     : light_(ws_light), ds_(shadow_step) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
-    axis_ = to_center / dist;
+    const V3d axis = to_center / dist;
     // Any vector not parallel to the axis gives the window's basis.
-    const V3d helper = std::abs(axis_.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
-    e1_ = axis_.cross(helper).normalized();
-    e2_ = axis_.cross(e1_);
+    const V3d helper = std::abs(axis.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
+    const V3d e1 = axis.cross(helper).normalized();
     // The cone from the light tangent to the sphere: sin θ = R/dist.
-    tan_half_ = radius / std::sqrt(std::max(dist * dist - radius * radius, 1e-12));
-    const double t_near = std::max(0.0, dist - radius), t_far = dist + radius;
+    const double tan_half = radius / std::sqrt(std::max(dist * dist - radius * radius, 1e-12));
+    build(medium, axis, e1, axis.cross(e1), tan_half, std::max(0.0, dist - radius), dist + radius, h, kappa);
+}
+
+ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
+                             double shadow_step, double kappa)
+    : light_(ws_light), ds_(shadow_step) {
+    // Face k looks along axis k/2, positive for even k: the six 90° windows of a cube map.
+    V3d axis(0, 0, 0), e1(0, 0, 0);
+    axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
+    e1[(face / 2 + 1) % 3] = 1.0;
+    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, t_far, h, kappa);
+}
+
+void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
+                          double t_near, double t_far, double h, double kappa) {
+    axis_ = axis;
+    e1_ = e1;
+    e2_ = e2;
+    tan_half_ = tan_half;
     n_ = std::clamp(int(std::ceil(2 * tan_half_ * t_far / h)) + 1, 2, kMaxResolution);
 
-    const double ds = shadow_step;
+    const double ds = ds_;
     const double max_depth = -std::log(kMinTransmittance) / kappa;
     const size_t rows = size_t(n_);
     std::vector<std::vector<uint16_t>> row_Q(rows);
@@ -127,6 +147,10 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
 bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) const {
     const V3d d = ws_x - light_;
     const double z = d.dot(axis_);
+    if (!(z > 0)) { // at the light itself: no way through the medium
+        Q = 1;
+        return true;
+    }
     const double t = d.length();
     // Window coordinates in rays: 0 … n − 1.
     const double scale = (n_ - 1) / (2 * tan_half_);
@@ -187,18 +211,33 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
             h_ = std::min(h_, volume->voxel_size());
         }
     // Along its rays the cache needs no finer steps than across them: with Δs′ below half a
-    // spacing, the build would cost more as the step shrinks and resolve nothing more.
-    const double cache_step = std::max(shadow_step, 0.5 * h_);
+    // spacing, the build would cost more as the step shrinks and resolve nothing more. Nor
+    // coarser ones than a tenth of the densest puff's extinction length: Q is linear between
+    // step ends, which errs by (κρΔs)²/8·Q, 0.125% there (and a ray turns opaque within about
+    // 92 such steps, so memory stays bounded).
+    double rho_max = 0;
+    for (const Puff &p : puffs)
+        rho_max = std::max(rho_max, p.density);
+    double cache_step = 0.5 * h_;
+    if (rho_max > 0)
+        cache_step = std::min(cache_step, kExtinctionSteps / (kappa * rho_max));
+    cache_step = std::max(shadow_step, cache_step);
     frustums_.resize(lights.size());
     for (size_t l = 0; l < lights.size(); ++l) {
         for (const Occluder &o : occluders_) {
-            const double dist = (o.center - lights[l]).length();
-            if (o.radius <= 0 || dist < 1.25 * o.radius) {
-                frustums_[l].emplace_back(std::nullopt);
+            std::vector<ShadowFrustum> &views = frustums_[l].emplace_back();
+            if (o.radius <= 0)
                 continue;
+            const double dist = (o.center - lights[l]).length();
+            if (dist >= kOmniDistance * o.radius) {
+                views.emplace_back(medium, lights[l], o.center, o.radius, o.h, cache_step, kappa);
+            } else {
+                // Too close for one window (or inside): a cube map around the light.
+                for (int face = 0; face < 6; ++face)
+                    views.emplace_back(medium, lights[l], face, dist + o.radius, o.h, cache_step, kappa);
             }
-            frustums_[l].emplace_back(std::in_place, medium, lights[l], o.center, o.radius, o.h, cache_step, kappa);
-            samples_ += frustums_[l].back()->samples();
+            for (const ShadowFrustum &f : views)
+                samples_ += f.samples();
         }
     }
 }
@@ -207,10 +246,17 @@ LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, doub
     for (size_t p = 0; p < occluders_.size(); ++p) {
         const double R = occluders_[p].radius;
         if ((ws_x - occluders_[p].center).length2() < R * R) {
-            if (!frustums_[light][p])
+            const std::vector<ShadowFrustum> &views = frustums_[light][p];
+            if (views.empty())
                 return Lookup::Outside;
-            return frustums_[light][p]->transmittance(ws_x, agreement, Q) ? Lookup::Answered
-                                                                                       : Lookup::Disagree;
+            size_t face = 0;
+            if (views.size() == 6) {
+                const V3d d = ws_x - views[0].light();
+                const double ax = std::abs(d.x), ay = std::abs(d.y), az = std::abs(d.z);
+                const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
+                face = size_t(2 * axis + (d[axis] < 0 ? 1 : 0));
+            }
+            return views[face].transmittance(ws_x, agreement, Q) ? Lookup::Answered : Lookup::Disagree;
         }
     }
     return Lookup::Outside;
@@ -219,9 +265,9 @@ LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, doub
 size_t LightCache::memory_bytes() const {
     size_t bytes = medium_.displacement_map_bytes();
     for (const auto &per_light : frustums_)
-        for (const auto &f : per_light)
-            if (f)
-                bytes += f->memory_bytes();
+        for (const auto &views : per_light)
+            for (const ShadowFrustum &f : views)
+                bytes += f.memory_bytes();
     return bytes;
 }
 

@@ -6,7 +6,6 @@
 #include "pyroclast/medium.h"
 
 #include <cstdint>
-#include <optional>
 #include <vector>
 
 namespace pyroclast {
@@ -28,6 +27,12 @@ class ShadowFrustum {
     ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
                   double shadow_step, double kappa);
 
+    /// Face `face` (0…5: +x, −x, +y, −y, +z, −z) of a cube map around the light at ws_light: a
+    /// 90° window along that axis, its rays from the light out to t_far (world units), for a
+    /// sphere the light is near or inside. Otherwise as above.
+    ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h, double shadow_step,
+                  double kappa);
+
     /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
     /// step ends (an O(1) lookup).
     /// False where those four differ by more than `agreement`: a shadow edge passes between
@@ -35,6 +40,8 @@ class ShadowFrustum {
     /// window coordinates are clamped to its edge).
     bool transmittance(const V3d &ws_x, double agreement, double &Q) const;
 
+    /// The light's position, world space.
+    const V3d &light() const { return light_; }
     /// Bytes held by the table.
     size_t memory_bytes() const;
     /// Rays per side of the window.
@@ -43,6 +50,11 @@ class ShadowFrustum {
     uint64_t samples() const { return samples_; }
 
   private:
+    // Marches the n×n rays through the window of half-width tan_half around `axis` (e1, e2 its
+    // other axes), from t_near to t_far; light_ and ds_ are set.
+    void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double t_near,
+               double t_far, double h, double kappa);
+
     // Ray r's Q at distance (k0 + m)·Δs' from the light is Q_[offset + m] / 65535, m < count.
     struct Span {
         uint32_t offset;
@@ -65,9 +77,13 @@ class ShadowFrustum {
 /// lies between them and Q is marched.
 inline constexpr double kLightCacheAgreement = 0.03;
 
+/// Within this many bounding radii of a sphere's centre a light sees it too wide for one window:
+/// the cache holds a cube map of six around the light instead (a fire inside its smoke).
+inline constexpr double kOmniDistance = 1.25;
+
 /// Q for every light at any point with density: the shadow frustums of every (light, puff)
-/// pair. A light closer than 1.25 bounding radii to a puff's centre sees it too wide for one
-/// frustum: Q there is left to the exact march.
+/// pair, one window towards the puff's bounding sphere, or a cube map of six around a light
+/// that is near or inside it.
 class LightCache {
   public:
     /// The frustums of the lights at `lights` (world space) over `medium`'s puffs, which were
@@ -105,7 +121,7 @@ class LightCache {
     const Medium &medium_;
     double h_;
     std::vector<Occluder> occluders_;
-    std::vector<std::vector<std::optional<ShadowFrustum>>> frustums_; // [light][occluder]
+    std::vector<std::vector<std::vector<ShadowFrustum>>> frustums_; // [light][occluder]: 1 or 6 (none for r = 0)
     uint64_t samples_ = 0;
 };
 

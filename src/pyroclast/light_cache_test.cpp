@@ -105,5 +105,61 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     EXPECT_NEAR(Q, expected, 1e-3);
 }
 
+TEST(LightCache, CubeMapAroundALightInsideABall) {
+    // A smooth ball of ρ = D·(1 − d²/r²) with the light at its centre: along any direction
+    // Q(t) = exp(−κ·D·(t − t³/3)), on every face of the cube map and across its edges.
+    Scene s;
+    Puff p;
+    p.center = {0, 0, 0};
+    p.octaves = 0;
+    p.thickness = 1;
+    p.softness = 1;
+    p.density = 3;
+    s.puffs.push_back(p);
+    Medium medium(s.puffs);
+    medium.build_displacement_maps();
+    const LightCache cache(medium, s.puffs, {V3d(0, 0, 0)}, 0.01, 1.0);
+    EXPECT_GT(cache.memory_bytes(), 0u);
+    const V3d dirs[] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1},
+                        {1, 1, 0}, {1, 1, 1}, {-1, 0.3, 0.99}, {0.2, -0.7, 0.5}};
+    for (const V3d &d : dirs)
+        for (double t : {0.2, 0.5, 0.8}) {
+            double Q = -1;
+            ASSERT_EQ(cache.transmittance(0, t * d.normalized(), Q, 1.0), LightCache::Lookup::Answered);
+            // The cache steps by a tenth of the extinction length here (its rays are 0.5 apart,
+            // the ball's feature): linear in Q between step ends errs by (0.1)²/8·Q ≈ 3e-4 at
+            // t = 0.5, the midpoint rule by Δs²/24·|ρ''|·t ≈ 3e-4 in τ; the bilinear blend across
+            // rays sees the same ball on each.
+            EXPECT_NEAR(Q, std::exp(-3 * (t - t * t * t / 3)), 1e-3) << d << " at " << t;
+        }
+}
+
+TEST(LightCache, LightInsideAPuffWithinOnePercentOfExact) {
+    // The glow of a fire inside its smoke: the cube-map cache against exact shadows.
+    Scene s = three_puffs(0.01);
+    s.lights[1].position = s.puffs[0].center;
+    s.lights[1].color = {1.5, 0.6, 0.2};
+    s.puffs[0].density = 2;
+    s.march.shadows = Shadows::Exact;
+    RenderStats exact_stats, stats;
+    const Image exact = render(s, {}, &exact_stats);
+    s.march.shadows = Shadows::Cached;
+    const Image cached = render(s, {}, &stats);
+    float brightest = 0, max_diff = 0;
+    for (size_t i = 0; i < exact.data().size(); ++i) {
+        if (i % 4 != 3)
+            brightest = std::max(brightest, exact.data()[i]);
+        max_diff = std::max(max_diff, std::abs(exact.data()[i] - cached.data()[i]));
+    }
+    EXPECT_GT(brightest, 0.3f);
+    EXPECT_LT(max_diff / brightest, 0.01);
+    // The shadow samples it still takes (hops where the cache's rays disagree) are a small part
+    // of exact's: the inner light is cached, not marched.
+    EXPECT_LT(10 * stats.samples.shadow_samples, exact_stats.samples.shadow_samples);
+    std::printf("light inside: max diff %.4f of brightest %.3f (%.2f%%), shadow samples %llu (exact: %llu)\n", max_diff,
+                brightest, 100 * max_diff / brightest, (unsigned long long)stats.samples.shadow_samples,
+                (unsigned long long)exact_stats.samples.shadow_samples);
+}
+
 } // namespace
 } // namespace pyroclast
