@@ -96,7 +96,7 @@ class LightCache {
     enum class Lookup {
         Answered, ///< Q is set
         Disagree, ///< the cached rays around the point disagree: march a little, ask again
-        Outside,  ///< outside every bounding sphere, or the light is too close: march
+        Outside,  ///< outside every bounding sphere (or in one of radius 0): march
     };
 
     /// Q(ws_x, light) at a point inside some puff's bounding sphere or volume's sphere, where the

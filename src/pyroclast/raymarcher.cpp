@@ -99,8 +99,8 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
         if (found == LightCache::Lookup::Answered)
             return T_hop * Q;
         if (found == LightCache::Lookup::Outside && was == LightCache::Lookup::Outside)
-            // Still outside just past a sphere's surface: the light is too close for that
-            // sphere's frustum. The rest by marching.
+            // Still outside just past a sphere's surface (rounding, or a sphere the cache holds
+            // no window for): the rest by marching.
             return T_hop * light_transmittance(ws_p, ws_light, stats, true);
     }
 }
