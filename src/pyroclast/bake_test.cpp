@@ -4,6 +4,7 @@
 #include "pyroclast/medium.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_images.h"
 
 #include <gtest/gtest.h>
 
@@ -152,13 +153,10 @@ TEST(Bake, LitVolumeWithTheLightCacheIsWithinOnePercentOfExact) {
     const Image cached = render(lit);
     lit.march.shadows = Shadows::Exact;
     const Image exact = render(lit);
-    double brightest = 0, worst = 0;
-    for (size_t i = 0; i < exact.data().size(); ++i) {
-        brightest = std::max(brightest, double(exact.data()[i]));
-        worst = std::max(worst, std::abs(double(exact.data()[i]) - double(cached.data()[i])));
-    }
-    std::printf("volume, cached vs exact: max diff %.2f%% of the brightest\n", 100 * worst / brightest);
-    EXPECT_LT(worst, 0.01 * brightest);
+    const ImageDifference d = image_difference(exact, cached);
+    std::printf("volume, cached vs exact: max diff %.2f%% of the brightest\n", 100 * d.relative());
+    EXPECT_GT(d.brightest, 0.0);
+    EXPECT_LT(d.relative(), 0.01);
 }
 
 TEST(Bake, VolumePlacementTranslatesAndScales) {

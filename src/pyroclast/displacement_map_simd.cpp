@@ -12,6 +12,7 @@
 #include <hwy/highway.h>
 
 #include "pyroclast/displacement_map.h"
+#include "pyroclast/simd-inl.h"
 
 #include <algorithm>
 #include <limits>
@@ -80,38 +81,12 @@ HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, V
     return hn::GatherIndex(df, cells, hn::Add(hn::Mul(hn::Add(hn::Mul(face, vn), cj), vn), ci));
 }
 
-// out[k] = kernel(x[k], y[k], z[k]) for k < count, a vector at a time; the tail through a full
-// vector of copies of the last direction, so that every lane does the same arithmetic.
-template <class DF, class Kernel>
-HWY_INLINE void ForEachDirection(DF df, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
-                                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out,
-                                 const Kernel &kernel) {
-    const size_t N = hn::Lanes(df);
-    size_t k = 0;
-    for (; k + N <= count; k += N)
-        hn::StoreU(kernel(hn::LoadU(df, xs + k), hn::LoadU(df, ys + k), hn::LoadU(df, zs + k)), df, out + k);
-    if (k < count) {
-        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
-        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
-        for (size_t l = 0; l < N; ++l) {
-            const size_t src = std::min(k + l, count - 1);
-            tx[l] = xs[src];
-            ty[l] = ys[src];
-            tz[l] = zs[src];
-        }
-        hn::Store(kernel(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
-        for (size_t l = 0; k + l < count; ++l)
-            out[k + l] = to[l];
-    }
-}
-
 // rho[k] += the puff's density at (x, y, z)[k] with |fBm| read from its map, as
 // DisplacementMap::add_mapped_density documents it, for k < count.
 void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs,
                         const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count,
                         float *HWY_RESTRICT rho) {
     const hn::ScalableTag<float> df;
-    const size_t N = hn::Lanes(df);
     const auto cx = hn::Set(df, p.cx), cy = hn::Set(df, p.cy), cz = hn::Set(df, p.cz);
     const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     auto density = [&](auto x, auto y, auto z) {
@@ -129,36 +104,27 @@ void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, i
         r = hn::IfThenElse(hn::Le(q, hn::Set(df, p.core2)), hn::Set(df, p.density), r);
         return hn::IfThenElseZero(hn::Lt(d2, hn::Set(df, p.bound_r2)), r);
     };
-    size_t k = 0;
-    for (; k + N <= count; k += N)
-        hn::StoreU(hn::Add(hn::LoadU(df, rho + k), density(hn::LoadU(df, xs + k), hn::LoadU(df, ys + k), hn::LoadU(df, zs + k))),
-                   df, rho + k);
-    if (k < count) {
-        // The tail through a full vector of copies of the last point.
-        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
-        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
-        for (size_t l = 0; l < N; ++l) {
-            const size_t src = std::min(k + l, count - 1);
-            tx[l] = xs[src];
-            ty[l] = ys[src];
-            tz[l] = zs[src];
-        }
-        hn::Store(density(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
-        for (size_t l = 0; k + l < count; ++l)
-            rho[k + l] += to[l];
+    // A chunk at a time through ForEachVector, then added in: ρ sums over puffs.
+    constexpr size_t kChunk = 64;
+    float r[kChunk];
+    for (size_t k = 0; k < count; k += kChunk) {
+        const size_t m = std::min(kChunk, count - k);
+        ForEachVector(df, xs + k, ys + k, zs + k, m, r, density);
+        for (size_t i = 0; i < m; ++i)
+            rho[k + i] += r[i];
     }
 }
 
 void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
                  const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
-    ForEachDirection(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Lookup(df, texels, n, x, y, z); });
+    ForEachVector(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Lookup(df, texels, n, x, y, z); });
 }
 
 void BoundBatch(const float *HWY_RESTRICT cells, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
-    ForEachDirection(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Bound(df, cells, n, x, y, z); });
+    ForEachVector(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Bound(df, cells, n, x, y, z); });
 }
 
 } // namespace HWY_NAMESPACE

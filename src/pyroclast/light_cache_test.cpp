@@ -2,6 +2,7 @@
 
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_images.h"
 
 #include <gtest/gtest.h>
 
@@ -50,17 +51,12 @@ TEST(LightCache, WithinOnePercentOfExactShadows) {
     s.march.shadows = Shadows::Cached;
     RenderStats stats;
     const Image cached = render(s, {}, &stats);
-    float brightest = 0, max_diff = 0;
-    for (size_t i = 0; i < exact.data().size(); ++i) {
-        if (i % 4 != 3)
-            brightest = std::max(brightest, exact.data()[i]);
-        max_diff = std::max(max_diff, std::abs(exact.data()[i] - cached.data()[i]));
-    }
-    EXPECT_GT(brightest, 0.3f) << "a lit scene worth comparing";
-    EXPECT_LT(max_diff / brightest, 0.01);
+    const ImageDifference d = image_difference(exact, cached);
+    EXPECT_GT(d.brightest, 0.3) << "a lit scene worth comparing";
+    EXPECT_LT(d.relative(), 0.01);
     EXPECT_GT(stats.light_cache_bytes, 0u);
-    std::printf("cached vs exact: max diff %.4f of brightest %.3f (%.2f%%), cache %zu bytes\n", max_diff, brightest,
-                100 * max_diff / brightest, stats.light_cache_bytes);
+    std::printf("cached vs exact: max diff %.4f of brightest %.3f (%.2f%%), cache %zu bytes\n", d.largest, d.brightest,
+                100 * d.relative(), stats.light_cache_bytes);
 }
 
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
@@ -145,19 +141,14 @@ TEST(LightCache, LightInsideAPuffWithinOnePercentOfExact) {
     const Image exact = render(s, {}, &exact_stats);
     s.march.shadows = Shadows::Cached;
     const Image cached = render(s, {}, &stats);
-    float brightest = 0, max_diff = 0;
-    for (size_t i = 0; i < exact.data().size(); ++i) {
-        if (i % 4 != 3)
-            brightest = std::max(brightest, exact.data()[i]);
-        max_diff = std::max(max_diff, std::abs(exact.data()[i] - cached.data()[i]));
-    }
-    EXPECT_GT(brightest, 0.3f);
-    EXPECT_LT(max_diff / brightest, 0.01);
+    const ImageDifference d = image_difference(exact, cached);
+    EXPECT_GT(d.brightest, 0.3);
+    EXPECT_LT(d.relative(), 0.01);
     // The shadow samples it still takes (hops where the cache's rays disagree) are a small part
     // of exact's: the inner light is cached, not marched.
     EXPECT_LT(10 * stats.samples.shadow_samples, exact_stats.samples.shadow_samples);
-    std::printf("light inside: max diff %.4f of brightest %.3f (%.2f%%), shadow samples %llu (exact: %llu)\n", max_diff,
-                brightest, 100 * max_diff / brightest, (unsigned long long)stats.samples.shadow_samples,
+    std::printf("light inside: max diff %.4f of brightest %.3f (%.2f%%), shadow samples %llu (exact: %llu)\n", d.largest,
+                d.brightest, 100 * d.relative(), (unsigned long long)stats.samples.shadow_samples,
                 (unsigned long long)exact_stats.samples.shadow_samples);
 }
 

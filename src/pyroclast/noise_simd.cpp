@@ -11,6 +11,7 @@
 #include <hwy/highway.h>
 
 #include "pyroclast/noise.h"
+#include "pyroclast/simd-inl.h"
 
 #include <cmath>
 #include <vector>
@@ -76,30 +77,6 @@ template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RES
                 Lerp(v, Lerp(u, g(AA, x, y, z), g(BA, x1, y, z)), Lerp(u, g(AB, x, y1, z), g(BB, x1, y1, z))),
                 Lerp(v, Lerp(u, g(hn::Add(AA, one_i), x, y, z1), g(hn::Add(BA, one_i), x1, y, z1)),
                      Lerp(u, g(hn::Add(AB, one_i), x, y1, z1), g(hn::Add(BB, one_i), x1, y1, z1))));
-}
-
-// out[i] = fbm(x[i], y[i], z[i]) for i < n, a vector at a time; the tail through a full vector
-// of copies of the last point, so that every lane does the same arithmetic.
-template <class DF, class Fbm>
-HWY_INLINE void ForEachVector(DF df, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
-                              const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT out, const Fbm &fbm) {
-    const size_t N = hn::Lanes(df);
-    size_t i = 0;
-    for (; i + N <= n; i += N)
-        hn::StoreU(fbm(hn::LoadU(df, xs + i), hn::LoadU(df, ys + i), hn::LoadU(df, zs + i)), df, out + i);
-    if (i < n) {
-        constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
-        HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], to[kMax];
-        for (size_t k = 0; k < N; ++k) {
-            const size_t src = std::min(i + k, n - 1);
-            tx[k] = xs[src];
-            ty[k] = ys[src];
-            tz[k] = zs[src];
-        }
-        hn::Store(fbm(hn::Load(df, tx), hn::Load(df, ty), hn::Load(df, tz)), df, to);
-        for (size_t k = 0; i + k < n; ++k)
-            out[i + k] = to[k];
-    }
 }
 
 template <class DF, class VF, class VI>

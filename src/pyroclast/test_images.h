@@ -1,0 +1,31 @@
+// For the tests: how far a render lies from a reference, in the terms of the scene format's
+// "cached" bound (1% of the reference's brightest value).
+#pragma once
+
+#include "pyroclast/image.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pyroclast {
+
+struct ImageDifference {
+    double brightest = 0; ///< largest R, G or B of the reference
+    double largest = 0;   ///< largest |reference − image| over every channel, alpha included
+
+    /// largest / brightest.
+    double relative() const { return brightest > 0 ? largest / brightest : 0; }
+};
+
+/// The largest difference of `image` from `reference` (the same size).
+inline ImageDifference image_difference(const Image &reference, const Image &image) {
+    ImageDifference d;
+    for (size_t i = 0; i < reference.data().size(); ++i) {
+        if (i % 4 != 3)
+            d.brightest = std::max(d.brightest, double(reference.data()[i]));
+        d.largest = std::max(d.largest, std::abs(double(reference.data()[i]) - double(image.data()[i])));
+    }
+    return d;
+}
+
+} // namespace pyroclast
