@@ -42,6 +42,18 @@ radius = 0.8
     return s;
 }
 
+// A smooth ball of radius 1 at the origin with ρ = density·(1 − d²) (no noise, a = 1,
+// softness 1): its transmittance has a closed form along any line.
+Puff smooth_ball(double density) {
+    Puff p;
+    p.center = {0, 0, 0};
+    p.octaves = 0;
+    p.thickness = 1;
+    p.softness = 1;
+    p.density = density;
+    return p;
+}
+
 TEST(LightCache, WithinOnePercentOfExactShadows) {
     // The bound: at Δs = 0.01 no pixel of the cached render differs from the exact one
     // by more than 1% of the exact image's brightest value.
@@ -75,18 +87,10 @@ TEST(LightCache, MemoryDoesNotFollowTheStep) {
 TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     // A light looking at a smooth dense ball: the near side of the ball sees Q = 1 just outside,
     // the far side Q ≈ 0.
-    Scene s;
-    s.march.shadow_step = 0.01;
-    Puff p;
-    p.center = {0, 0, 0};
-    p.octaves = 0;
-    p.thickness = 1;
-    p.softness = 1;
-    p.density = 50;
-    s.puffs.push_back(p);
-    Medium medium(s.puffs);
+    const std::vector<Puff> puffs = {smooth_ball(50)};
+    Medium medium(puffs);
     medium.build_displacement_maps();
-    const ShadowFrustum f(medium, {0, 0, 5}, p.center, 1.0, 0.02, 0.01, 1.0);
+    const ShadowFrustum f(medium, {0, 0, 5}, puffs[0].center, 1.0, 0.02, 0.01, 1.0);
     double Q = -1;
     ASSERT_TRUE(f.transmittance({0.1, 0.1, 0.999}, 0.05, Q));
     EXPECT_NEAR(Q, 1.0, 0.01) << "in front of the ball";
@@ -104,17 +108,10 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
 TEST(LightCache, CubeMapAroundALightInsideABall) {
     // A smooth ball of ρ = D·(1 − d²/r²) with the light at its centre: along any direction
     // Q(t) = exp(−κ·D·(t − t³/3)), on every face of the cube map and across its edges.
-    Scene s;
-    Puff p;
-    p.center = {0, 0, 0};
-    p.octaves = 0;
-    p.thickness = 1;
-    p.softness = 1;
-    p.density = 3;
-    s.puffs.push_back(p);
-    Medium medium(s.puffs);
+    const std::vector<Puff> puffs = {smooth_ball(3)};
+    Medium medium(puffs);
     medium.build_displacement_maps();
-    const LightCache cache(medium, s.puffs, {V3d(0, 0, 0)}, 0.01, 1.0);
+    const LightCache cache(medium, puffs, {V3d(0, 0, 0)}, 0.01, 1.0);
     EXPECT_GT(cache.memory_bytes(), 0u);
     const V3d dirs[] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1},
                         {1, 1, 0}, {1, 1, 1}, {-1, 0.3, 0.99}, {0.2, -0.7, 0.5}};
