@@ -480,7 +480,8 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
 
 int run_check(const CommonOptions &common) {
     const Scene scene = load_scene(common.scene, common.overrides);
-    const WorkEstimate est = estimate_work(scene);
+    const Medium medium(scene.puffs, scene.volumes); // reads each volume's file once
+    const WorkEstimate est = estimate_work(scene, medium);
     std::printf("# %s, resolved: every default filled in\n", common.scene.c_str());
     std::fputs(to_toml(scene).c_str(), stdout);
     std::printf("\n# bounding spheres, outside which a puff's density is zero (world units)\n");
@@ -490,7 +491,7 @@ int run_check(const CommonOptions &common) {
                     p.center.y, p.center.z, p.radius, bounding_radius(p));
     }
     for (size_t i = 0; i < scene.volumes.size(); ++i) {
-        const VolumeGrid grid(scene.volumes[i]);
+        const VolumeGrid &grid = *medium.volumes()[i];
         const V3d lo = grid.ws_min(), hi = grid.ws_max();
         std::printf("#   volume %zu: %s grid '%s', %s active voxels of %g, box [%g, %g, %g] to [%g, %g, %g]\n", i + 1,
                     scene.volumes[i].path.c_str(), scene.volumes[i].grid.c_str(),

@@ -132,10 +132,11 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
 
 namespace pyroclast {
 
-WorkEstimate estimate_work(const Scene &scene) {
+WorkEstimate estimate_work(const Scene &scene) { return estimate_work(scene, Medium(scene.puffs, scene.volumes)); }
+
+WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {
     const int width = scene.image.width, height = scene.image.height;
     const Camera camera(scene.camera, width, height);
-    const Medium medium(scene.puffs, scene.volumes);
     const bool lit = scene.march.lighting == Lighting::Lit;
     const double step = scene.march.step, shadow_step = scene.march.shadow_step;
     // A grid of at most ~100×100 rays, each standing for its share of the image's rays.

@@ -63,5 +63,7 @@ struct WorkEstimate {
 
 /// See WorkEstimate.
 WorkEstimate estimate_work(const Scene &scene);
+/// See WorkEstimate; `medium` is the scene's, already read (Medium(scene.puffs, scene.volumes)).
+WorkEstimate estimate_work(const Scene &scene, const Medium &medium);
 
 } // namespace pyroclast
