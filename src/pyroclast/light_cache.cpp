@@ -21,6 +21,11 @@ constexpr int kMaxResolution = 1024;
 // The cache's step, at most, in units of the densest puff's extinction length 1/(κρ).
 constexpr double kExtinctionSteps = 0.1;
 
+// The optical depth κ·ρ_max·h across one cache spacing up to which the full agreement holds:
+// the demo's default puffs have 0.21; κ = 3 (0.62) with the full agreement put a pixel 1.7% of
+// the brightest value from "exact", with a third of it 0.48%.
+constexpr double kAgreementOpticalSpacing = 0.25;
+
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
 
@@ -218,10 +223,13 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
     double rho_max = 0;
     for (const Puff &p : puffs)
         rho_max = std::max(rho_max, p.density);
-    double cache_step = 0.5 * h_;
-    if (rho_max > 0)
+    double cache_step = std::max(shadow_step, 0.5 * h_);
+    if (rho_max > 0) {
         cache_step = std::min(cache_step, kExtinctionSteps / (kappa * rho_max));
-    cache_step = std::max(shadow_step, cache_step);
+        // Rays farther apart than a quarter of the densest puff's extinction length see Q
+        // change across them faster than the four-ray spread shows: ask them to agree more.
+        agreement_ = kLightCacheAgreement * std::min(1.0, kAgreementOpticalSpacing / (h_ * kappa * rho_max));
+    }
     frustums_.resize(lights.size());
     for (size_t l = 0; l < lights.size(); ++l) {
         for (const Occluder &o : occluders_) {

@@ -101,8 +101,7 @@ class LightCache {
 
     /// Q(ws_x, light) at a point inside some puff's bounding sphere or volume's sphere, where the
     /// four cached rays around it agree within `agreement`.
-    Lookup transmittance(size_t light, const V3d &ws_x, double &Q,
-                         double agreement = kLightCacheAgreement) const;
+    Lookup transmittance(size_t light, const V3d &ws_x, double &Q, double agreement) const;
 
     /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;
@@ -110,6 +109,10 @@ class LightCache {
     uint64_t samples() const { return samples_; }
     /// The finest spacing of the frustums' rays at the far side of their spheres, world units.
     double spacing() const { return h_; }
+    /// The spread of the four rays around a point up to which their blend is taken, at the
+    /// front of a camera ray: kLightCacheAgreement, less where the rays are far apart for the
+    /// densest puff's extinction length.
+    double agreement() const { return agreement_; }
 
   private:
     // A sphere that one frustum per light covers: a puff's bounding sphere, or a volume's.
@@ -120,6 +123,7 @@ class LightCache {
     };
     const Medium &medium_;
     double h_;
+    double agreement_ = kLightCacheAgreement;
     std::vector<Occluder> occluders_;
     std::vector<std::vector<std::vector<ShadowFrustum>>> frustums_; // [light][occluder]: 1 or 6 (none for r = 0)
     uint64_t samples_ = 0;

@@ -49,6 +49,10 @@ RayMarcher::RayMarcher(const Scene &scene)
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
         near_step_ = std::max(shadow_step_, 0.5 * cache_->spacing());
+        // An error δ of Q towards a light of colour F is an error F·δ of the pixel: lights
+        // brighter than 1 are asked to agree proportionally more.
+        for (const PointLight &l : lights_)
+            agreement_.push_back(cache_->agreement() / std::max({1.0f, l.color.x, l.color.y, l.color.z}));
         knot_stride_ = std::max<size_t>(1, size_t(std::floor(kKnotSpacings * cache_->spacing() / step_)));
     }
 }
@@ -57,10 +61,10 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
     // A sample behind camera transmittance T_cam adds w ∝ T_cam·(1 − ΔT) of its Q to the pixel:
     // an error δ ≤ a/√T_cam there adds at most a·Σ√T_i·(1 − ΔT_i) ≤ 2a over the whole ray
     // (∫ e^(−x/2) dx = 2), so deep samples may take the cache's answer where it agrees less.
-    const double agreement = kLightCacheAgreement / std::sqrt(T_cam);
     double Q;
     if (!cache_)
         return light_transmittance(ws_x, lights_[light].position, stats);
+    const double agreement = agreement_[light] / std::sqrt(T_cam);
     LightCache::Lookup found = cache_->transmittance(light, ws_x, Q, agreement);
     if (found == LightCache::Lookup::Answered)
         return Q;
@@ -69,7 +73,7 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
     // ask the cache again at its end (on the same cache rays, closer to the light); hop on
     // until the cache agrees, the light is reached or the way is opaque. Behind a stretch of
     // transmittance T_hop, an error δ of the cache's answer is an error T_hop·δ of Q: the cache
-    // is asked to agree within kLightCacheAgreement / T_hop, the same bound on Q's error.
+    // is asked to agree within agreement / T_hop, the same bound on Q's error.
     const V3d &ws_light = lights_[light].position;
     const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
     const double hop = double(steps) * near_step_;
@@ -139,7 +143,7 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], stats);
             // The samples between the previous knot and this one.
             for (size_t b = prev + 1; b < a; ++b) {
-                const double agreement = kLightCacheAgreement / std::sqrt(T_cam[lit[b]]);
+                const double agreement = agreement_[l] / std::sqrt(T_cam[lit[b]]);
                 if (std::abs(Q[a] - Q[prev]) <= agreement) {
                     const double u = double(lit[b] - lit[prev]) / double(lit[a] - lit[prev]);
                     Q[b] = Q[prev] + u * (Q[a] - Q[prev]);
