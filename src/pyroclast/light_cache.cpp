@@ -225,7 +225,8 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
         rho_max = std::max(rho_max, p.density);
     double cache_step = std::max(shadow_step, 0.5 * h_);
     if (rho_max > 0) {
-        cache_step = std::min(cache_step, kExtinctionSteps / (kappa * rho_max));
+        extinction_step_ = kExtinctionSteps / (kappa * rho_max);
+        cache_step = std::min(cache_step, extinction_step_);
         // Rays farther apart than a quarter of the densest puff's extinction length see Q
         // change across them faster than the four-ray spread shows: ask them to agree more.
         agreement_ = kLightCacheAgreement * std::min(1.0, kAgreementOpticalSpacing / (h_ * kappa * rho_max));

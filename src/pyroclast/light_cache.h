@@ -6,6 +6,7 @@
 #include "pyroclast/medium.h"
 
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 namespace pyroclast {
@@ -113,6 +114,10 @@ class LightCache {
     /// front of a camera ray: kLightCacheAgreement, less where the rays are far apart for the
     /// densest puff's extinction length.
     double agreement() const { return agreement_; }
+    /// A tenth of the densest puff's extinction length 1/(κ·ρ_max), world units (∞ without
+    /// puffs): the cache's step at most, and the most a march may step for its optical depth
+    /// to stay within κ·δτ ≪ 1 of the format's Δs′ march.
+    double extinction_step() const { return extinction_step_; }
 
   private:
     // A sphere that one frustum per light covers: a puff's bounding sphere, or a volume's.
@@ -124,6 +129,7 @@ class LightCache {
     const Medium &medium_;
     double h_;
     double agreement_ = kLightCacheAgreement;
+    double extinction_step_ = std::numeric_limits<double>::infinity();
     std::vector<Occluder> occluders_;
     std::vector<std::vector<std::vector<ShadowFrustum>>> frustums_; // [light][occluder]: 1 or 6 (none for r = 0)
     uint64_t samples_ = 0;

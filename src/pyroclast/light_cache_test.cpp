@@ -71,6 +71,22 @@ TEST(LightCache, WithinOnePercentOfExactShadows) {
                 100 * d.relative(), stats.light_cache_bytes);
 }
 
+TEST(LightCache, WithinOnePercentOfExactForStrongExtinctionAndBrightLights) {
+    // κ = 3 makes Q change three times faster across the cache's rays, and a light of colour 2
+    // doubles what an error of Q costs the pixel: the cache's agreement follows both.
+    Scene s = three_puffs(0.01);
+    s.march.kappa = 3;
+    s.lights[0].color = {2.0, 1.8, 1.4};
+    s.march.shadows = Shadows::Exact;
+    const Image exact = render(s);
+    s.march.shadows = Shadows::Cached;
+    const Image cached = render(s);
+    const ImageDifference d = image_difference(exact, cached);
+    EXPECT_GT(d.brightest, 0.2);
+    EXPECT_LT(d.relative(), 0.01);
+    std::printf("kappa 3, bright key: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
+}
+
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
     // (its rays keep their spacing, and their steps are at least half of it).

@@ -48,7 +48,7 @@ RayMarcher::RayMarcher(const Scene &scene)
         // The cache resolves nothing finer than its spacing, so the march between lookups need
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
-        near_step_ = std::max(shadow_step_, 0.5 * cache_->spacing());
+        near_step_ = std::max(shadow_step_, std::min(0.5 * cache_->spacing(), cache_->extinction_step()));
         // An error δ of Q towards a light of colour F is an error F·δ of the pixel: lights
         // brighter than 1 are asked to agree proportionally more.
         for (const PointLight &l : lights_)
