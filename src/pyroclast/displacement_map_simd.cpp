@@ -104,15 +104,8 @@ void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, i
         r = hn::IfThenElse(hn::Le(q, hn::Set(df, p.core2)), hn::Set(df, p.density), r);
         return hn::IfThenElseZero(hn::Lt(d2, hn::Set(df, p.bound_r2)), r);
     };
-    // A chunk at a time through ForEachVector, then added in: ρ sums over puffs.
-    constexpr size_t kChunk = 64;
-    float r[kChunk];
-    for (size_t k = 0; k < count; k += kChunk) {
-        const size_t m = std::min(kChunk, count - k);
-        ForEachVector(df, xs + k, ys + k, zs + k, m, r, density);
-        for (size_t i = 0; i < m; ++i)
-            rho[k + i] += r[i];
-    }
+    // Added in: ρ sums over puffs.
+    ForEachVector<true>(df, xs, ys, zs, count, rho, density);
 }
 
 void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
