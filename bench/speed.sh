@@ -4,9 +4,9 @@
 #  2. shadows "exact" vs "cached" at 1280x720, Δs = 0.01: time ratio and largest pixel difference;
 #  3. 1 vs 2 threads, emissive and lit, 1280x720, Δs = 0.01: medians of REPEAT interleaved runs
 #     (a 640x360 emissive render takes 0.2 s, short enough for this shared machine to scatter it).
-# Usage: bench/speed.sh [REPEAT=3]   (after `make`; needs oiiotool, from openimageio-tools)
+# Usage: bench/speed.sh [REPEAT=5]   (after `make`; needs oiiotool, from openimageio-tools)
 set -euo pipefail
-repeat=${1:-3}
+repeat=${1:-5}
 bin=${PYROCLAST:-build/pyroclast}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
