@@ -70,10 +70,18 @@ DisplacementMap::DisplacementMap(const PermutationTable &perm, const FbmParams &
 
 DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     const int side = n + 2;
-    texels_.resize(size_t(6) * size_t(side) * size_t(side));
+    std::vector<float> fbm_values(size_t(6) * size_t(side) * size_t(side));
     // Texel i (stored at i, with a border texel on each side) has its centre at −1 + (i − ½)·2/n.
     tabulate_faces(fbm, side, [n](int i) { return -1.0f + (float(i - 1) + 0.5f) * 2.0f / float(n); },
-                   texels_.data());
+                   fbm_values.data());
+    // 16-bit fixed point over the map's range: steps of (max − min)/65535, about 7e-5 for the
+    // default puff, far below the bilinear error (2e-3), for half the memory the lookups read.
+    const auto [lo, hi] = std::minmax_element(fbm_values.begin(), fbm_values.end());
+    lo_ = *lo;
+    scale_ = std::max(*hi - *lo, 1e-30f) / 65535.0f;
+    texels_.resize(fbm_values.size() + 1); // + 1: lookups read texels two at a time
+    for (size_t k = 0; k < fbm_values.size(); ++k)
+        texels_[k] = uint16_t(std::lround((fbm_values[k] - lo_) / scale_));
 }
 
 double fbm_lipschitz(const Puff &puff) {
@@ -153,9 +161,11 @@ float DisplacementMap::lookup(const V3f &u) const {
     const float fj = std::clamp((tc + 1.0f) * 0.5f * float(n_) + 0.5f, 0.0f, float(side - 1) - 1e-3f);
     const int i = int(fi), j = int(fj);
     const float wi = fi - float(i), wj = fj - float(j);
-    const float *t = &texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) + size_t(i)];
-    const float top = t[0] + wi * (t[1] - t[0]);
-    const float bottom = t[side] + wi * (t[side + 1] - t[side]);
+    const uint16_t *q = &texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) + size_t(i)];
+    const float t00 = lo_ + float(q[0]) * scale_, t10 = lo_ + float(q[1]) * scale_;
+    const float t01 = lo_ + float(q[side]) * scale_, t11 = lo_ + float(q[side + 1]) * scale_;
+    const float top = t00 + wi * (t10 - t00);
+    const float bottom = t01 + wi * (t11 - t01);
     // |·| after interpolating: |fBm| has a kink where fBm crosses zero, which bilinear
     // interpolation of |fBm| itself would round off by half a texel's change.
     return std::abs(top + wj * (bottom - top));

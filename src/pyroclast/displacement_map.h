@@ -5,6 +5,7 @@
 #include "pyroclast/noise.h"
 #include "pyroclast/scene.h"
 
+#include <cstdint>
 #include <functional>
 #include <limits>
 #include <vector>
@@ -25,7 +26,7 @@ struct MappedPuff {
 };
 
 /// fBm(u) on a cube map of n×n texels per face (gnomonic: a face's texel centres are evenly
-/// spaced in tangent coordinates), each face with a one-texel border so that bilinear lookups
+/// spaced in tangent coordinates; 16-bit fixed point), each face with a one-texel border so that bilinear lookups
 /// never cross faces. Used where its error, about 0.2% of the noise's amplitude at the default
 /// resolution (second order in the texel size), is far inside what is asked of the result: the light cache.
 class DisplacementMap {
@@ -58,7 +59,7 @@ class DisplacementMap {
     /// Texels per face side.
     int resolution() const { return n_; }
     /// Bytes held.
-    size_t memory_bytes() const { return texels_.size() * sizeof(float); }
+    size_t memory_bytes() const { return texels_.size() * sizeof(uint16_t); }
 
     /// The resolution that puts 8 texels across one period of the finest octave that moves the
     /// boundary by a tenth of the edge ramp, between 16 and 1024.
@@ -66,7 +67,8 @@ class DisplacementMap {
 
   private:
     int n_ = 0;
-    std::vector<float> texels_; // 6 faces of (n + 2)² texels
+    std::vector<uint16_t> texels_; // 6 faces of (n + 2)² texels: fBm = lo_ + texel·scale_
+    float lo_ = 0, scale_ = 0;
 };
 
 /// An upper bound of |fBm(u)| over directions: a cube map of cells, each holding the largest

@@ -22,6 +22,13 @@ namespace pyroclast {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
+// A displacement map's texels as the kernels read them (DisplacementMap's fixed point).
+struct MapTexels {
+    const uint16_t *texels;
+    int n;
+    float lo, scale;
+};
+
 // The cube face a direction points to and its tangent coordinates (s, t) on it, as the scalar
 // face_point finds them: the major axis is x where |x| ≥ |y| and |x| ≥ |z|, else y where
 // |y| ≥ |z|, else z; the face's other two axes follow (x: y, z; y: z, x; z: x, y).
@@ -44,7 +51,8 @@ HWY_INLINE void FacePoint(DF df, VF x, VF y, VF z, VI &face, VF &sc, VF &tc) {
 }
 
 template <class DF, class VF>
-HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y, VF z) {
+HWY_INLINE VF Lookup(DF df, const MapTexels &map, VF x, VF y, VF z) {
+    const int n = map.n;
     const hn::RebindToSigned<DF> di;
     hn::Vec<decltype(di)> face;
     VF sc, tc;
@@ -58,10 +66,16 @@ HWY_INLINE VF Lookup(DF df, const float *HWY_RESTRICT texels, int n, VF x, VF y,
     const VF wi = hn::Sub(fi, hn::ConvertTo(df, i)), wj = hn::Sub(fj, hn::ConvertTo(df, j));
     const auto vside = hn::Set(di, side);
     const auto base = hn::Add(hn::Mul(hn::Add(hn::Mul(face, vside), j), vside), i);
-    const VF t00 = hn::GatherIndex(df, texels, base);
-    const VF t10 = hn::GatherIndex(df, texels, hn::Add(base, hn::Set(di, 1)));
-    const VF t01 = hn::GatherIndex(df, texels, hn::Add(base, vside));
-    const VF t11 = hn::GatherIndex(df, texels, hn::Add(base, hn::Set(di, side + 1)));
+    // Texels i and i + 1 of a row in one 32-bit word (little-endian: i in the low half).
+    const hn::RebindToUnsigned<DF> du;
+    const int32_t *words = reinterpret_cast<const int32_t *>(map.texels);
+    const auto row0 = hn::BitCast(du, hn::GatherOffset(di, words, hn::Add(base, base)));
+    const auto row1 = hn::BitCast(du, hn::GatherOffset(di, words, hn::Add(hn::Add(base, vside), hn::Add(base, vside))));
+    const auto low = hn::Set(du, 0xFFFFu);
+    const VF vlo = hn::Set(df, map.lo), vscale = hn::Set(df, map.scale);
+    auto decode = [&](auto q) { return hn::Add(vlo, hn::Mul(hn::ConvertTo(df, hn::BitCast(di, q)), vscale)); };
+    const VF t00 = decode(hn::And(row0, low)), t10 = decode(hn::ShiftRight<16>(row0));
+    const VF t01 = decode(hn::And(row1, low)), t11 = decode(hn::ShiftRight<16>(row1));
     const VF top = hn::Add(t00, hn::Mul(wi, hn::Sub(t10, t00)));
     const VF bottom = hn::Add(t01, hn::Mul(wi, hn::Sub(t11, t01)));
     return hn::Abs(hn::Add(top, hn::Mul(wj, hn::Sub(bottom, top))));
@@ -83,10 +97,11 @@ HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, V
 
 // rho[k] += the puff's density at (x, y, z)[k] with |fBm| read from its map, as
 // DisplacementMap::add_mapped_density documents it, for k < count.
-void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs,
-                        const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count,
-                        float *HWY_RESTRICT rho) {
+void MappedDensityBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale,
+                        const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
+                        size_t count, float *HWY_RESTRICT rho) {
     const hn::ScalableTag<float> df;
+    const MapTexels map{texels, n, lo, scale};
     const auto cx = hn::Set(df, p.cx), cy = hn::Set(df, p.cy), cz = hn::Set(df, p.cz);
     const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     auto density = [&](auto x, auto y, auto z) {
@@ -97,7 +112,7 @@ void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, i
         const auto centre = hn::Le(d2, zero);
         auto noise = zero;
         if (p.has_noise)
-            noise = Lookup(df, texels, n, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
+            noise = Lookup(df, map, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
                            hn::IfThenElse(centre, one, lz));
         const auto f = hn::Mul(hn::Sub(hn::Add(noise, hn::Set(df, p.thickness)), q), hn::Set(df, p.inv_softness));
         auto r = hn::Mul(hn::Set(df, p.density), hn::Min(hn::Max(f, zero), one));
@@ -108,10 +123,11 @@ void MappedDensityBatch(const MappedPuff &p, const float *HWY_RESTRICT texels, i
     ForEachVector<true>(df, xs, ys, zs, count, rho, density);
 }
 
-void LookupBatch(const float *HWY_RESTRICT texels, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
-                 const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
+void LookupBatch(const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale, const float *HWY_RESTRICT xs,
+                 const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
-    ForEachVector(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Lookup(df, texels, n, x, y, z); });
+    const MapTexels map{texels, n, lo, scale};
+    ForEachVector(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Lookup(df, map, x, y, z); });
 }
 
 void BoundBatch(const float *HWY_RESTRICT cells, int n, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
@@ -132,12 +148,12 @@ HWY_EXPORT(BoundBatch);
 HWY_EXPORT(MappedDensityBatch);
 
 void DisplacementMap::lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
-    HWY_DYNAMIC_DISPATCH(LookupBatch)(texels_.data(), n_, x, y, z, count, out);
+    HWY_DYNAMIC_DISPATCH(LookupBatch)(texels_.data(), n_, lo_, scale_, x, y, z, count, out);
 }
 
 void DisplacementMap::add_mapped_density(const MappedPuff &puff, const float *x, const float *y, const float *z,
                                          size_t count, float *rho) const {
-    HWY_DYNAMIC_DISPATCH(MappedDensityBatch)(puff, texels_.data(), n_, x, y, z, count, rho);
+    HWY_DYNAMIC_DISPATCH(MappedDensityBatch)(puff, texels_.data(), n_, lo_, scale_, x, y, z, count, rho);
 }
 
 void DisplacementBound::bound_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
