@@ -63,7 +63,6 @@ class ShadowFrustum {
         uint32_t count; // ≥ 1
     };
 
-
     V3d light_, axis_, e1_, e2_;
     double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
     double ds_;       // the cache's step Δs', world units
@@ -74,8 +73,9 @@ class ShadowFrustum {
 };
 
 /// Largest spread of the four cached rays around a point for which the cache answers, at the
-/// front of a camera ray (the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge
-/// lies between them and Q is marched.
+/// front of a camera ray (LightCache::agreement and the raymarcher tighten it for dense puffs
+/// and bright lights, the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge lies
+/// between them and Q is marched.
 inline constexpr double kLightCacheAgreement = 0.03;
 
 /// Within this many bounding radii of a sphere's centre a light sees it too wide for one window:
