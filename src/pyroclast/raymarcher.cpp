@@ -125,7 +125,6 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
     }
     if (count == 0)
         return;
-    const size_t stride = cache_ ? knot_stride_ : 1;
     // Samples [0, head) are looked up or blended; T falls along the ray, so the rest are the tail.
     size_t head = count;
     if (cache_)
@@ -138,7 +137,7 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             // Knots: every stride-th sample with density, and those next to an empty one, so that
             // no blend spans a gap (where the ray leaves a bump and enters another).
             const bool edge = a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
-            if (a % stride != 0 && !edge)
+            if (a % knot_stride_ != 0 && !edge)
                 continue;
             Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], stats);
             // The samples between the previous knot and this one.
