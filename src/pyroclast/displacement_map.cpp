@@ -101,11 +101,9 @@ struct FacePoint {
 };
 
 FacePoint face_point(const V3f &u) {
-    const float ax = std::abs(u.x), ay = std::abs(u.y), az = std::abs(u.z);
-    const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
-    const float major = u[axis];
-    const float inv = 1.0f / std::abs(major);
-    return {2 * axis + (major < 0 ? 1 : 0), u[kAxisB[axis]] * inv, u[kAxisC[axis]] * inv};
+    const int axis = major_axis(u);
+    const float inv = 1.0f / std::abs(u[axis]);
+    return {cube_face(u), u[kAxisB[axis]] * inv, u[kAxisC[axis]] * inv};
 }
 
 } // namespace
@@ -149,12 +147,7 @@ float DisplacementBound::bound(const V3f &u) const {
 }
 
 float DisplacementMap::lookup(const V3f &u) const {
-    const float ax = std::abs(u.x), ay = std::abs(u.y), az = std::abs(u.z);
-    const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
-    const float major = u[axis];
-    const int face = 2 * axis + (major < 0 ? 1 : 0);
-    const float inv = 1.0f / std::abs(major);
-    const float sc = u[kAxisB[axis]] * inv, tc = u[kAxisC[axis]] * inv; // in [−1, 1]
+    const auto [face, sc, tc] = face_point(u); // sc, tc in [−1, 1]
     const int side = n_ + 2;
     // Texel centre i (stored at i + 1) sits at −1 + (i + ½)·2/n.
     const float fi = std::clamp((sc + 1.0f) * 0.5f * float(n_) + 0.5f, 0.0f, float(side - 1) - 1e-3f);

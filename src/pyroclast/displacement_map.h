@@ -5,12 +5,26 @@
 #include "pyroclast/noise.h"
 #include "pyroclast/scene.h"
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <limits>
 #include <vector>
 
 namespace pyroclast {
+
+/// The axis (0, 1, 2) a direction u points along most: x where |x| ≥ |y| and |x| ≥ |z|, else y
+/// where |y| ≥ |z|, else z.
+template <class V> int major_axis(const V &u) {
+    const auto ax = std::abs(u.x), ay = std::abs(u.y), az = std::abs(u.z);
+    return ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
+}
+
+/// The cube-map face a direction u points to: 0…5 for +x, −x, +y, −y, +z, −z.
+template <class V> int cube_face(const V &u) {
+    const int axis = major_axis(u);
+    return 2 * axis + (u[axis] < 0 ? 1 : 0);
+}
 
 /// What a puff's density needs besides its displacement map, in float, puff-local units as in
 /// PuffDensity (centre x_s world space).

@@ -48,7 +48,7 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
                              double shadow_step, double kappa)
     : light_(ws_light), ds_(shadow_step) {
-    // Face k looks along axis k/2, positive for even k: the six 90° windows of a cube map.
+    // Face k looks along axis k/2, positive for even k (cube_face): the six 90° windows.
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
@@ -258,13 +258,7 @@ LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, doub
             const std::vector<ShadowFrustum> &views = frustums_[light][p];
             if (views.empty())
                 return Lookup::Outside;
-            size_t face = 0;
-            if (views.size() == 6) {
-                const V3d d = ws_x - views[0].light();
-                const double ax = std::abs(d.x), ay = std::abs(d.y), az = std::abs(d.z);
-                const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
-                face = size_t(2 * axis + (d[axis] < 0 ? 1 : 0));
-            }
+            const size_t face = views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0;
             return views[face].transmittance(ws_x, agreement, Q) ? Lookup::Answered : Lookup::Disagree;
         }
     }
