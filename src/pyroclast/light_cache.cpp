@@ -149,12 +149,12 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
     }
 }
 
-bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) const {
+double ShadowFrustum::transmittance(const V3d &ws_x, double &spread) const {
     const V3d d = ws_x - light_;
     const double z = d.dot(axis_);
     if (!(z > 0)) { // at the light itself: no way through the medium
-        Q = 1;
-        return true;
+        spread = 0;
+        return 1;
     }
     const double t = d.length();
     // Window coordinates in rays: 0 … n − 1.
@@ -177,10 +177,8 @@ bool ShadowFrustum::transmittance(const V3d &ws_x, double agreement, double &Q) 
         q[k] = (double(v[a]) + (m - double(a)) * (double(v[b]) - double(v[a]))) * (1.0 / 65535.0);
     }
     const double q00 = q[0], q10 = q[1], q01 = q[2], q11 = q[3];
-    if (std::max({q00, q10, q01, q11}) - std::min({q00, q10, q01, q11}) > agreement)
-        return false;
-    Q = (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);
-    return true;
+    spread = std::max({q00, q10, q01, q11}) - std::min({q00, q10, q01, q11});
+    return (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);
 }
 
 size_t ShadowFrustum::memory_bytes() const {
@@ -251,18 +249,19 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
     }
 }
 
-LightCache::Lookup LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double agreement) const {
+bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const {
     for (size_t p = 0; p < occluders_.size(); ++p) {
         const double R = occluders_[p].radius;
         if ((ws_x - occluders_[p].center).length2() < R * R) {
             const std::vector<ShadowFrustum> &views = frustums_[light][p];
             if (views.empty())
-                return Lookup::Outside;
+                return false;
             const size_t face = views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0;
-            return views[face].transmittance(ws_x, agreement, Q) ? Lookup::Answered : Lookup::Disagree;
+            Q = views[face].transmittance(ws_x, spread);
+            return true;
         }
     }
-    return Lookup::Outside;
+    return false;
 }
 
 size_t LightCache::memory_bytes() const {

@@ -35,11 +35,10 @@ class ShadowFrustum {
                   double kappa);
 
     /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
-    /// step ends (an O(1) lookup).
-    /// False where those four differ by more than `agreement`: a shadow edge passes between
-    /// them, where interpolation could be far off. ws_x must lie in the sphere (elsewhere the
-    /// window coordinates are clamped to its edge).
-    bool transmittance(const V3d &ws_x, double agreement, double &Q) const;
+    /// step ends (an O(1) lookup). `spread`: the largest difference between those four, large
+    /// where a shadow edge passes between them and the blend could be far off. ws_x must lie
+    /// in the sphere (elsewhere the window coordinates are clamped to its edge).
+    double transmittance(const V3d &ws_x, double &spread) const;
 
     /// The light's position, world space.
     const V3d &light() const { return light_; }
@@ -72,10 +71,10 @@ class ShadowFrustum {
     uint64_t samples_ = 0;
 };
 
-/// Largest spread of the four cached rays around a point for which the cache answers, at the
+/// Largest spread of the four cached rays around a point for which their blend is taken, at the
 /// front of a camera ray (LightCache::agreement and the raymarcher tighten it for dense puffs
 /// and bright lights, the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge lies
-/// between them and Q is marched.
+/// between them and Q is marched (unless the ray's error budget, kLightCacheBudget, covers it).
 inline constexpr double kLightCacheAgreement = 0.03;
 
 /// Within this many bounding radii of a sphere's centre a light sees it too wide for one window:
@@ -93,16 +92,10 @@ class LightCache {
     LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                double shadow_step, double kappa);
 
-    /// What a lookup found.
-    enum class Lookup {
-        Answered, ///< Q is set
-        Disagree, ///< the cached rays around the point disagree: march a little, ask again
-        Outside,  ///< outside every bounding sphere (or in one of radius 0): march
-    };
-
-    /// Q(ws_x, light) at a point inside some puff's bounding sphere or volume's sphere, where the
-    /// four cached rays around it agree within `agreement`.
-    Lookup transmittance(size_t light, const V3d &ws_x, double &Q, double agreement) const;
+    /// Q(ws_x, light) and the spread of the four cached rays around ws_x (see
+    /// ShadowFrustum::transmittance), at a point inside some puff's bounding sphere or volume's
+    /// sphere; false outside every one (or in one of radius 0), where nothing is cached.
+    bool transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const;
 
     /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;

@@ -107,14 +107,14 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     Medium medium(puffs);
     medium.build_displacement_maps();
     const ShadowFrustum f(medium, {0, 0, 5}, puffs[0].center, 1.0, 0.02, 0.01, 1.0);
-    double Q = -1;
-    ASSERT_TRUE(f.transmittance({0.1, 0.1, 0.999}, 0.05, Q));
-    EXPECT_NEAR(Q, 1.0, 0.01) << "in front of the ball";
-    ASSERT_TRUE(f.transmittance({0.1, 0.1, -0.9}, 0.05, Q));
-    EXPECT_LT(Q, 1e-3) << "behind it";
+    double spread = -1;
+    EXPECT_NEAR(f.transmittance({0.1, 0.1, 0.999}, spread), 1.0, 0.01) << "in front of the ball";
+    EXPECT_LE(spread, 0.05) << "the four rays there see the same smooth ball";
+    EXPECT_LT(f.transmittance({0.1, 0.1, -0.9}, spread), 1e-3) << "behind it";
+    EXPECT_LE(spread, 0.05);
     // Along the axis: Q = exp(−κ·density·∫(1 − z²)dz) from z = 1 down to z0, about 0.30.
     const double z0 = 0.84, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
-    ASSERT_TRUE(f.transmittance({0, 0, z0}, 1.0, Q));
+    const double Q = f.transmittance({0, 0, z0}, spread);
     std::printf("Q on the axis %.5f, expected %.5f\n", Q, expected);
     // Linear in Q between step ends errs by at most (κρΔs')²/8·Q ≈ 8e-4 here (ρ ≤ 14.7); the
     // midpoint rule's error is far smaller.
@@ -133,8 +133,8 @@ TEST(LightCache, CubeMapAroundALightInsideABall) {
                         {1, 1, 0}, {1, 1, 1}, {-1, 0.3, 0.99}, {0.2, -0.7, 0.5}};
     for (const V3d &d : dirs)
         for (double t : {0.2, 0.5, 0.8}) {
-            double Q = -1;
-            ASSERT_EQ(cache.transmittance(0, t * d.normalized(), Q, 1.0), LightCache::Lookup::Answered);
+            double Q = -1, spread = -1;
+            ASSERT_TRUE(cache.transmittance(0, t * d.normalized(), Q, spread));
             // The cache steps by a tenth of the extinction length here (its rays are 0.5 apart,
             // the ball's feature): linear in Q between step ends errs by (0.1)²/8·Q ≈ 3e-4 at
             // t = 0.5, the midpoint rule by Δs²/24·|ρ''|·t ≈ 3e-4 in τ; the bilinear blend across

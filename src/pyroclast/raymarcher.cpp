@@ -51,29 +51,44 @@ RayMarcher::RayMarcher(const Scene &scene)
         near_step_ = std::max(shadow_step_, std::min(0.5 * cache_->spacing(), cache_->extinction_step()));
         // An error δ of Q towards a light of colour F is an error F·δ of the pixel: lights
         // brighter than 1 are asked to agree proportionally more.
-        for (const PointLight &l : lights_)
-            agreement_.push_back(cache_->agreement() / std::max({1.0f, l.color.x, l.color.y, l.color.z}));
+        for (const PointLight &l : lights_) {
+            const double F = std::max({1.0f, l.color.x, l.color.y, l.color.z});
+            agreement_.push_back(cache_->agreement() / F);
+            budget_.push_back(kLightCacheBudget / F);
+        }
         knot_stride_ = std::max<size_t>(1, size_t(std::floor(kKnotSpacings * cache_->spacing() / step_)));
     }
 }
 
-double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, MarchStats &stats) const {
+double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,
+                                       MarchStats &stats) const {
+    if (!cache_)
+        return light_transmittance(ws_x, lights_[light].position, stats);
     // A sample behind camera transmittance T_cam adds w ∝ T_cam·(1 − ΔT) of its Q to the pixel:
     // an error δ ≤ a/√T_cam there adds at most a·Σ√T_i·(1 − ΔT_i) ≤ 2a over the whole ray
     // (∫ e^(−x/2) dx = 2), so deep samples may take the cache's answer where it agrees less.
-    double Q;
-    if (!cache_)
-        return light_transmittance(ws_x, lights_[light].position, stats);
     const double agreement = agreement_[light] / std::sqrt(T_cam);
-    LightCache::Lookup found = cache_->transmittance(light, ws_x, Q, agreement);
-    if (found == LightCache::Lookup::Answered)
+    // Whether to take the cache's blend, whose four rays spread by `spread`, behind a march of
+    // transmittance T_hop from ws_x: an error δ of that blend is an error T_hop·δ of Q. Past the
+    // agreement, the ray's budget pays for it while it lasts: the pixel is then off by at most
+    // F·budget of a fully lit opaque pixel more.
+    auto take = [&](double spread, double T_hop) {
+        if (spread <= agreement / T_hop)
+            return true;
+        const double cost = w * T_hop * spread;
+        if (cost > budget)
+            return false;
+        budget -= cost;
+        return true;
+    };
+    double Q, spread;
+    bool inside = cache_->transmittance(light, ws_x, Q, spread);
+    if (inside && take(spread, 1.0))
         return Q;
     // Where the cache's rays disagree (the point lies near the lit side of a bumpy surface, or
     // near a shadow edge), march a short stretch towards the light, where that detail is, and
     // ask the cache again at its end (on the same cache rays, closer to the light); hop on
-    // until the cache agrees, the light is reached or the way is opaque. Behind a stretch of
-    // transmittance T_hop, an error δ of the cache's answer is an error T_hop·δ of Q: the cache
-    // is asked to agree within agreement / T_hop, the same bound on Q's error.
+    // until the cache agrees, the light is reached or the way is opaque.
     const V3d &ws_light = lights_[light].position;
     const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
     const double hop = double(steps) * near_step_;
@@ -82,7 +97,7 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
     for (;;) {
         const V3d to_light = ws_light - ws_p;
         const double D = to_light.length();
-        if (found == LightCache::Lookup::Disagree) {
+        if (inside) {
             tau += optical_depth(ws_p, ws_light, near_step_, steps, true, stats);
             if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
                 return std::exp(-kappa_ * tau);
@@ -98,19 +113,20 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
             ws_p = ray.origin + (intervals.front().t0 + kSphereNudge) * ray.dir;
         }
         const double T_hop = std::exp(-kappa_ * tau);
-        const LightCache::Lookup was = found;
-        found = cache_->transmittance(light, ws_p, Q, agreement / T_hop);
-        if (found == LightCache::Lookup::Answered)
+        const bool was_inside = inside;
+        inside = cache_->transmittance(light, ws_p, Q, spread);
+        if (inside && take(spread, T_hop))
             return T_hop * Q;
-        if (found == LightCache::Lookup::Outside && was == LightCache::Lookup::Outside)
+        if (!inside && !was_inside)
             // Still outside just past a sphere's surface (rounding, or a sphere the cache holds
             // no window for): the rest by marching.
             return T_hop * light_transmittance(ws_p, ws_light, stats, true);
     }
 }
 
-void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n,
-                                  double *Q_last, Color *in_scatter, MarchStats &stats) const {
+void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT,
+                                  size_t n, double *Q_last, double *budget, Color *in_scatter,
+                                  MarchStats &stats) const {
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
     // Q agree within what the cache itself is asked to agree there takes their linear blend,
@@ -139,7 +155,8 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             const bool edge = a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
             if (a % knot_stride_ != 0 && !edge)
                 continue;
-            Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], stats);
+            Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], T_cam[lit[a]] * (1 - dT[lit[a]]), budget[l],
+                                       stats);
             // The samples between the previous knot and this one.
             for (size_t b = prev + 1; b < a; ++b) {
                 const double agreement = agreement_[l] / std::sqrt(T_cam[lit[b]]);
@@ -147,7 +164,8 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
                     const double u = double(lit[b] - lit[prev]) / double(lit[a] - lit[prev]);
                     Q[b] = Q[prev] + u * (Q[a] - Q[prev]);
                 } else {
-                    Q[b] = light_transmittance(l, ws_x[lit[b]], T_cam[lit[b]], stats);
+                    Q[b] = light_transmittance(l, ws_x[lit[b]], T_cam[lit[b]], T_cam[lit[b]] * (1 - dT[lit[b]]),
+                                               budget[l], stats);
                 }
             }
             prev = a;
@@ -167,9 +185,11 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
 
     RaySample out;
     double T = 1;
-    // The last Q found towards each light along this ray (NaN: none yet), for its tail.
-    thread_local std::vector<double> Q_last;
+    // The last Q found towards each light along this ray (NaN: none yet), for its tail, and
+    // what is left of its error budget towards each light.
+    thread_local std::vector<double> Q_last, budget;
     Q_last.assign(std::max<size_t>(1, lights_.size()), std::numeric_limits<double>::quiet_NaN());
+    budget.assign(budget_.begin(), budget_.end());
     int64_t next = 0; // first sample index not yet taken
     for (const Interval &iv : intervals) {
         const int64_t i0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 / step_ - zeta)));
@@ -201,7 +221,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             }
             Color in_scatter[kCameraBatch];
             if (lit_)
-                in_scatter_batch(ws_x, m, T_before, end, Q_last.data(), in_scatter, stats);
+                in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats);
             for (size_t k = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;

@@ -30,6 +30,13 @@ inline constexpr double kNearMarchSpacings = 8.0;
 /// 1.15 spacings gave 1.4%.
 inline constexpr double kKnotSpacings = 0.8;
 
+/// What a camera ray may spend, per light, on taking the light cache's blend where its four rays
+/// spread beyond the agreement: Σ T_i·(1 − ΔT_i)·δ_i over those samples, δ_i the spread (at
+/// most the blend's error where Q lies between the four rays' values). It bounds what they add
+/// to the pixel's error at this fraction of a fully lit opaque pixel, F·c/κ. Mostly it pays for
+/// faint samples at the puffs' soft edges, whose rays spread most and weigh least.
+inline constexpr double kLightCacheBudget = 1e-3;
+
 /// Behind this camera transmittance a sample takes the last Q found along its ray instead of
 /// asking the light cache (shadows "cached"): what all such samples add is at most this
 /// fraction of a fully lit opaque pixel (Σ (1 − ΔT_i)·T_i ≤ T), so their Q can be off by up to
@@ -81,14 +88,17 @@ class RayMarcher {
     const LightCache *light_cache() const { return cache_.get(); }
 
   private:
-    // Q towards lights_[light] at ws_x, a camera sample behind transmittance T_cam: from the
-    // light cache where it answers, else marched.
-    double light_transmittance(size_t light, const V3d &ws_x, double T_cam, MarchStats &stats) const;
+    // Q towards lights_[light] at ws_x, a camera sample behind transmittance T_cam that adds
+    // w = T_cam·(1 − ΔT) of its Q to its ray: from the light cache where it answers (paying
+    // from the ray's `budget` towards that light where the cache's rays disagree), else marched.
+    double light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,
+                               MarchStats &stats) const;
 
-    // Σ_l F_l·Q_l at each of the n samples with density, T_cam the camera transmittance before each.
-    // Q_last[l]: the last Q found towards light l along the ray (NaN: none), updated.
-    void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, size_t n, double *Q_last,
-                          Color *in_scatter, MarchStats &stats) const;
+    // Σ_l F_l·Q_l at each of the n samples with density, T_cam the camera transmittance before
+    // each, dT its step's transmittance. Q_last[l]: the last Q found towards light l along the
+    // ray (NaN: none), budget[l]: what is left of the ray's budget towards it; both updated.
+    void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT, size_t n,
+                          double *Q_last, double *budget, Color *in_scatter, MarchStats &stats) const;
 
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
@@ -104,6 +114,7 @@ class RayMarcher {
     double near_march_ = 0;             // world units marched before a disagreeing cache lookup
     double near_step_ = 0;              // the step of that march
     std::vector<double> agreement_;     // per light: the cache's agreement at a ray's front
+    std::vector<double> budget_;        // per light: a camera ray's budget (kLightCacheBudget / F)
     size_t knot_stride_ = 1;            // camera samples with density per cached Q found
     double step_, shadow_step_, kappa_;
     bool lit_;
