@@ -1,5 +1,6 @@
 // Kernel benchmarks: the cost of one noise, fBm and density sample, on one core.
 // Run: build/pyroclast_bench (see bench/RESULTS.md for recorded figures).
+#include "pyroclast/medium.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/puff.h"
 #include "pyroclast/raymarcher.h"
@@ -93,6 +94,38 @@ void BM_DensityDefaultPuff(benchmark::State &state) {
     state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_DensityDefaultPuff);
+
+// The light cache's density samples: a shadow ray's hop of Range(0) samples 0.0125 apart
+// from random points of the default puff's shell towards a far light, |fBm| read from the
+// puff's displacement map (shadows "cached"), the whole medium call as a hop makes it.
+void BM_MappedDensityHop(benchmark::State &state) {
+    const size_t n = size_t(state.range(0));
+    Puff puff;
+    puff.center = {0, 0, 0};
+    Medium medium({puff});
+    medium.build_displacement_maps();
+    const double R = medium.puffs()[0].bounding_radius();
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> c(-R, R);
+    const V3d to_light = V3d(6, 7, 5).normalized();
+    std::vector<V3d> starts;
+    while (starts.size() < 1024)
+        if (const V3d p(c(rng), c(rng), c(rng)); p.length() > 0.7 * R && p.length() < R)
+            starts.push_back(p);
+    std::vector<V3d> ws_p(n);
+    std::vector<float> rho(n);
+    size_t i = 0;
+    for (auto _ : state) {
+        const V3d &o = starts[i++ & 1023];
+        for (size_t k = 0; k < n; ++k)
+            ws_p[k] = o + ((double(k) + 0.5) * 0.0125) * to_light;
+        medium.density_mapped_batch(ws_p.data(), n, rho.data());
+        benchmark::DoNotOptimize(rho.data());
+    }
+    state.SetItemsProcessed(int64_t(state.iterations() * n));
+    state.SetLabel(simd_target());
+}
+BENCHMARK(BM_MappedDensityHop)->Arg(16)->Arg(17)->Arg(32);
 
 // One camera ray through the default puff's centre, lit by one light (exact shadows).
 void BM_LitRayThroughPuff(benchmark::State &state) {
