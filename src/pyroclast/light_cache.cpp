@@ -22,8 +22,9 @@ constexpr int kMaxResolution = 1024;
 constexpr double kExtinctionSteps = 0.1;
 
 // The optical depth κ·ρ_max·h across one cache spacing up to which the full agreement holds:
-// the demo's default puffs have 0.21; κ = 3 (0.62) with the full agreement put a pixel 1.7% of
-// the brightest value from "exact", with a third of it 0.48%.
+// the demo's default puffs have 0.16; κ = 3 with 0.03 as the agreement and rays a whole feature
+// apart (κ·ρ·h = 0.62) put a pixel 1.7% of the brightest value from "exact", with a third of it
+// 0.48%.
 constexpr double kAgreementOpticalSpacing = 0.25;
 
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
@@ -84,9 +85,11 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the
                 // steps' ends, from the first step with density past t_near on, is the march.
-                double tau = 0;
+                // τ decides opacity; Q = exp(−κτ) is kept as the product of the steps'
+                // transmittances, one exp per distinct ρ (runs of saturated samples share it).
+                double tau = 0, Q = 1, step_rho = -1, step_T = 1;
                 int64_t last = -1; // the last step end stored
-                auto store = [&](int64_t k, double tau_k) {
+                auto store = [&](int64_t k, double Q_k) {
                     if (last < 0) {
                         span.k0 = int32_t(k);
                         last = k - 1;
@@ -95,7 +98,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                     const uint16_t before = Qs.empty() || Qs.size() == span.offset ? 0 : Qs.back();
                     for (; last + 1 < k; ++last)
                         Qs.push_back(before);
-                    Qs.push_back(uint16_t(std::lround(std::exp(-kappa * tau_k) * 65535.0)));
+                    Qs.push_back(uint16_t(Q_k * 65535.0 + 0.5));
                     last = k;
                 };
                 bool opaque = false;
@@ -105,22 +108,24 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                     const int64_t m1 = int64_t(std::ceil(iv.t1 / ds));
                     for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
                         const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
-                        V3d ws_p[kBatch];
                         float rho[kBatch];
-                        for (size_t k = 0; k < count; ++k)
-                            ws_p[k] = ray.origin + ((double(b0 + int64_t(k)) + 0.5) * ds) * ray.dir;
-                        medium.density_mapped_batch(ws_p, count, rho);
+                        medium.density_mapped_along(ray, b0, ds, count, rho);
                         row_samples[size_t(j)] += count;
                         for (size_t k = 0; k < count && !opaque; ++k) {
                             if (rho[k] <= 0)
                                 continue;
                             const int64_t step = b0 + int64_t(k);
-                            const double tau_start = tau;
+                            if (double(rho[k]) != step_rho) {
+                                step_rho = double(rho[k]);
+                                step_T = std::exp(-kappa * step_rho * ds);
+                            }
+                            const double Q_start = Q;
                             tau += double(rho[k]) * ds;
+                            Q *= step_T;
                             if (double(step + 1) * ds > t_near) {
                                 if (last < step)
-                                    store(step, tau_start);
-                                store(step + 1, tau);
+                                    store(step, Q_start);
+                                store(step + 1, Q);
                             }
                             opaque = tau > max_depth;
                         }
@@ -130,7 +135,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                         break;
                 }
                 if (last < 0) // no density past t_near: Q is what the way there left
-                    store(int64_t(std::floor(t_near / ds)), tau);
+                    store(int64_t(std::floor(t_near / ds)), Q);
                 span.count = uint32_t(Qs.size() - span.offset);
                 row_spans[size_t(j)].push_back(span);
             }
@@ -198,7 +203,7 @@ double light_cache_spacing(const std::vector<Puff> &puffs) {
             feature = std::min(feature, d / F);
         h = std::min(h, feature);
     }
-    return h;
+    return kRaysPerFeature * h;
 }
 
 LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,

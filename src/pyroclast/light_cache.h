@@ -75,7 +75,16 @@ class ShadowFrustum {
 /// front of a camera ray (LightCache::agreement and the raymarcher tighten it for dense puffs
 /// and bright lights, the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge lies
 /// between them and Q is marched (unless the ray's error budget, kLightCacheBudget, covers it).
-inline constexpr double kLightCacheAgreement = 0.03;
+/// The blend's real error is mostly a small part of the spread (a median of 6% where the rays
+/// disagree on the demo), the more so the closer the rays: with them 0.8 of a feature apart
+/// (kRaysPerFeature), 0.05 kept the demo within 0.82% of "exact" at Δs = 0.02, 0.01 and 0.005.
+inline constexpr double kLightCacheAgreement = 0.05;
+
+/// The cache's rays lie this fraction of the puffs' finest feature apart (light_cache_spacing):
+/// finer rays cost more to build (with the area seen from the light and, below Δs′, the steps
+/// along each ray) and agree more often. With 1.0 and an agreement of 0.03 the demo took 11%
+/// more CPU time than with 0.8 and 0.05, and came within 0.85% of "exact" against 0.77%.
+inline constexpr double kRaysPerFeature = 0.8;
 
 /// Within this many bounding radii of a sphere's centre a light sees it too wide for one window:
 /// the cache holds a cube map of six around the light instead (a fire inside its smoke).
@@ -128,9 +137,10 @@ class LightCache {
     uint64_t samples_ = 0;
 };
 
-/// The light cache's ray spacing for these puffs, world units, from their finest features: the
-/// smaller of the edge ramp's width and the period of the finest noise octave that still moves
-/// the boundary by a tenth of the ramp (finest_noise_frequency). It does not depend on the step.
+/// The light cache's ray spacing for these puffs, world units: kRaysPerFeature of their finest
+/// feature, the smaller of the edge ramp's width and the period of the finest noise octave that
+/// still moves the boundary by a tenth of the ramp (finest_noise_frequency). It does not depend
+/// on the step.
 double light_cache_spacing(const std::vector<Puff> &puffs);
 
 } // namespace pyroclast

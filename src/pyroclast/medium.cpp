@@ -1,6 +1,7 @@
 #include "pyroclast/medium.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 namespace pyroclast {
@@ -116,6 +117,27 @@ void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
         z[i] = float(ws_p[i].z);
     }
     const Box box = box_around(ws_p, n);
+    for (const PuffDensity &puff : puffs_)
+        if (!misses(puff, box))
+            puff.add_density_mapped(x, y, z, n, rho);
+    for (const auto &volume : volumes_)
+        volume->add_density_batch(ws_p, n, rho);
+}
+
+void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
+    if (n == 0)
+        return;
+    V3d ws_p[PuffDensity::kMaxBatch];
+    float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
+    for (size_t i = 0; i < n; ++i) {
+        ws_p[i] = ray.origin + ((double(k0 + int64_t(i)) + 0.5) * ds) * ray.dir;
+        x[i] = float(ws_p[i].x);
+        y[i] = float(ws_p[i].y);
+        z[i] = float(ws_p[i].z);
+    }
+    // Each coordinate is monotone in s (rounding is): the segment's ends bound every point.
+    const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
     for (const PuffDensity &puff : puffs_)
         if (!misses(puff, box))
             puff.add_density_mapped(x, y, z, n, rho);

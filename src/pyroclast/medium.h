@@ -48,6 +48,11 @@ class Medium {
     /// their tabulation error of sample(), for the light cache (volumes are sampled as ever).
     void density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const;
 
+    /// density_mapped_batch at the n ≤ PuffDensity::kMaxBatch points ray.origin + s_k·ray.dir,
+    /// s_k = (k0 + k + ½)·ds (the midpoints of steps k0 … k0 + n − 1 of a march along the ray),
+    /// bit for bit: the points of one segment need no search for the puffs they are near.
+    void density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const;
+
     /// Bytes held by the displacement maps.
     size_t displacement_map_bytes() const;
 

@@ -129,8 +129,8 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
                                   MarchStats &stats) const {
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
-    // Q agree within what the cache itself is asked to agree there takes their linear blend,
-    // others are looked up. The cache resolves nothing finer than its spacing: reading it at
+    // Q agree within kKnotAgreement of what the cache is asked to agree there takes their
+    // linear blend, others are looked up. The cache resolves nothing finer than its spacing: reading it at
     // every camera sample as Δs shrinks would cost more and tell no more. Behind a camera
     // transmittance below kTailTransmittance a sample keeps the last Q found (see there).
     size_t lit[kCameraBatch], count = 0;
@@ -159,7 +159,7 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
                                        stats);
             // The samples between the previous knot and this one.
             for (size_t b = prev + 1; b < a; ++b) {
-                const double agreement = agreement_[l] / std::sqrt(T_cam[lit[b]]);
+                const double agreement = kKnotAgreement * agreement_[l] / std::sqrt(T_cam[lit[b]]);
                 if (std::abs(Q[a] - Q[prev]) <= agreement) {
                     const double u = double(lit[b] - lit[prev]) / double(lit[a] - lit[prev]);
                     Q[b] = Q[prev] + u * (Q[a] - Q[prev]);

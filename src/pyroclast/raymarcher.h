@@ -26,9 +26,15 @@ inline constexpr double kNearMarchSpacings = 8.0;
 
 /// Along a camera ray, Q is looked up in the light cache at samples this many cache spacings
 /// apart at most (knots), and blended linearly between two that agree (see in_scatter_batch):
-/// 0.8 kept the demo's largest difference from "exact" at 0.76% of its brightest value where
-/// 1.15 spacings gave 1.4%.
-inline constexpr double kKnotSpacings = 0.8;
+/// 0.8 of a feature (one spacing, kRaysPerFeature) kept the demo's largest difference from
+/// "exact" at 0.76% of its brightest value where 1.15 of a feature gave 1.4%.
+inline constexpr double kKnotSpacings = 1.0;
+
+/// Two knots blend where their Q differ by at most this fraction of the agreement the cache's
+/// rays are asked for there: the blend then errs by about half that difference, where the
+/// cache's blend errs by a small part of its spread. 0.6 (0.03 of the demo's 0.05) kept the demo
+/// within 0.82% of "exact"; 1.0 gave 0.92%.
+inline constexpr double kKnotAgreement = 0.6;
 
 /// What a camera ray may spend, per light, on taking the light cache's blend where its four rays
 /// spread beyond the agreement: Σ T_i·(1 − ΔT_i)·δ_i over those samples, δ_i the spread (at
