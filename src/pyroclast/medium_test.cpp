@@ -1,0 +1,48 @@
+#include "pyroclast/medium.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+#include <vector>
+
+namespace pyroclast {
+namespace {
+
+TEST(Medium, MappedDensityAlongARayIsTheBatchAtItsPoints) {
+    // Three overlapping default puffs (the demo's layout): the segment's two ends must bound
+    // every point for the puffs it leaves out, whatever the direction's signs.
+    std::vector<Puff> puffs(3);
+    puffs[0].center = {-1.7, -0.2, 0};
+    puffs[1].center = {1.5, 0.1, -0.6};
+    puffs[1].radius = 1.2;
+    puffs[2].center = {0.0, 1.5, -1.4};
+    puffs[2].radius = 0.8;
+    for (size_t i = 0; i < puffs.size(); ++i)
+        puffs[i].seed = uint32_t(i + 1);
+    Medium medium(puffs);
+    medium.build_displacement_maps();
+    std::mt19937 rng(31);
+    std::normal_distribution<double> g;
+    std::uniform_real_distribution<double> u(-2.5, 2.5);
+    size_t nonzero = 0;
+    for (int r = 0; r < 500; ++r) {
+        const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
+        const double ds = 0.013;
+        const int64_t k0 = int64_t(r % 40) - 20;
+        const size_t n = 1 + size_t(r) % PuffDensity::kMaxBatch;
+        V3d ws_p[PuffDensity::kMaxBatch];
+        for (size_t k = 0; k < n; ++k)
+            ws_p[k] = ray.origin + ((double(k0 + int64_t(k)) + 0.5) * ds) * ray.dir;
+        float expected[PuffDensity::kMaxBatch], along[PuffDensity::kMaxBatch];
+        medium.density_mapped_batch(ws_p, n, expected);
+        medium.density_mapped_along(ray, k0, ds, n, along);
+        ASSERT_EQ(std::memcmp(expected, along, n * sizeof(float)), 0) << "ray " << r;
+        for (size_t k = 0; k < n; ++k)
+            nonzero += expected[k] > 0;
+    }
+    EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
+}
+
+} // namespace
+} // namespace pyroclast
