@@ -274,23 +274,29 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
         const int64_t k1 = std::min(k_end, static_cast<int64_t>(std::floor(iv.t1 / ds - 0.5)) + 1);
         for (int64_t b0 = k0; b0 <= k1; b0 += int64_t(kShadowBatch)) {
             const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), k1 - b0 + 1));
-            V3d ws_p[kShadowBatch];
             double w[kShadowBatch];
             float rho[kShadowBatch];
-            for (size_t j = 0; j < n; ++j) {
-                const int64_t k = b0 + int64_t(j);
-                double s = (double(k) + 0.5) * ds;
-                w[j] = ds;
-                if (k == k_last) {
-                    s = 0.5 * (double(k) * ds + D);
-                    w[j] = D - double(k) * ds;
+            if (mapped && b0 + int64_t(n) - 1 < k_last) {
+                // Whole steps only (the light is farther): the same points, found along the ray.
+                std::fill(w, w + n, ds);
+                medium_.density_mapped_along(shadow, b0, ds, n, rho);
+            } else {
+                V3d ws_p[kShadowBatch];
+                for (size_t j = 0; j < n; ++j) {
+                    const int64_t k = b0 + int64_t(j);
+                    double s = (double(k) + 0.5) * ds;
+                    w[j] = ds;
+                    if (k == k_last) {
+                        s = 0.5 * (double(k) * ds + D);
+                        w[j] = D - double(k) * ds;
+                    }
+                    ws_p[j] = ws_x + s * shadow.dir;
                 }
-                ws_p[j] = ws_x + s * shadow.dir;
+                if (mapped)
+                    medium_.density_mapped_batch(ws_p, n, rho);
+                else
+                    medium_.density_batch(ws_p, n, rho);
             }
-            if (mapped)
-                medium_.density_mapped_batch(ws_p, n, rho);
-            else
-                medium_.density_batch(ws_p, n, rho);
             stats.shadow_samples += n;
             // Stop at the first sample past the threshold, wherever the batches and intervals
             // fall, so that the result depends on the samples alone.
