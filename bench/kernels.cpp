@@ -1,5 +1,6 @@
 // Kernel benchmarks: the cost of one noise, fBm and density sample, on one core.
 // Run: build/pyroclast_bench (see bench/RESULTS.md for recorded figures).
+#include "pyroclast/light_cache.h"
 #include "pyroclast/medium.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/puff.h"
@@ -126,6 +127,41 @@ void BM_MappedDensityHop(benchmark::State &state) {
     state.SetLabel(simd_target());
 }
 BENCHMARK(BM_MappedDensityHop)->Arg(16)->Arg(17)->Arg(32);
+
+// One light cache lookup (Q and the spread of its four rays) in the default puff lit from
+// (6, 7, 5): Range(0) = 0 at random points of the puff's sphere, 1 along camera rays through
+// it (0.01 apart, as a render asks), where consecutive lookups share their memory.
+void BM_LightCacheLookup(benchmark::State &state) {
+    const bool along_rays = state.range(0) != 0;
+    Puff puff;
+    puff.center = {0, 0, 0};
+    const std::vector<Puff> puffs = {puff};
+    Medium medium(puffs);
+    medium.build_displacement_maps();
+    const LightCache cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0);
+    const double R = medium.puffs()[0].bounding_radius();
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> c(-0.7 * R, 0.7 * R);
+    std::vector<V3d> points;
+    while (points.size() < 4096) {
+        const V3d p(c(rng), c(rng), c(rng) - (along_rays ? 0.7 * R : 0.0));
+        if (!along_rays) {
+            points.push_back(p);
+            continue;
+        }
+        for (int k = 0; k < 64 && points.size() < 4096; ++k)
+            points.push_back(p + V3d(0, 0, 0.01 * k));
+    }
+    size_t i = 0;
+    double Q, spread;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(cache.transmittance(0, points[i++ & 4095], Q, spread));
+        benchmark::DoNotOptimize(Q);
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.counters["cache MB"] = double(cache.memory_bytes()) / 1e6;
+}
+BENCHMARK(BM_LightCacheLookup)->Arg(0)->Arg(1);
 
 // One camera ray through the default puff's centre, lit by one light (exact shadows).
 void BM_LitRayThroughPuff(benchmark::State &state) {
