@@ -82,6 +82,22 @@ DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     texels_.resize(fbm_values.size() + 1); // + 1: lookups read texels two at a time
     for (size_t k = 0; k < fbm_values.size(); ++k)
         texels_[k] = uint16_t(std::lround((fbm_values[k] - lo_) / scale_));
+    blocks_ = (side + kBlock - 1) / kBlock;
+    block_max_.assign(size_t(6) * size_t(blocks_) * size_t(blocks_), 0.0f);
+    for (int face = 0; face < 6; ++face)
+        for (int j = 0; j < side; ++j)
+            for (int i = 0; i < side; ++i) {
+                // The decoded value, as the lookups decode it.
+                const float v = std::abs(lo_ + float(texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) +
+                                                            size_t(i)]) *
+                                                   scale_);
+                // Texel (i, j) is read from blocks whose lower corners reach i − 1 and j − 1.
+                for (int bj = std::max(0, j - 1) / kBlock; bj <= j / kBlock; ++bj)
+                    for (int bi = std::max(0, i - 1) / kBlock; bi <= i / kBlock; ++bi) {
+                        float &m = block_max_[(size_t(face) * size_t(blocks_) + size_t(bj)) * size_t(blocks_) + size_t(bi)];
+                        m = std::max(m, v);
+                    }
+            }
 }
 
 double fbm_lipschitz(const Puff &puff) {

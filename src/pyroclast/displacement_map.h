@@ -73,16 +73,24 @@ class DisplacementMap {
     /// Texels per face side.
     int resolution() const { return n_; }
     /// Bytes held.
-    size_t memory_bytes() const { return texels_.size() * sizeof(uint16_t); }
+    size_t memory_bytes() const { return texels_.size() * sizeof(uint16_t) + block_max_.size() * sizeof(float); }
 
     /// The resolution that puts 8 texels across one period of the finest octave that moves the
     /// boundary by a tenth of the edge ramp, between 16 and 1024.
     static int resolution_for(const Puff &puff);
 
+    /// Texels per side of a block of the map whose largest |fBm| is kept (block_max).
+    static constexpr int kBlock = 8;
+
   private:
     int n_ = 0;
     std::vector<uint16_t> texels_; // 6 faces of (n + 2)² texels: fBm = lo_ + texel·scale_
     float lo_ = 0, scale_ = 0;
+    // Per face, blocks of kBlock² texels (block (bi, bj) starts at texel (bi, bj)·kBlock): the
+    // largest |decoded texel| over the block and the next texel on each side, so over every
+    // texel a bilinear lookup whose lower corner lies in the block reads.
+    std::vector<float> block_max_;
+    int blocks_ = 0; // blocks per face side
 };
 
 /// An upper bound of |fBm(u)| over directions: a cube map of cells, each holding the largest

@@ -27,6 +27,8 @@ struct MapTexels {
     const uint16_t *texels;
     int n;
     float lo, scale;
+    const float *block_max; // DisplacementMap's block maxima, blocks per side
+    int blocks;
 };
 
 // The cube face a direction points to and its tangent coordinates (s, t) on it, as the scalar
@@ -50,18 +52,24 @@ HWY_INLINE void FacePoint(DF df, VF x, VF y, VF z, VI &face, VF &sc, VF &tc) {
     tc = hn::Mul(c, inv);
 }
 
-template <class DF, class VF>
-HWY_INLINE VF Lookup(DF df, const MapTexels &map, VF x, VF y, VF z) {
-    const int n = map.n;
-    const hn::RebindToSigned<DF> di;
-    hn::Vec<decltype(di)> face;
+// Where a direction falls on the map: its face and its texel coordinates (fi, fj), clamped as
+// the scalar lookup clamps them.
+template <class DF, class VF, class VI>
+HWY_INLINE void MapCoords(DF df, const MapTexels &map, VF x, VF y, VF z, VI &face, VF &fi, VF &fj) {
     VF sc, tc;
     FacePoint(df, x, y, z, face, sc, tc);
-    const int side = n + 2;
-    const VF one = hn::Set(df, 1.0f), half = hn::Set(df, 0.5f), fn = hn::Set(df, float(n));
+    const int side = map.n + 2;
+    const VF one = hn::Set(df, 1.0f), half = hn::Set(df, 0.5f), fn = hn::Set(df, float(map.n));
     const VF lo = hn::Zero(df), hi = hn::Set(df, float(side - 1) - 1e-3f);
-    const VF fi = hn::Min(hn::Max(hn::Add(hn::Mul(hn::Mul(hn::Add(sc, one), half), fn), half), lo), hi);
-    const VF fj = hn::Min(hn::Max(hn::Add(hn::Mul(hn::Mul(hn::Add(tc, one), half), fn), half), lo), hi);
+    fi = hn::Min(hn::Max(hn::Add(hn::Mul(hn::Mul(hn::Add(sc, one), half), fn), half), lo), hi);
+    fj = hn::Min(hn::Max(hn::Add(hn::Mul(hn::Mul(hn::Add(tc, one), half), fn), half), lo), hi);
+}
+
+// |fBm| bilinear at the map coordinates MapCoords found.
+template <class DF, class VF, class VI>
+HWY_INLINE VF Fetch(DF df, const MapTexels &map, VI face, VF fi, VF fj) {
+    const hn::RebindToSigned<DF> di;
+    const int side = map.n + 2;
     const auto i = hn::ConvertTo(di, fi), j = hn::ConvertTo(di, fj);
     const VF wi = hn::Sub(fi, hn::ConvertTo(df, i)), wj = hn::Sub(fj, hn::ConvertTo(df, j));
     const auto vside = hn::Set(di, side);
@@ -82,6 +90,15 @@ HWY_INLINE VF Lookup(DF df, const MapTexels &map, VF x, VF y, VF z) {
 }
 
 template <class DF, class VF>
+HWY_INLINE VF Lookup(DF df, const MapTexels &map, VF x, VF y, VF z) {
+    const hn::RebindToSigned<DF> di;
+    hn::Vec<decltype(di)> face;
+    VF fi, fj;
+    MapCoords(df, map, x, y, z, face, fi, fj);
+    return Fetch(df, map, face, fi, fj);
+}
+
+template <class DF, class VF>
 HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, VF z) {
     const hn::RebindToSigned<DF> di;
     hn::Vec<decltype(di)> face;
@@ -98,10 +115,11 @@ HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, V
 // rho[k] += the puff's density at (x, y, z)[k] with |fBm| read from its map, as
 // DisplacementMap::add_mapped_density documents it, for k < count.
 void MappedDensityBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale,
-                        const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
+                        const float *HWY_RESTRICT block_max, int blocks, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
                         size_t count, float *HWY_RESTRICT rho) {
     const hn::ScalableTag<float> df;
-    const MapTexels map{texels, n, lo, scale};
+    const hn::RebindToSigned<decltype(df)> di;
+    const MapTexels map{texels, n, lo, scale, block_max, blocks};
     const auto cx = hn::Set(df, p.cx), cy = hn::Set(df, p.cy), cz = hn::Set(df, p.cz);
     const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     auto density = [&](auto x, auto y, auto z) {
@@ -111,9 +129,24 @@ void MappedDensityBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels
         // At the centre the direction is +z, as everywhere in the puff.
         const auto centre = hn::Le(d2, zero);
         auto noise = zero;
-        if (p.has_noise)
-            noise = Lookup(df, map, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
-                           hn::IfThenElse(centre, one, lz));
+        if (p.has_noise) {
+            hn::Vec<decltype(di)> face;
+            hn::Vec<decltype(df)> fi, fj;
+            MapCoords(df, map, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
+                      hn::IfThenElse(centre, one, lz), face, fi, fj);
+            // Where no lookup can reach a + q with its block's largest |fBm| (with a margin far
+            // above float rounding), every lane's f is ≤ 0: ρ is exactly 0, without the texels.
+            static_assert(DisplacementMap::kBlock == 8, "blocks of 2³ texels: a shift finds them");
+            const auto vblocks = hn::Set(di, map.blocks);
+            const auto bi = hn::ShiftRight<3>(hn::ConvertTo(di, fi)), bj = hn::ShiftRight<3>(hn::ConvertTo(di, fj));
+            const auto top =
+                hn::GatherIndex(df, map.block_max, hn::Add(hn::Mul(hn::Add(hn::Mul(face, vblocks), bj), vblocks), bi));
+            const auto reach = hn::Add(hn::Mul(hn::Add(top, hn::Set(df, p.thickness)), hn::Set(df, 1.0f + 1e-5f)),
+                                     hn::Set(df, 1e-6f));
+            if (hn::AllTrue(df, hn::Ge(q, reach)))
+                return zero;
+            noise = Fetch(df, map, face, fi, fj);
+        }
         const auto f = hn::Mul(hn::Sub(hn::Add(noise, hn::Set(df, p.thickness)), q), hn::Set(df, p.inv_softness));
         auto r = hn::Mul(hn::Set(df, p.density), hn::Min(hn::Max(f, zero), one));
         r = hn::IfThenElse(hn::Le(q, hn::Set(df, p.core2)), hn::Set(df, p.density), r);
@@ -126,7 +159,7 @@ void MappedDensityBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels
 void LookupBatch(const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale, const float *HWY_RESTRICT xs,
                  const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
-    const MapTexels map{texels, n, lo, scale};
+    const MapTexels map{texels, n, lo, scale, nullptr, 0};
     ForEachVector(df, xs, ys, zs, count, out, [&](auto x, auto y, auto z) { return Lookup(df, map, x, y, z); });
 }
 
@@ -153,7 +186,8 @@ void DisplacementMap::lookup_batch(const float *x, const float *y, const float *
 
 void DisplacementMap::add_mapped_density(const MappedPuff &puff, const float *x, const float *y, const float *z,
                                          size_t count, float *rho) const {
-    HWY_DYNAMIC_DISPATCH(MappedDensityBatch)(puff, texels_.data(), n_, lo_, scale_, x, y, z, count, rho);
+    HWY_DYNAMIC_DISPATCH(MappedDensityBatch)(puff, texels_.data(), n_, lo_, scale_, block_max_.data(), blocks_, x, y, z,
+                                             count, rho);
 }
 
 void DisplacementBound::bound_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {

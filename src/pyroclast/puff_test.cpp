@@ -188,6 +188,51 @@ TEST(Puff, MappedDensityIsTheDensityWithinTheMapsError) {
     std::printf("mapped density: max |error| %.3f of density 8\n", max_error);
 }
 
+TEST(Puff, MappedDensityIsItsFormulaBitForBit) {
+    // The kernel leaves a vector's texels unread where its blocks' largest |fBm| proves every
+    // lane empty: points in the displaced shell, where that happens, must come out as the
+    // formula on the scalar lookup gives them, whichever vectors skipped.
+    const Puff spec = default_puff();
+    PuffDensity puff(spec);
+    puff.build_displacement_map();
+    const DisplacementMap &map = puff.displacement_map();
+    const float R = float(puff.bounding_radius());
+    const float bound_r2 = float(puff.bounding_radius() * puff.bounding_radius());
+    const float inv_r2 = float(1.0 / (spec.radius * spec.radius)), core2 = float(spec.thickness - spec.softness);
+    const float a = float(spec.thickness), density = float(spec.density), inv_s = float(1.0 / spec.softness);
+    const V3f c(float(spec.center.x), float(spec.center.y), float(spec.center.z));
+    std::mt19937 rng(23);
+    std::uniform_real_distribution<float> radius(0.6f * R, 1.02f * R);
+    size_t zero = 0, nonzero = 0;
+    for (int b = 0; b < 400; ++b) {
+        // A run of points along a line through the shell, as a shadow ray takes them.
+        const V3f dir = random_direction(rng), start = c + radius(rng) * random_direction(rng);
+        float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
+        float rho[PuffDensity::kMaxBatch] = {};
+        const size_t n = 1 + size_t(b) % PuffDensity::kMaxBatch;
+        for (size_t k = 0; k < n; ++k) {
+            const V3f p = start + (0.01f * float(k)) * dir;
+            x[k] = p.x;
+            y[k] = p.y;
+            z[k] = p.z;
+        }
+        puff.add_density_mapped(x, y, z, n, rho);
+        for (size_t k = 0; k < n; ++k) {
+            const V3f l(x[k] - c.x, y[k] - c.y, z[k] - c.z);
+            const float d2 = (l.x * l.x + l.y * l.y) + l.z * l.z, q = d2 * inv_r2;
+            float expected = 0;
+            if (d2 < bound_r2) {
+                const float noise = map.lookup(d2 > 0 ? l : V3f(0, 0, 1));
+                expected = q <= core2 ? density : density * std::min(std::max((noise + a - q) * inv_s, 0.0f), 1.0f);
+            }
+            ASSERT_EQ(std::memcmp(&rho[k], &expected, sizeof(float)), 0) << "batch " << b << " point " << k;
+            (expected > 0 ? nonzero : zero) += 1;
+        }
+    }
+    EXPECT_GT(zero, 1000u);
+    EXPECT_GT(nonzero, 1000u);
+}
+
 TEST(Puff, MappedDensityIsTheSameOnEverySimdUnit) {
     PuffDensity puff(default_puff());
     puff.build_displacement_map();
