@@ -80,24 +80,27 @@ DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     lo_ = *lo;
     scale_ = std::max(*hi - *lo, 1e-30f) / 65535.0f;
     texels_.resize(fbm_values.size() + 1); // + 1: lookups read texels two at a time
-    for (size_t k = 0; k < fbm_values.size(); ++k)
-        texels_[k] = uint16_t(std::lround((fbm_values[k] - lo_) / scale_));
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, fbm_values.size(), 4096), [&](const tbb::blocked_range<size_t> &r) {
+        for (size_t k = r.begin(); k != r.end(); ++k)
+            texels_[k] = uint16_t(std::lround((fbm_values[k] - lo_) / scale_));
+    });
+    // Block (bi, bj) of a face: the lookups whose lower corner lies in it read texels
+    // bi·kBlock … bi·kBlock + kBlock (and the same in j).
     blocks_ = (side + kBlock - 1) / kBlock;
     block_max_.assign(size_t(6) * size_t(blocks_) * size_t(blocks_), 0.0f);
-    for (int face = 0; face < 6; ++face)
-        for (int j = 0; j < side; ++j)
-            for (int i = 0; i < side; ++i) {
-                // The decoded value, as the lookups decode it.
-                const float v = std::abs(lo_ + float(texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) +
-                                                            size_t(i)]) *
-                                                   scale_);
-                // Texel (i, j) is read from blocks whose lower corners reach i − 1 and j − 1.
-                for (int bj = std::max(0, j - 1) / kBlock; bj <= j / kBlock; ++bj)
-                    for (int bi = std::max(0, i - 1) / kBlock; bi <= i / kBlock; ++bi) {
-                        float &m = block_max_[(size_t(face) * size_t(blocks_) + size_t(bj)) * size_t(blocks_) + size_t(bi)];
-                        m = std::max(m, v);
-                    }
-            }
+    tbb::parallel_for(0, 6 * blocks_, [&](int row) {
+        const int face = row / blocks_, bj = row % blocks_;
+        for (int bi = 0; bi < blocks_; ++bi) {
+            float m = 0;
+            for (int j = bj * kBlock; j <= std::min(bj * kBlock + kBlock, side - 1); ++j)
+                for (int i = bi * kBlock; i <= std::min(bi * kBlock + kBlock, side - 1); ++i)
+                    // The decoded value, as the lookups decode it.
+                    m = std::max(m, std::abs(lo_ + float(texels_[(size_t(face) * size_t(side) + size_t(j)) * size_t(side) +
+                                                                size_t(i)]) *
+                                                       scale_));
+            block_max_[(size_t(face) * size_t(blocks_) + size_t(bj)) * size_t(blocks_) + size_t(bi)] = m;
+        }
+    });
 }
 
 double fbm_lipschitz(const Puff &puff) {
