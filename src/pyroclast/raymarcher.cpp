@@ -209,9 +209,16 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             size_t end = n;
             {
                 double t = T;
+                // Runs of saturated samples share their ρ: one exp per distinct value.
+                float rho_prev = 0;
+                double dT_prev = 1;
                 for (size_t k = 0; k < n; ++k) {
                     T_before[k] = t;
-                    dT[k] = m[k].rho > 0 ? std::exp(-kappa_ * step_ * double(m[k].rho)) : 1.0;
+                    if (m[k].rho != rho_prev) {
+                        rho_prev = m[k].rho;
+                        dT_prev = rho_prev > 0 ? std::exp(-kappa_ * step_ * double(rho_prev)) : 1.0;
+                    }
+                    dT[k] = dT_prev;
                     t *= dT[k];
                     if (m[k].rho > 0 && t < kMinTransmittance) {
                         end = k + 1;
