@@ -115,8 +115,9 @@ HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, V
 // rho[k] += the puff's density at (x, y, z)[k] with |fBm| read from its map, as
 // DisplacementMap::add_mapped_density documents it, for k < count.
 void MappedDensityBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale,
-                        const float *HWY_RESTRICT block_max, int blocks, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
-                        size_t count, float *HWY_RESTRICT rho) {
+                        const float *HWY_RESTRICT block_max, int blocks, const float *HWY_RESTRICT xs,
+                        const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count,
+                        float *HWY_RESTRICT rho) {
     const hn::ScalableTag<float> df;
     const hn::RebindToSigned<decltype(df)> di;
     const MapTexels map{texels, n, lo, scale, block_max, blocks};
