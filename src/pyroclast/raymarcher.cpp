@@ -67,13 +67,15 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
     // A sample behind camera transmittance T_cam adds w ∝ T_cam·(1 − ΔT) of its Q to the pixel:
     // an error δ ≤ a/√T_cam there adds at most a·Σ√T_i·(1 − ΔT_i) ≤ 2a over the whole ray
     // (∫ e^(−x/2) dx = 2), so deep samples may take the cache's answer where it agrees less.
-    const double agreement = agreement_[light] / std::sqrt(T_cam);
     // Whether to take the cache's blend, whose four rays spread by `spread`, behind a march of
-    // transmittance T_hop from ws_x: an error δ of that blend is an error T_hop·δ of Q. Past the
+    // transmittance T_hop from ws_x: an error δ of that blend is an error T_hop·δ of Q, asked
+    // to stay within a/√T_cam (squared here: no root or division per lookup). Past the
     // agreement, the ray's budget pays for it while it lasts: the pixel is then off by at most
     // F·budget of a fully lit opaque pixel more.
+    const double a = agreement_[light];
     auto take = [&](double spread, double T_hop) {
-        if (spread <= agreement / T_hop)
+        const double delta = spread * T_hop;
+        if (delta * delta * T_cam <= a * a)
             return true;
         const double cost = w * T_hop * spread;
         if (cost > budget)
@@ -159,8 +161,9 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
                                        stats);
             // The samples between the previous knot and this one.
             for (size_t b = prev + 1; b < a; ++b) {
-                const double agreement = kKnotAgreement * agreement_[l] / std::sqrt(T_cam[lit[b]]);
-                if (std::abs(Q[a] - Q[prev]) <= agreement) {
+                // |ΔQ| ≤ kKnotAgreement·a/√T, squared.
+                const double dQ = Q[a] - Q[prev], blend = kKnotAgreement * agreement_[l];
+                if (dQ * dQ * T_cam[lit[b]] <= blend * blend) {
                     const double u = double(lit[b] - lit[prev]) / double(lit[a] - lit[prev]);
                     Q[b] = Q[prev] + u * (Q[a] - Q[prev]);
                 } else {
