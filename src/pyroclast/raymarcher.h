@@ -21,7 +21,8 @@ inline constexpr double kMinTransmittance = 1e-4;
 /// towards the light before the cache is asked again (see RayMarcher::light_transmittance).
 /// With the mapped density on the SIMD unit a sample costs less than a lookup: 8 spacings took
 /// the demo 12% less time than 4 (2 and 3 were slower still), for a largest difference from
-/// "exact" of 0.85% instead of 0.76% of the brightest value.
+/// "exact" of 0.85% instead of 0.76% of the brightest value (rays a whole feature apart; with
+/// them 0.8 apart, 6 and 10 spacings took the same time as 8).
 inline constexpr double kNearMarchSpacings = 8.0;
 
 /// Along a camera ray, Q is looked up in the light cache at samples this many cache spacings
