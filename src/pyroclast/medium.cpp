@@ -37,6 +37,24 @@ bool misses(const PuffDensity &puff, const Box &b) {
     return d2 > R * R;
 }
 
+// ρ at ws_p[i], 0 < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps (the puffs
+// whose spheres miss `box`, which holds every point, left out) and the volumes.
+void mapped_density(const std::vector<PuffDensity> &puffs, const std::vector<std::shared_ptr<const VolumeGrid>> &volumes,
+                    const V3d *ws_p, size_t n, const Box &box, float *rho) {
+    std::fill(rho, rho + n, 0.0f);
+    float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
+    for (size_t i = 0; i < n; ++i) {
+        x[i] = float(ws_p[i].x);
+        y[i] = float(ws_p[i].y);
+        z[i] = float(ws_p[i].z);
+    }
+    for (const PuffDensity &puff : puffs)
+        if (!misses(puff, box))
+            puff.add_density_mapped(x, y, z, n, rho);
+    for (const auto &volume : volumes)
+        volume->add_density_batch(ws_p, n, rho);
+}
+
 } // namespace
 
 Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes) {
@@ -107,42 +125,18 @@ void Medium::build_displacement_maps() {
 }
 
 void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
-    std::fill(rho, rho + n, 0.0f);
-    if (n == 0)
-        return;
-    float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
-    for (size_t i = 0; i < n; ++i) {
-        x[i] = float(ws_p[i].x);
-        y[i] = float(ws_p[i].y);
-        z[i] = float(ws_p[i].z);
-    }
-    const Box box = box_around(ws_p, n);
-    for (const PuffDensity &puff : puffs_)
-        if (!misses(puff, box))
-            puff.add_density_mapped(x, y, z, n, rho);
-    for (const auto &volume : volumes_)
-        volume->add_density_batch(ws_p, n, rho);
+    if (n > 0)
+        mapped_density(puffs_, volumes_, ws_p, n, box_around(ws_p, n), rho);
 }
 
 void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const {
-    std::fill(rho, rho + n, 0.0f);
     if (n == 0)
         return;
     V3d ws_p[PuffDensity::kMaxBatch];
-    float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
-    for (size_t i = 0; i < n; ++i) {
+    for (size_t i = 0; i < n; ++i)
         ws_p[i] = ray.origin + ((double(k0 + int64_t(i)) + 0.5) * ds) * ray.dir;
-        x[i] = float(ws_p[i].x);
-        y[i] = float(ws_p[i].y);
-        z[i] = float(ws_p[i].z);
-    }
     // Each coordinate is monotone in s (rounding is): the segment's ends bound every point.
-    const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
-    for (const PuffDensity &puff : puffs_)
-        if (!misses(puff, box))
-            puff.add_density_mapped(x, y, z, n, rho);
-    for (const auto &volume : volumes_)
-        volume->add_density_batch(ws_p, n, rho);
+    mapped_density(puffs_, volumes_, ws_p, n, box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2), rho);
 }
 
 size_t Medium::displacement_map_bytes() const {

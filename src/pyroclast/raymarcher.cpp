@@ -132,9 +132,9 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
     // Q agree within kKnotAgreement of what the cache is asked to agree there takes their
-    // linear blend, others are looked up. The cache resolves nothing finer than its spacing: reading it at
-    // every camera sample as Δs shrinks would cost more and tell no more. Behind a camera
-    // transmittance below kTailTransmittance a sample keeps the last Q found (see there).
+    // linear blend, others are looked up. The cache resolves nothing finer than its spacing:
+    // reading it at every camera sample as Δs shrinks would cost more and tell no more. Behind
+    // a camera transmittance below kTailTransmittance a sample keeps the last Q found (see there).
     size_t lit[kCameraBatch], count = 0;
     for (size_t k = 0; k < n; ++k) {
         in_scatter[k] = Color(0, 0, 0);
