@@ -11,6 +11,24 @@
 namespace pyroclast {
 namespace {
 
+// Expects `batch` over the points (x, y, z) to give the bits of `scalar` at each, on every
+// SIMD target (forced one after the other).
+template <class Scalar, class Batch>
+void expect_scalar_bits_on_every_target(const std::vector<float> &x, const std::vector<float> &y,
+                                        const std::vector<float> &z, const Scalar &scalar, const Batch &batch) {
+    std::vector<float> expected(x.size());
+    for (size_t i = 0; i < x.size(); ++i)
+        expected[i] = scalar(V3f(x[i], y[i], z[i]));
+    for (int64_t target : simd_targets()) {
+        force_simd_target(target);
+        std::vector<float> out(x.size());
+        batch(x.data(), y.data(), z.data(), x.size(), out.data());
+        EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
+            << simd_target_name(target) << " differs from the scalar code";
+    }
+    force_simd_target(0);
+}
+
 TEST(DisplacementMap, CloseToTheNoiseItTabulates) {
     Puff p; // the default puff
     const PermutationTable perm = make_permutation(3);
@@ -52,17 +70,9 @@ TEST(DisplacementMap, BatchLookupIsTheScalarLookupOnEverySimdUnit) {
                 y.push_back(b);
                 z.push_back(c);
             }
-    std::vector<float> expected(x.size());
-    for (size_t i = 0; i < x.size(); ++i)
-        expected[i] = map.lookup(V3f(x[i], y[i], z[i]));
-    for (int64_t target : simd_targets()) {
-        force_simd_target(target);
-        std::vector<float> out(x.size());
-        map.lookup_batch(x.data(), y.data(), z.data(), x.size(), out.data());
-        EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
-            << simd_target_name(target) << " differs from the scalar lookup";
-    }
-    force_simd_target(0);
+    expect_scalar_bits_on_every_target(
+        x, y, z, [&](const V3f &u) { return map.lookup(u); },
+        [&](const float *x, const float *y, const float *z, size_t n, float *out) { map.lookup_batch(x, y, z, n, out); });
 }
 
 TEST(DisplacementBound, BatchBoundIsTheScalarBoundOnEverySimdUnit) {
@@ -88,17 +98,9 @@ TEST(DisplacementBound, BatchBoundIsTheScalarBoundOnEverySimdUnit) {
             y.push_back(u.y);
             z.push_back(u.z);
         }
-    std::vector<float> expected(x.size());
-    for (size_t i = 0; i < x.size(); ++i)
-        expected[i] = bound.bound(V3f(x[i], y[i], z[i]));
-    for (int64_t target : simd_targets()) {
-        force_simd_target(target);
-        std::vector<float> out(x.size());
-        bound.bound_batch(x.data(), y.data(), z.data(), x.size(), out.data());
-        EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
-            << simd_target_name(target) << " differs from the scalar bound";
-    }
-    force_simd_target(0);
+    expect_scalar_bits_on_every_target(
+        x, y, z, [&](const V3f &u) { return bound.bound(u); },
+        [&](const float *x, const float *y, const float *z, size_t n, float *out) { bound.bound_batch(x, y, z, n, out); });
 }
 
 } // namespace
