@@ -115,6 +115,9 @@ struct FbmBatchTables {
     FbmBatchTables(const PermutationTable &p, const FbmParams &params);
 
     std::array<int32_t, 512> perm{};
+    /// pair[i] = p[i] | p[i + 1] << 8 (p[512] read as 0): improved noise reads p at i and i + 1
+    /// together (the two corners of a lattice edge), so one gather of pair serves both.
+    std::array<int32_t, 512> pair{};
     std::array<float, 16> weights{};
     std::array<float, 16> freqs{};
     int octaves = 0;

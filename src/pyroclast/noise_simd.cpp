@@ -21,18 +21,26 @@ namespace pyroclast {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-template <class DF, class VF, class VI>
-HWY_INLINE VF Grad(DF df, VI hash, VF x, VF y, VF z) {
+// grad of noise.h for the hash h = (pr >> kShift) & 15: with bit tests instead of comparisons
+// of h, and its sign flips as xors of h's bits 0 and 1 moved to the sign bit (what negation
+// does), the same bits in fewer operations.
+template <int kShift, class DF, class VF, class VI>
+HWY_INLINE VF Grad(DF df, VI pr, VF x, VF y, VF z) {
     const hn::RebindToSigned<DF> di;
-    const VI h = hn::And(hash, hn::Set(di, 15));
-    const auto h_lt8 = hn::RebindMask(df, hn::Lt(h, hn::Set(di, 8)));
-    const auto h_lt4 = hn::RebindMask(df, hn::Lt(h, hn::Set(di, 4)));
-    const auto h_12_14 = hn::RebindMask(df, hn::Or(hn::Eq(h, hn::Set(di, 12)), hn::Eq(h, hn::Set(di, 14))));
-    const VF u = hn::IfThenElse(h_lt8, x, y);
-    const VF v = hn::IfThenElse(h_lt4, y, hn::IfThenElse(h_12_14, x, z));
-    const auto bit1 = hn::RebindMask(df, hn::Eq(hn::And(h, hn::Set(di, 1)), hn::Zero(di)));
-    const auto bit2 = hn::RebindMask(df, hn::Eq(hn::And(h, hn::Set(di, 2)), hn::Zero(di)));
-    return hn::Add(hn::IfThenElse(bit1, u, hn::Neg(u)), hn::IfThenElse(bit2, v, hn::Neg(v)));
+    const auto sign = hn::Set(di, hwy::LimitsMin<int32_t>());
+    // u = h < 8 ? x : y; v = h < 4 ? y : (h is 12 or 14 ? x : z).
+    const VF u = hn::IfThenElse(hn::RebindMask(df, hn::TestBit(pr, hn::Set(di, 8 << kShift))), y, x);
+    const auto h_12_14 = hn::RebindMask(df, hn::Eq(hn::And(pr, hn::Set(di, 13 << kShift)), hn::Set(di, 12 << kShift)));
+    const auto h_ge4 = hn::RebindMask(df, hn::Ne(hn::And(pr, hn::Set(di, 12 << kShift)), hn::Zero(di)));
+    const VF v = hn::IfThenElse(h_ge4,
+                                hn::IfThenElse(h_12_14, x, z), y);
+    // (h & 1 ? −u : u) + (h & 2 ? −v : v); below the hash's byte lie other bits.
+    auto su_bits = hn::ShiftLeft<31 - kShift>(pr);
+    if constexpr (kShift > 0)
+        su_bits = hn::And(su_bits, sign);
+    const auto su = hn::BitCast(df, su_bits);
+    const auto sv = hn::BitCast(df, hn::And(hn::ShiftLeft<30 - kShift>(pr), sign));
+    return hn::Add(hn::Xor(u, su), hn::Xor(v, sv));
 }
 
 template <class DF, class VF> HWY_INLINE VF Fade(DF df, VF t) {
@@ -58,25 +66,32 @@ template <class DF, class VF, class VI> HWY_INLINE void Cell(DF, VF &x, VF &y, V
     z = hn::Sub(z, fz);
 }
 
-template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RESTRICT p, VF x, VF y, VF z) {
+// Improved noise with p read in pairs: pair[i] holds p[i] in its low byte and p[i + 1] in the
+// next, so the 14 lookups of a lattice cell take 7 gathers; Grad reads either byte's hash bits
+// where they lie.
+template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RESTRICT pair, VF x, VF y, VF z) {
     const hn::RebindToSigned<DF> di;
     hn::Vec<decltype(di)> X, Y, Z;
     Cell(df, x, y, z, X, Y, Z);
     const VF u = Fade(df, x), v = Fade(df, y), w = Fade(df, z);
-    const auto one_i = hn::Set(di, 1);
-    const auto A = hn::Add(hn::GatherIndex(di, p, X), Y);
-    const auto AA = hn::Add(hn::GatherIndex(di, p, A), Z);
-    const auto AB = hn::Add(hn::GatherIndex(di, p, hn::Add(A, one_i)), Z);
-    const auto B = hn::Add(hn::GatherIndex(di, p, hn::Add(X, one_i)), Y);
-    const auto BA = hn::Add(hn::GatherIndex(di, p, B), Z);
-    const auto BB = hn::Add(hn::GatherIndex(di, p, hn::Add(B, one_i)), Z);
+    const auto m255 = hn::Set(di, 255);
+    auto lo = [&](auto pr) { return hn::And(pr, m255); };
+    auto hi = [&](auto pr) { return hn::ShiftRight<8>(pr); };
+    const auto pX = hn::GatherIndex(di, pair, X);        // p[X], p[X + 1]
+    const auto A = hn::Add(lo(pX), Y), B = hn::Add(hi(pX), Y);
+    const auto pA = hn::GatherIndex(di, pair, A);        // p[A], p[A + 1]
+    const auto pB = hn::GatherIndex(di, pair, B);        // p[B], p[B + 1]
+    const auto AA = hn::Add(lo(pA), Z), AB = hn::Add(hi(pA), Z);
+    const auto BA = hn::Add(lo(pB), Z), BB = hn::Add(hi(pB), Z);
+    const auto hAA = hn::GatherIndex(di, pair, AA), hBA = hn::GatherIndex(di, pair, BA);
+    const auto hAB = hn::GatherIndex(di, pair, AB), hBB = hn::GatherIndex(di, pair, BB);
     const VF one = hn::Set(df, 1.0f);
     const VF x1 = hn::Sub(x, one), y1 = hn::Sub(y, one), z1 = hn::Sub(z, one);
-    auto g = [&](decltype(A) idx, VF gx, VF gy, VF gz) { return Grad(df, hn::GatherIndex(di, p, idx), gx, gy, gz); };
     return Lerp(w,
-                Lerp(v, Lerp(u, g(AA, x, y, z), g(BA, x1, y, z)), Lerp(u, g(AB, x, y1, z), g(BB, x1, y1, z))),
-                Lerp(v, Lerp(u, g(hn::Add(AA, one_i), x, y, z1), g(hn::Add(BA, one_i), x1, y, z1)),
-                     Lerp(u, g(hn::Add(AB, one_i), x, y1, z1), g(hn::Add(BB, one_i), x1, y1, z1))));
+                Lerp(v, Lerp(u, Grad<0>(df, hAA, x, y, z), Grad<0>(df, hBA, x1, y, z)),
+                     Lerp(u, Grad<0>(df, hAB, x, y1, z), Grad<0>(df, hBB, x1, y1, z))),
+                Lerp(v, Lerp(u, Grad<8>(df, hAA, x, y, z1), Grad<8>(df, hBA, x1, y, z1)),
+                     Lerp(u, Grad<8>(df, hAB, x, y1, z1), Grad<8>(df, hBB, x1, y1, z1))));
 }
 
 template <class DF, class VF, class VI>
@@ -144,7 +159,7 @@ void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weigh
     ForEachVector(df, xs, ys, zs, n, out, fbm);
 }
 
-void FbmBatch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
+void FbmBatch(const int32_t *HWY_RESTRICT pair, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
               int octaves, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
               size_t n, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
@@ -152,7 +167,7 @@ void FbmBatch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weight
         auto sum = hn::Zero(df);
         for (int l = 0; l < octaves; ++l) {
             const auto freq = hn::Set(df, freqs[l]);
-            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin(df, perm, hn::Mul(x, freq), hn::Mul(y, freq),
+            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin(df, pair, hn::Mul(x, freq), hn::Mul(y, freq),
                                                                         hn::Mul(z, freq))));
         }
         return sum;
@@ -171,8 +186,10 @@ HWY_EXPORT(FbmBatch);
 HWY_EXPORT(Fbm4Batch);
 
 FbmBatchTables::FbmBatchTables(const PermutationTable &p, const FbmParams &params) : octaves(params.octaves) {
-    for (size_t i = 0; i < p.size(); ++i)
+    for (size_t i = 0; i < p.size(); ++i) {
         perm[i] = p[i];
+        pair[i] = p[i] | (i + 1 < p.size() ? p[i + 1] << 8 : 0);
+    }
     // The same repeated products in float as fbm<float>, so that both see the same weights.
     const float A = static_cast<float>(params.amplitude), f = static_cast<float>(params.frequency);
     float weight = 1, freq = f;
@@ -185,7 +202,7 @@ FbmBatchTables::FbmBatchTables(const PermutationTable &p, const FbmParams &param
 }
 
 void fbm_batch(const FbmBatchTables &t, const float *x, const float *y, const float *z, size_t n, float *out) {
-    HWY_DYNAMIC_DISPATCH(FbmBatch)(t.perm.data(), t.weights.data(), t.freqs.data(), t.octaves, x, y, z, n, out);
+    HWY_DYNAMIC_DISPATCH(FbmBatch)(t.pair.data(), t.weights.data(), t.freqs.data(), t.octaves, x, y, z, n, out);
 }
 
 void fbm4_batch(const FbmBatchTables &t, float w, int w_period, const float *x, const float *y, const float *z, size_t n,
