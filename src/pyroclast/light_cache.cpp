@@ -63,6 +63,9 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
     e2_ = e2;
     tan_half_ = tan_half;
     n_ = std::clamp(int(std::ceil(2 * tan_half_ * t_far / h)) + 1, 2, kMaxResolution);
+    scale_ = (n_ - 1) / (2 * tan_half_);
+    offset_ = tan_half_ * scale_;
+    inv_ds_ = 1 / ds_;
 
     const double ds = ds_;
     const double max_depth = -std::log(kMinTransmittance) / kappa;
@@ -162,14 +165,14 @@ double ShadowFrustum::transmittance(const V3d &ws_x, double &spread) const {
         return 1;
     }
     const double t = d.length();
-    // Window coordinates in rays: 0 … n − 1.
-    const double scale = (n_ - 1) / (2 * tan_half_);
-    const double fu = std::clamp((d.dot(e1_) / z + tan_half_) * scale, 0.0, double(n_ - 1));
-    const double fv = std::clamp((d.dot(e2_) / z + tan_half_) * scale, 0.0, double(n_ - 1));
+    // Window coordinates in rays: 0 … n − 1 (one division per lookup: the rest are products).
+    const double zs = scale_ / z;
+    const double fu = std::clamp(d.dot(e1_) * zs + offset_, 0.0, double(n_ - 1));
+    const double fv = std::clamp(d.dot(e2_) * zs + offset_, 0.0, double(n_ - 1));
     const int i = std::min(int(fu), n_ - 2), j = std::min(int(fv), n_ - 2);
     const double wu = fu - i, wv = fv - j;
     const size_t r = size_t(j) * size_t(n_) + size_t(i);
-    const double steps = t / ds_;
+    const double steps = t * inv_ds_;
     // Q is stored at the step ends k·Δs', k = k0 … k0 + count − 1, and constant beyond them.
     // The four rays' spans first, then their values: the loads of one ray do not wait for
     // another's.

@@ -64,7 +64,10 @@ class ShadowFrustum {
 
     V3d light_, axis_, e1_, e2_;
     double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
+    double scale_;    // rays per tangent unit: (n − 1)/(2·tan_half)
+    double offset_;   // tan_half·scale_: the window's edge in rays from its centre
     double ds_;       // the cache's step Δs', world units
+    double inv_ds_;   // 1/Δs'
     int n_;           // rays per side
     std::vector<Span> spans_; // per ray, row by row
     std::vector<uint16_t> Q_;
