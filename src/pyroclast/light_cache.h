@@ -76,12 +76,14 @@ class ShadowFrustum {
 
 /// Largest spread of the four cached rays around a point for which their blend is taken, at the
 /// front of a camera ray (LightCache::agreement and the raymarcher tighten it for dense puffs
-/// and bright lights, the raymarcher widens it as 1/√T deeper in); beyond it a shadow edge lies
-/// between them and Q is marched (unless the ray's error budget, kLightCacheBudget, covers it).
-/// The blend's real error is mostly a small part of the spread (a median of 6% where the rays
-/// disagree on the demo), the more so the closer the rays: with them 0.8 of a feature apart
-/// (kRaysPerFeature), 0.05 kept the demo within 0.82% of "exact" at Δs = 0.02, 0.01 and 0.005.
-inline constexpr double kLightCacheAgreement = 0.05;
+/// and bright lights and share it out between lights, the raymarcher widens it as 1/√T deeper
+/// in); beyond it a shadow edge lies between them and Q is marched (unless the ray's error
+/// budget, kLightCacheBudget, covers it). The blend's real error is mostly a small part of the
+/// spread (a median of 6% where the rays disagree on the demo), the more so the closer the
+/// rays: with them 0.8 of a feature apart (kRaysPerFeature) and the agreement shared out
+/// between the demo's two lights, 0.055 kept it within 0.82% of "exact" at Δs = 0.02, 0.01
+/// and 0.005 (0.816%, 0.781%, 0.645%).
+inline constexpr double kLightCacheAgreement = 0.055;
 
 /// The cache's rays lie this fraction of the puffs' finest feature apart (light_cache_spacing):
 /// finer rays cost more to build (with the area seen from the light and, below Δs′, the steps

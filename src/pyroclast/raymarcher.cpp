@@ -49,12 +49,22 @@ RayMarcher::RayMarcher(const Scene &scene)
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
         near_step_ = std::max(shadow_step_, std::min(0.5 * cache_->spacing(), cache_->extinction_step()));
-        // An error δ of Q towards a light of colour F is an error F·δ of the pixel: lights
-        // brighter than 1 are asked to agree proportionally more.
+        // An error δ_l of Q towards light l of colour F_l is an error F_l·δ_l of the pixel:
+        // lights brighter than 1 are asked to agree proportionally more. Between lights, the
+        // agreements a_l ∝ 1/√F_l keep the sum Σ F_l·a_l of equal ones (a·ΣF) for the fewest
+        // marches (they grow about as 1/a_l: minimise Σ 1/a_l at fixed Σ F_l·a_l): a dim fill
+        // light agrees less, the key light more.
+        double sum_F = 0, sum_root_F = 0;
         for (const PointLight &l : lights_) {
-            const double F = std::max({1.0f, l.color.x, l.color.y, l.color.z});
-            agreement_.push_back(cache_->agreement() / F);
-            budget_.push_back(kLightCacheBudget / F);
+            const double F = std::max({l.color.x, l.color.y, l.color.z});
+            sum_F += F;
+            sum_root_F += std::sqrt(F);
+        }
+        for (const PointLight &l : lights_) {
+            const double F = std::max({l.color.x, l.color.y, l.color.z});
+            const double share = sum_F / (std::sqrt(F) * sum_root_F);
+            agreement_.push_back(cache_->agreement() * share / std::max(1.0, F));
+            budget_.push_back(kLightCacheBudget / std::max(1.0, F));
         }
         knot_stride_ = std::max<size_t>(1, size_t(std::floor(kKnotSpacings * cache_->spacing() / step_)));
     }
