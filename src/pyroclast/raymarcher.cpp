@@ -294,29 +294,46 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
         const int64_t k1 = std::min(k_end, static_cast<int64_t>(std::floor(iv.t1 / ds - 0.5)) + 1);
         for (int64_t b0 = k0; b0 <= k1; b0 += int64_t(kShadowBatch)) {
             const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), k1 - b0 + 1));
-            double w[kShadowBatch];
             float rho[kShadowBatch];
             if (mapped && b0 + int64_t(n) - 1 < k_last) {
                 // Whole steps only (the light is farther): the same points, found along the ray.
-                std::fill(w, w + n, ds);
                 medium_.density_mapped_along(shadow, b0, ds, n, rho);
-            } else {
-                V3d ws_p[kShadowBatch];
-                for (size_t j = 0; j < n; ++j) {
-                    const int64_t k = b0 + int64_t(j);
-                    double s = (double(k) + 0.5) * ds;
-                    w[j] = ds;
-                    if (k == k_last) {
-                        s = 0.5 * (double(k) * ds + D);
-                        w[j] = D - double(k) * ds;
-                    }
-                    ws_p[j] = ws_x + s * shadow.dir;
+                stats.shadow_samples += n;
+                // The batch's ∫ρ in four independent sums (a chain of n additions would be the
+                // hop's longest wait; the sums depend on the batch, which depends on the ray
+                // alone); only a batch that turns the way opaque is summed again in order, to
+                // stop at its first sample past the threshold.
+                double part[4] = {0, 0, 0, 0};
+                for (size_t j = 0; j < n; ++j)
+                    part[j % 4] += double(rho[j]);
+                const double batch = ((part[0] + part[1]) + (part[2] + part[3])) * ds;
+                if (kappa_ * (tau + batch) <= kMaxOpticalDepth) {
+                    tau += batch;
+                    continue;
                 }
-                if (mapped)
-                    medium_.density_mapped_batch(ws_p, n, rho);
-                else
-                    medium_.density_batch(ws_p, n, rho);
+                for (size_t j = 0; j < n; ++j) {
+                    tau += double(rho[j]) * ds;
+                    if (kappa_ * tau > kMaxOpticalDepth)
+                        return tau;
+                }
+                continue;
             }
+            double w[kShadowBatch];
+            V3d ws_p[kShadowBatch];
+            for (size_t j = 0; j < n; ++j) {
+                const int64_t k = b0 + int64_t(j);
+                double s = (double(k) + 0.5) * ds;
+                w[j] = ds;
+                if (k == k_last) {
+                    s = 0.5 * (double(k) * ds + D);
+                    w[j] = D - double(k) * ds;
+                }
+                ws_p[j] = ws_x + s * shadow.dir;
+            }
+            if (mapped)
+                medium_.density_mapped_batch(ws_p, n, rho);
+            else
+                medium_.density_batch(ws_p, n, rho);
             stats.shadow_samples += n;
             // Stop at the first sample past the threshold, wherever the batches and intervals
             // fall, so that the result depends on the samples alone.
