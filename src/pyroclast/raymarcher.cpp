@@ -33,7 +33,7 @@ constexpr double kSphereNudge = 1e-6;
 
 RayMarcher::RayMarcher(const Scene &scene)
     : medium_(scene.puffs, scene.volumes), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
-      kappa_(scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
+      kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
     std::vector<V3d> positions;
     for (const Light &light : scene.lights)
@@ -247,8 +247,9 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                     continue;
                 // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T
                 // before the step; T *= ΔT.
-                const double w = (1.0 - dT[k]) / kappa_ * T;
-                Color c = m[k].color();
+                const double w = (1.0 - dT[k]) * inv_kappa_ * T;
+                // c(x) = ρc/ρ, with one division.
+                Color c = m[k].rho_c * (1.0f / m[k].rho);
                 if (lit_)
                     c *= in_scatter[k];
                 out.L += float(w) * c;

@@ -123,7 +123,7 @@ class RayMarcher {
     std::vector<double> agreement_;     // per light: the cache's agreement at a ray's front
     std::vector<double> budget_;        // per light: a camera ray's budget (kLightCacheBudget / F)
     size_t knot_stride_ = 1;            // camera samples with density per cached Q found
-    double step_, shadow_step_, kappa_;
+    double step_, shadow_step_, kappa_, inv_kappa_;
     bool lit_;
 };
 
