@@ -109,31 +109,51 @@ HWY_INLINE VF Grad4(DF df, VI hash, VF x, VF y, VF z, VF w) {
 }
 
 // perlin4<float> of noise.h for lanes that share one w: its lattice cells W0, W1 (already
-// wrapped), its fraction wf and fade(wf) come in as vectors of one value.
+// wrapped), its fraction wf and fade(wf) come in as vectors of one value. p is read in pairs
+// (see Perlin): the hash chain of the 8 corners takes 7 gathers, and their w layers 8 more
+// where W1 = W0 + 1 (`w_adjacent`), 16 where the period wraps W1 to 0.
 template <class DF, class VF, class VI>
-HWY_INLINE VF Perlin4(DF df, const int32_t *HWY_RESTRICT p, VF x, VF y, VF z, VI W0, VI W1, VF wf, VF t) {
+HWY_INLINE VF Perlin4(DF df, const int32_t *HWY_RESTRICT perm, const int32_t *HWY_RESTRICT pair, VF x, VF y, VF z,
+                      VI W0, VI W1, bool w_adjacent, VF wf, VF t) {
     const hn::RebindToSigned<DF> di;
     hn::Vec<decltype(di)> X, Y, Z;
     Cell(df, x, y, z, X, Y, Z);
     const VF u = Fade(df, x), v = Fade(df, y), s = Fade(df, z);
     const VF one = hn::Set(df, 1.0f);
     const VF wf1 = hn::Sub(wf, one);
+    const auto m255 = hn::Set(di, 255);
+    auto lo = [&](VI pr) { return hn::And(pr, m255); };
+    auto hi = [&](VI pr) { return hn::ShiftRight<8>(pr); };
+    // h(i, j, k) = p[p[p[X + i] + Y + j] + Z + k]: pairs over i, then j, then k.
+    const VI pX = hn::GatherIndex(di, pair, X);
+    const VI pA[2] = {hn::GatherIndex(di, pair, hn::Add(lo(pX), Y)), hn::GatherIndex(di, pair, hn::Add(hi(pX), Y))};
+    VI pB[2][2];
+    for (int i = 0; i < 2; ++i) {
+        pB[i][0] = hn::GatherIndex(di, pair, hn::Add(lo(pA[i]), Z));
+        pB[i][1] = hn::GatherIndex(di, pair, hn::Add(hi(pA[i]), Z));
+    }
     auto corner = [&](int i, int j, int k) {
-        const auto h = hn::GatherIndex(
-            di, p,
-            hn::Add(hn::GatherIndex(di, p, hn::Add(hn::GatherIndex(di, p, hn::Add(X, hn::Set(di, i))), hn::Add(Y, hn::Set(di, j)))),
-                    hn::Add(Z, hn::Set(di, k))));
+        const VI h = k ? hi(pB[i][j]) : lo(pB[i][j]);
+        VI g0, g1;
+        if (w_adjacent) {
+            const VI pw = hn::GatherIndex(di, pair, hn::Add(h, W0));
+            g0 = pw;
+            g1 = hi(pw);
+        } else {
+            g0 = hn::GatherIndex(di, perm, hn::Add(h, W0));
+            g1 = hn::GatherIndex(di, perm, hn::Add(h, W1));
+        }
         const VF cx = i ? hn::Sub(x, one) : x, cy = j ? hn::Sub(y, one) : y, cz = k ? hn::Sub(z, one) : z;
-        return Lerp(t, Grad4(df, hn::GatherIndex(di, p, hn::Add(h, W0)), cx, cy, cz, wf),
-                    Grad4(df, hn::GatherIndex(di, p, hn::Add(h, W1)), cx, cy, cz, wf1));
+        // Grad4 keeps the low 5 bits: the low byte of a pair needs no mask.
+        return Lerp(t, Grad4(df, g0, cx, cy, cz, wf), Grad4(df, g1, cx, cy, cz, wf1));
     };
     return Lerp(s,
                 Lerp(v, Lerp(u, corner(0, 0, 0), corner(1, 0, 0)), Lerp(u, corner(0, 1, 0), corner(1, 1, 0))),
                 Lerp(v, Lerp(u, corner(0, 0, 1), corner(1, 0, 1)), Lerp(u, corner(0, 1, 1), corner(1, 1, 1))));
 }
 
-void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
-               int octaves, float w, int w_period, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
+void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const int32_t *HWY_RESTRICT pair, const float *HWY_RESTRICT weights,
+               const float *HWY_RESTRICT freqs, int octaves, float w, int w_period, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
                const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
     const hn::RebindToSigned<decltype(df)> di;
@@ -145,14 +165,15 @@ void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const float *HWY_RESTRICT weigh
         W1 = (W0 + 1) % w_period;
     }
     const auto vW0 = hn::Set(di, W0 & 255), vW1 = hn::Set(di, W1 & 255);
+    const bool w_adjacent = (W1 & 255) == (W0 & 255) + 1;
     const auto wf = hn::Sub(hn::Set(df, w), hn::Set(df, fw));
     const auto t = Fade(df, wf);
     auto fbm = [&](auto x, auto y, auto z) {
         auto sum = hn::Zero(df);
         for (int l = 0; l < octaves; ++l) {
             const auto freq = hn::Set(df, freqs[l]);
-            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin4(df, perm, hn::Mul(x, freq), hn::Mul(y, freq),
-                                                                         hn::Mul(z, freq), vW0, vW1, wf, t)));
+            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin4(df, perm, pair, hn::Mul(x, freq), hn::Mul(y, freq),
+                                                                         hn::Mul(z, freq), vW0, vW1, w_adjacent, wf, t)));
         }
         return sum;
     };
@@ -207,7 +228,7 @@ void fbm_batch(const FbmBatchTables &t, const float *x, const float *y, const fl
 
 void fbm4_batch(const FbmBatchTables &t, float w, int w_period, const float *x, const float *y, const float *z, size_t n,
                 float *out) {
-    HWY_DYNAMIC_DISPATCH(Fbm4Batch)(t.perm.data(), t.weights.data(), t.freqs.data(), t.octaves, w, w_period, x, y, z, n,
+    HWY_DYNAMIC_DISPATCH(Fbm4Batch)(t.perm.data(), t.pair.data(), t.weights.data(), t.freqs.data(), t.octaves, w, w_period, x, y, z, n,
                                     out);
 }
 

@@ -189,7 +189,8 @@ TEST(FbmBatch, SameBitsAsScalarOnEverySimdUnit) {
 
 TEST(Noise, EvolvingFbmBatchIsTheScalarCodeOnEverySimdUnit) {
     // fbm4_batch against fbm4<float>, bit for bit, on every SIMD unit, with and without a
-    // period in w (the looping evolution), at w values on and off the lattice.
+    // period in w (the looping evolution), at w values on and off the lattice, and where the
+    // two w layers are not neighbours in the table (a period wraps, or 255 wraps to 0).
     std::mt19937 rng(9);
     std::uniform_real_distribution<float> u(-1, 1);
     std::vector<float> x, y, z;
@@ -204,7 +205,7 @@ TEST(Noise, EvolvingFbmBatchIsTheScalarCodeOnEverySimdUnit) {
     const FbmParams params{0.55, 1.7, 6};
     const FbmBatchTables tables(p, params);
     for (const auto &[w, period] : {std::pair{0.0f, 0}, std::pair{2.37f, 0}, std::pair{5.0f, 0}, std::pair{-1.25f, 0},
-                                   std::pair{2.75f, 3}, std::pair{0.5f, 1}}) {
+                                   std::pair{2.75f, 3}, std::pair{0.5f, 1}, std::pair{255.5f, 0}}) {
         std::vector<float> expected(x.size());
         for (size_t i = 0; i < x.size(); ++i)
             expected[i] = fbm4<float>(p, params, x[i], y[i], z[i], w, period);
