@@ -70,6 +70,12 @@ class DisplacementMap {
     void add_mapped_density(const MappedPuff &puff, const float *x, const float *y, const float *z, size_t count,
                             float *rho) const;
 
+    /// rho[k] += ρ of `puff` at the puff-local point l = l0 + (k·ds)·dir, k < count, in float
+    /// (k·ds, then each coordinate, without fused multiply-add): add_mapped_density at those l
+    /// with the puff's centre at 0, bit for bit, for the points of one ray found in the lanes.
+    void add_mapped_density_along(const MappedPuff &puff, const float l0[3], const float dir[3], float ds,
+                                  size_t count, float *rho) const;
+
     /// Texels per face side.
     int resolution() const { return n_; }
     /// Bytes held.

@@ -112,49 +112,80 @@ HWY_INLINE VF Bound(DF df, const float *HWY_RESTRICT cells, int n, VF x, VF y, V
     return hn::GatherIndex(df, cells, hn::Add(hn::Mul(hn::Add(hn::Mul(face, vn), cj), vn), ci));
 }
 
-// rho[k] += the puff's density at (x, y, z)[k] with |fBm| read from its map, as
-// DisplacementMap::add_mapped_density documents it, for k < count.
+// The puff's density at puff-local points (lx, ly, lz) with |fBm| read from its map, as
+// DisplacementMap::add_mapped_density documents it.
+template <class DF, class VF>
+HWY_INLINE VF MappedDensityLocal(DF df, const MappedPuff &p, const MapTexels &map, VF lx, VF ly, VF lz) {
+    const hn::RebindToSigned<DF> di;
+    const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    const auto d2 = hn::Add(hn::Add(hn::Mul(lx, lx), hn::Mul(ly, ly)), hn::Mul(lz, lz));
+    const auto q = hn::Mul(d2, hn::Set(df, p.inv_r2));
+    // At the centre the direction is +z, as everywhere in the puff.
+    const auto centre = hn::Le(d2, zero);
+    auto noise = zero;
+    if (p.has_noise) {
+        hn::Vec<decltype(di)> face;
+        hn::Vec<decltype(df)> fi, fj;
+        MapCoords(df, map, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
+                  hn::IfThenElse(centre, one, lz), face, fi, fj);
+        // Where no lookup can reach a + q with its block's largest |fBm| (with a margin far
+        // above float rounding), every lane's f is ≤ 0: ρ is exactly 0, without the texels.
+        static_assert(DisplacementMap::kBlock == 8, "blocks of 2³ texels: a shift finds them");
+        const auto vblocks = hn::Set(di, map.blocks);
+        const auto bi = hn::ShiftRight<3>(hn::ConvertTo(di, fi)), bj = hn::ShiftRight<3>(hn::ConvertTo(di, fj));
+        const auto top =
+            hn::GatherIndex(df, map.block_max, hn::Add(hn::Mul(hn::Add(hn::Mul(face, vblocks), bj), vblocks), bi));
+        const auto reach = hn::Add(hn::Mul(hn::Add(top, hn::Set(df, p.thickness)), hn::Set(df, 1.0f + 1e-5f)),
+                                 hn::Set(df, 1e-6f));
+        if (hn::AllTrue(df, hn::Ge(q, reach)))
+            return zero;
+        noise = Fetch(df, map, face, fi, fj);
+    }
+    const auto f = hn::Mul(hn::Sub(hn::Add(noise, hn::Set(df, p.thickness)), q), hn::Set(df, p.inv_softness));
+    auto r = hn::Mul(hn::Set(df, p.density), hn::Min(hn::Max(f, zero), one));
+    r = hn::IfThenElse(hn::Le(q, hn::Set(df, p.core2)), hn::Set(df, p.density), r);
+    return hn::IfThenElseZero(hn::Lt(d2, hn::Set(df, p.bound_r2)), r);
+}
+
+// rho[k] += the puff's density at (x, y, z)[k] (world space), for k < count.
 void MappedDensityBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale,
                         const float *HWY_RESTRICT block_max, int blocks, const float *HWY_RESTRICT xs,
                         const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t count,
                         float *HWY_RESTRICT rho) {
     const hn::ScalableTag<float> df;
-    const hn::RebindToSigned<decltype(df)> di;
     const MapTexels map{texels, n, lo, scale, block_max, blocks};
     const auto cx = hn::Set(df, p.cx), cy = hn::Set(df, p.cy), cz = hn::Set(df, p.cz);
-    const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     auto density = [&](auto x, auto y, auto z) {
-        const auto lx = hn::Sub(x, cx), ly = hn::Sub(y, cy), lz = hn::Sub(z, cz);
-        const auto d2 = hn::Add(hn::Add(hn::Mul(lx, lx), hn::Mul(ly, ly)), hn::Mul(lz, lz));
-        const auto q = hn::Mul(d2, hn::Set(df, p.inv_r2));
-        // At the centre the direction is +z, as everywhere in the puff.
-        const auto centre = hn::Le(d2, zero);
-        auto noise = zero;
-        if (p.has_noise) {
-            hn::Vec<decltype(di)> face;
-            hn::Vec<decltype(df)> fi, fj;
-            MapCoords(df, map, hn::IfThenElse(centre, zero, lx), hn::IfThenElse(centre, zero, ly),
-                      hn::IfThenElse(centre, one, lz), face, fi, fj);
-            // Where no lookup can reach a + q with its block's largest |fBm| (with a margin far
-            // above float rounding), every lane's f is ≤ 0: ρ is exactly 0, without the texels.
-            static_assert(DisplacementMap::kBlock == 8, "blocks of 2³ texels: a shift finds them");
-            const auto vblocks = hn::Set(di, map.blocks);
-            const auto bi = hn::ShiftRight<3>(hn::ConvertTo(di, fi)), bj = hn::ShiftRight<3>(hn::ConvertTo(di, fj));
-            const auto top =
-                hn::GatherIndex(df, map.block_max, hn::Add(hn::Mul(hn::Add(hn::Mul(face, vblocks), bj), vblocks), bi));
-            const auto reach = hn::Add(hn::Mul(hn::Add(top, hn::Set(df, p.thickness)), hn::Set(df, 1.0f + 1e-5f)),
-                                     hn::Set(df, 1e-6f));
-            if (hn::AllTrue(df, hn::Ge(q, reach)))
-                return zero;
-            noise = Fetch(df, map, face, fi, fj);
-        }
-        const auto f = hn::Mul(hn::Sub(hn::Add(noise, hn::Set(df, p.thickness)), q), hn::Set(df, p.inv_softness));
-        auto r = hn::Mul(hn::Set(df, p.density), hn::Min(hn::Max(f, zero), one));
-        r = hn::IfThenElse(hn::Le(q, hn::Set(df, p.core2)), hn::Set(df, p.density), r);
-        return hn::IfThenElseZero(hn::Lt(d2, hn::Set(df, p.bound_r2)), r);
+        return MappedDensityLocal(df, p, map, hn::Sub(x, cx), hn::Sub(y, cy), hn::Sub(z, cz));
     };
     // Added in: ρ sums over puffs.
     ForEachVector<true>(df, xs, ys, zs, count, rho, density);
+}
+
+// rho[k] += the puff's density at the puff-local point l0 + (k·ds)·dir, for k < count: the
+// points of a ray found in the lanes (k·ds in float, no fused multiply-add).
+void MappedDensityAlongBatch(const MappedPuff &p, const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale,
+                             const float *HWY_RESTRICT block_max, int blocks, const float *HWY_RESTRICT l0,
+                             const float *HWY_RESTRICT dir, float ds, size_t count, float *HWY_RESTRICT rho) {
+    const hn::ScalableTag<float> df;
+    const MapTexels map{texels, n, lo, scale, block_max, blocks};
+    const size_t N = hn::Lanes(df);
+    const auto iota = hn::Iota(df, 0.0f), vds = hn::Set(df, ds);
+    const auto ox = hn::Set(df, l0[0]), oy = hn::Set(df, l0[1]), oz = hn::Set(df, l0[2]);
+    const auto dx = hn::Set(df, dir[0]), dy = hn::Set(df, dir[1]), dz = hn::Set(df, dir[2]);
+    for (size_t i = 0; i < count; i += N) {
+        const auto s = hn::Mul(hn::Add(iota, hn::Set(df, float(i))), vds);
+        const auto r = MappedDensityLocal(df, p, map, hn::Add(ox, hn::Mul(s, dx)), hn::Add(oy, hn::Mul(s, dy)),
+                                          hn::Add(oz, hn::Mul(s, dz)));
+        if (i + N <= count) {
+            hn::StoreU(hn::Add(hn::LoadU(df, rho + i), r), df, rho + i);
+        } else {
+            HWY_ALIGN float tail[HWY_MAX_BYTES / sizeof(float)];
+            hn::Store(r, df, tail);
+            for (size_t k = 0; i + k < count; ++k)
+                rho[i + k] += tail[k];
+        }
+    }
 }
 
 void LookupBatch(const uint16_t *HWY_RESTRICT texels, int n, float lo, float scale, const float *HWY_RESTRICT xs,
@@ -180,6 +211,7 @@ namespace pyroclast {
 HWY_EXPORT(LookupBatch);
 HWY_EXPORT(BoundBatch);
 HWY_EXPORT(MappedDensityBatch);
+HWY_EXPORT(MappedDensityAlongBatch);
 
 void DisplacementMap::lookup_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {
     HWY_DYNAMIC_DISPATCH(LookupBatch)(texels_.data(), n_, lo_, scale_, x, y, z, count, out);
@@ -189,6 +221,12 @@ void DisplacementMap::add_mapped_density(const MappedPuff &puff, const float *x,
                                          size_t count, float *rho) const {
     HWY_DYNAMIC_DISPATCH(MappedDensityBatch)(puff, texels_.data(), n_, lo_, scale_, block_max_.data(), blocks_, x, y, z,
                                              count, rho);
+}
+
+void DisplacementMap::add_mapped_density_along(const MappedPuff &puff, const float l0[3], const float dir[3], float ds,
+                                               size_t count, float *rho) const {
+    HWY_DYNAMIC_DISPATCH(MappedDensityAlongBatch)(puff, texels_.data(), n_, lo_, scale_, block_max_.data(), blocks_, l0,
+                                                  dir, ds, count, rho);
 }
 
 void DisplacementBound::bound_batch(const float *x, const float *y, const float *z, size_t count, float *out) const {

@@ -130,13 +130,23 @@ void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
 }
 
 void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
     if (n == 0)
+        return;
+    const V3d first = ray.origin + ((double(k0) + 0.5) * ds) * ray.dir;
+    const V3d last = ray.origin + ((double(k0 + int64_t(n) - 1) + 0.5) * ds) * ray.dir;
+    // Each coordinate is monotone along the ray: the segment's ends bound every point.
+    const Box box = box_around(std::array<V3d, 2>{first, last}.data(), 2);
+    for (const PuffDensity &puff : puffs_)
+        if (!misses(puff, box))
+            puff.add_density_mapped_along(first, ray.dir, ds, n, rho);
+    if (volumes_.empty())
         return;
     V3d ws_p[PuffDensity::kMaxBatch];
     for (size_t i = 0; i < n; ++i)
         ws_p[i] = ray.origin + ((double(k0 + int64_t(i)) + 0.5) * ds) * ray.dir;
-    // Each coordinate is monotone in s (rounding is): the segment's ends bound every point.
-    mapped_density(puffs_, volumes_, ws_p, n, box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2), rho);
+    for (const auto &volume : volumes_)
+        volume->add_density_batch(ws_p, n, rho);
 }
 
 size_t Medium::displacement_map_bytes() const {

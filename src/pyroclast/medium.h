@@ -50,7 +50,9 @@ class Medium {
 
     /// density_mapped_batch at the n ≤ PuffDensity::kMaxBatch points ray.origin + s_k·ray.dir,
     /// s_k = (k0 + k + ½)·ds (the midpoints of steps k0 … k0 + n − 1 of a march along the ray),
-    /// bit for bit: the points of one segment need no search for the puffs they are near.
+    /// each point found in float from the first, puff-local (within float rounding of those
+    /// points: about 10⁻⁷ world units), on the SIMD unit's lanes; the points of one segment need
+    /// no search for the puffs they are near.
     void density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const;
 
     /// Bytes held by the displacement maps.

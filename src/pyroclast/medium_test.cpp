@@ -9,7 +9,7 @@
 namespace pyroclast {
 namespace {
 
-TEST(Medium, MappedDensityAlongARayIsTheBatchAtItsPoints) {
+TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     // Three overlapping default puffs (the demo's layout): the segment's two ends must bound
     // every point for the puffs it leaves out, whatever the direction's signs.
     std::vector<Puff> puffs(3);
@@ -22,6 +22,12 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchAtItsPoints) {
         puffs[i].seed = uint32_t(i + 1);
     Medium medium(puffs);
     medium.build_displacement_maps();
+    // The along-ray points are found in float from the first, puff-local: they lie within
+    // δ ≈ 3·10⁻⁷ world units of the double ones the batch takes (float rounding of coordinates
+    // below 4). ρ changes at most density/softness·(|∇q| + |∇|fBm||)·δ there: 80·(4 + 49)·δ ≈
+    // 1.3·10⁻³ at the ramp's steepest (|∇q| = 2|l|/r² ≤ 4, the maps' slope ≤ the fBm's Lipschitz
+    // constant 39 over |l| ≥ 0.8). A point a whole step off moves ρ by up to 8.
+    constexpr float kTolerance = 1.5e-3f;
     std::mt19937 rng(31);
     std::normal_distribution<double> g;
     std::uniform_real_distribution<double> u(-2.5, 2.5);
@@ -37,9 +43,10 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchAtItsPoints) {
         float expected[PuffDensity::kMaxBatch], along[PuffDensity::kMaxBatch];
         medium.density_mapped_batch(ws_p, n, expected);
         medium.density_mapped_along(ray, k0, ds, n, along);
-        ASSERT_EQ(std::memcmp(expected, along, n * sizeof(float)), 0) << "ray " << r;
-        for (size_t k = 0; k < n; ++k)
+        for (size_t k = 0; k < n; ++k) {
+            EXPECT_NEAR(along[k], expected[k], kTolerance) << "ray " << r << " point " << k;
             nonzero += expected[k] > 0;
+        }
     }
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
 }

@@ -111,6 +111,15 @@ void PuffDensity::add_density_mapped(const float *x, const float *y, const float
     map_.add_mapped_density(p, x, y, z, n, rho);
 }
 
+void PuffDensity::add_density_mapped_along(const V3d &ws_first, const V3d &dir, double ds, size_t n, float *rho) const {
+    const MappedPuff p{0.0f, 0.0f, 0.0f, bound_radius2_, inv_r2_, core2_, thickness_, density_, inv_softness_,
+                       fbm_.octaves > 0};
+    const V3d l0 = ws_first - center_;
+    const float ls_first[3] = {float(l0.x), float(l0.y), float(l0.z)};
+    const float ls_dir[3] = {float(dir.x), float(dir.y), float(dir.z)};
+    map_.add_mapped_density_along(p, ls_first, ls_dir, float(ds), n, rho);
+}
+
 float PuffDensity::density_local(const V3f &ls_p) const {
     const float d2 = ls_p.length2();
     if (!(d2 < bound_radius2_))

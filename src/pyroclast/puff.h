@@ -49,6 +49,10 @@ class PuffDensity {
     /// cache (DisplacementMap::add_mapped_density). build_displacement_map must have run.
     void add_density_mapped(const float *x, const float *y, const float *z, size_t n, float *rho) const;
 
+    /// rho[k] += ρ_puff, read as add_density_mapped does, at ws_first + (k·ds)·dir, k < n: the
+    /// point found in float from the puff-local ws_first − x_s (DisplacementMap::add_mapped_density_along).
+    void add_density_mapped_along(const V3d &ws_first, const V3d &dir, double ds, size_t n, float *rho) const;
+
     /// The displacement map (empty until build_displacement_map).
     const DisplacementMap &displacement_map() const { return map_; }
 

@@ -233,6 +233,45 @@ TEST(Puff, MappedDensityIsItsFormulaBitForBit) {
     EXPECT_GT(nonzero, 1000u);
 }
 
+TEST(Puff, MappedDensityAlongARayIsTheBatchAtItsPointsOnEverySimdUnit) {
+    // The points a ray's lanes find, l0 + (k·ds)·dir in float, read as the batch reads them
+    // (with the centre at the origin, the batch's l = x − x_s is x itself): the same bits on
+    // every SIMD unit, for runs of every length up to a batch, the tails included.
+    Puff spec = default_puff();
+    spec.center = {0, 0, 0};
+    PuffDensity puff(spec);
+    puff.build_displacement_map();
+    const float R = float(puff.bounding_radius());
+    std::mt19937 rng(29);
+    std::uniform_real_distribution<float> radius(0.6f * R, 1.02f * R);
+    const float ds = 0.01f;
+    size_t nonzero = 0;
+    for (int64_t target : simd_targets()) {
+        force_simd_target(target);
+        for (int b = 0; b < 200; ++b) {
+            const V3f dir = random_direction(rng), start = radius(rng) * random_direction(rng);
+            const size_t n = 1 + size_t(b) % PuffDensity::kMaxBatch;
+            float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
+            for (size_t k = 0; k < n; ++k) {
+                const V3f p = start + (float(k) * ds) * dir;
+                x[k] = p.x;
+                y[k] = p.y;
+                z[k] = p.z;
+            }
+            float expected[PuffDensity::kMaxBatch] = {}, along[PuffDensity::kMaxBatch] = {};
+            puff.add_density_mapped(x, y, z, n, expected);
+            puff.add_density_mapped_along(V3d(start.x, start.y, start.z), V3d(dir.x, dir.y, dir.z), double(ds), n,
+                                          along);
+            ASSERT_EQ(std::memcmp(expected, along, n * sizeof(float)), 0)
+                << simd_target_name(target) << ", run " << b << " of " << n << " points";
+            for (size_t k = 0; k < n; ++k)
+                nonzero += expected[k] > 0;
+        }
+    }
+    force_simd_target(0);
+    EXPECT_GT(nonzero, 2000u) << "the runs must cross the shell";
+}
+
 TEST(Puff, MappedDensityIsTheSameOnEverySimdUnit) {
     PuffDensity puff(default_puff());
     puff.build_displacement_map();
