@@ -30,15 +30,20 @@ void tabulate_faces(const DisplacementMap::BatchFbm &fbm, int side, const Coord 
             float *dst = out + size_t(row) * size_t(side);
             for (int i0 = 0; i0 < side; i0 += int(kBatch)) {
                 const int count = std::min(int(kBatch), side - i0);
+                // (sign, b, c) on the face's axes, normalised as V3f::normalized does it (|v| ≥ 1:
+                // no tiny lengths), in loops the compiler vectorises.
+                float *out_axis[3] = {x, y, z};
+                float *va = out_axis[axis], *vb = out_axis[kAxisB[axis]], *vc = out_axis[kAxisC[axis]];
                 for (int k = 0; k < count; ++k) {
-                    float v[3];
-                    v[axis] = sign;
-                    v[kAxisB[axis]] = coord(i0 + k);
-                    v[kAxisC[axis]] = tc;
-                    const V3f u = V3f(v[0], v[1], v[2]).normalized();
-                    x[k] = u.x;
-                    y[k] = u.y;
-                    z[k] = u.z;
+                    va[k] = sign;
+                    vb[k] = coord(i0 + k);
+                    vc[k] = tc;
+                }
+                for (int k = 0; k < count; ++k) {
+                    const float len = std::sqrt((x[k] * x[k] + y[k] * y[k]) + z[k] * z[k]);
+                    x[k] /= len;
+                    y[k] /= len;
+                    z[k] /= len;
                 }
                 fbm(x, y, z, size_t(count), dst + i0);
             }
@@ -82,7 +87,8 @@ DisplacementMap::DisplacementMap(const BatchFbm &fbm, int n) : n_(n) {
     texels_.resize(fbm_values.size() + 1); // + 1: lookups read texels two at a time
     tbb::parallel_for(tbb::blocked_range<size_t>(0, fbm_values.size(), 4096), [&](const tbb::blocked_range<size_t> &r) {
         for (size_t k = r.begin(); k != r.end(); ++k)
-            texels_[k] = uint16_t(std::lround((fbm_values[k] - lo_) / scale_));
+            // Rounded to nearest (halves up) as std::lround does for these non-negative values.
+            texels_[k] = uint16_t(double((fbm_values[k] - lo_) / scale_) + 0.5);
     });
     // Block (bi, bj) of a face: the lookups whose lower corner lies in it read texels
     // bi·kBlock … bi·kBlock + kBlock (and the same in j).
