@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Speed of lit rendering (the speed issue's figures), on the demo scene:
 #  1. cached shadows at 1280x720 as the step halves (should roughly double, not quadruple);
-#  2. shadows "exact" vs "cached" at 1280x720, Δs = 0.01: time ratio and largest pixel difference;
+#  2. shadows "exact" vs "cached" at 1280x720, Δs = 0.01: time ratio (one exact render of 40 s
+#     against the median of REPEAT cached ones) and largest pixel difference;
 #  3. 1 vs 2 threads, emissive and lit, 1280x720, Δs = 0.01: medians of REPEAT interleaved runs
 #     (a 640x360 emissive render takes 0.2 s, short enough for this shared machine to scatter it).
 # Usage: bench/speed.sh [REPEAT=5]   (after `make`; needs oiiotool, from openimageio-tools)
@@ -29,10 +30,14 @@ for step in 0.02 0.01 0.005; do
 done
 
 echo
-echo "## 2. Exact vs cached shadows, 1280x720, step 0.01"
+echo "## 2. Exact vs cached shadows, 1280x720, step 0.01 (cached: median of $repeat runs)"
 render -o "$out/exact.exr" "${big[@]}" --set march.step=0.01 --set march.shadows=exact --stats "$out/e.json"
-render -o "$out/cached.exr" "${big[@]}" --set march.step=0.01 --stats "$out/c.json"
-te=$(seconds "$out/e.json"); tc=$(seconds "$out/c.json")
+cached=()
+for i in $(seq "$repeat"); do
+  render -o "$out/cached.exr" "${big[@]}" --set march.step=0.01 --stats "$out/c.json"
+  cached+=("$(seconds "$out/c.json")")
+done
+te=$(seconds "$out/e.json"); tc=$(median "${cached[@]}")
 maxdiff=$( (oiiotool "$out/exact.exr" "$out/cached.exr" --diff 2>&1 || true) | awk "/Max error/ {print \$4}")
 brightest=$(oiiotool --stats "$out/exact.exr" | awk '/Stats Max:/ {m=$3; for (i=4;i<=5;i++) if ($i>m) m=$i; print m}')
 printf 'exact %.1f s, cached %.2f s: %.1fx faster; largest difference %s = %.2f%% of the brightest value %s\n' \
