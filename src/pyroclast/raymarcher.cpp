@@ -160,12 +160,13 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             --head;
     for (size_t l = 0; l < lights_.size(); ++l) {
         double Q[kCameraBatch];
-        size_t prev = 0; // the last knot, an index into lit
-        for (size_t a = 0; a < head; ++a) {
+        size_t prev = 0;  // the last knot, an index into lit
+        size_t phase = 0; // a mod knot_stride_, counted (no division per sample)
+        for (size_t a = 0; a < head; ++a, phase = phase + 1 == knot_stride_ ? 0 : phase + 1) {
             // Knots: every stride-th sample with density, and those next to an empty one, so that
             // no blend spans a gap (where the ray leaves a bump and enters another).
             const bool edge = a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
-            if (a % knot_stride_ != 0 && !edge)
+            if (phase != 0 && !edge)
                 continue;
             Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], T_cam[lit[a]] * (1 - dT[lit[a]]), budget[l],
                                        stats);
