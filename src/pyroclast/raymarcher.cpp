@@ -49,6 +49,7 @@ RayMarcher::RayMarcher(const Scene &scene)
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
         near_step_ = std::max(shadow_step_, std::min(0.5 * cache_->spacing(), cache_->extinction_step()));
+        hop_steps_ = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
         // An error δ_l of Q towards light l of colour F_l is an error F_l·δ_l of the pixel:
         // lights brighter than 1 are asked to agree proportionally more. Between lights, the
         // agreements a_l ∝ 1/√F_l keep the sum Σ F_l·a_l of equal ones (a·ΣF) for the fewest
@@ -102,7 +103,7 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
     // ask the cache again at its end (on the same cache rays, closer to the light); hop on
     // until the cache agrees, the light is reached or the way is opaque.
     const V3d &ws_light = lights_[light].position;
-    const int64_t steps = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
+    const int64_t steps = hop_steps_;
     const double hop = double(steps) * near_step_;
     V3d ws_p = ws_x;
     double tau = 0;
@@ -279,8 +280,10 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
     const double D = to_light.length();
     if (D <= 0 || max_steps <= 0)
         return 0.0;
-    const Ray shadow{ws_x, to_light / D};
-    const int64_t k_last = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D / ds)) - 1);
+    // Divisions are the march's slowest operations: one reciprocal each for D and Δs'.
+    const double inv_D = 1.0 / D, inv_ds = 1.0 / ds;
+    const Ray shadow{ws_x, to_light * inv_D};
+    const int64_t k_last = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D * inv_ds)) - 1);
     const int64_t k_end = std::min(k_last, max_steps - 1); // last step to take
     std::vector<Interval> &intervals = interval_scratch(1);
     medium_.intersect(shadow, 0.0, std::min(D, double(k_end + 1) * ds), intervals);
@@ -290,10 +293,10 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
     double tau = 0; // ∫ρ ds' so far
     int64_t next = 0;
     for (const Interval &iv : intervals) {
-        const int64_t k0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 / ds - 0.5)));
+        const int64_t k0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 * inv_ds - 0.5)));
         // One past the last full-step sample in the interval: the clipped last step's sample lies
         // before (k + ½)Δs', so it may fall inside even where the full-step one would not.
-        const int64_t k1 = std::min(k_end, static_cast<int64_t>(std::floor(iv.t1 / ds - 0.5)) + 1);
+        const int64_t k1 = std::min(k_end, static_cast<int64_t>(std::floor(iv.t1 * inv_ds - 0.5)) + 1);
         for (int64_t b0 = k0; b0 <= k1; b0 += int64_t(kShadowBatch)) {
             const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), k1 - b0 + 1));
             float rho[kShadowBatch];
