@@ -55,6 +55,28 @@ void mapped_density(const std::vector<PuffDensity> &puffs, const std::vector<std
         volume->add_density_batch(ws_p, n, rho);
 }
 
+// ρ and ρc at ws_p[i], 0 < n ≤ PuffDensity::kMaxBatch, the puffs whose spheres miss `box`
+// (which holds every point) left out: puff by puff, in the order of sample(), so that the sums
+// are the same floats.
+void sample_in_box(const std::vector<PuffDensity> &puffs, const std::vector<std::shared_ptr<const VolumeGrid>> &volumes,
+                   const V3d *ws_p, size_t n, const Box &box, MediumSample *out) {
+    for (size_t i = 0; i < n; ++i)
+        out[i] = MediumSample{};
+    float rho[PuffDensity::kMaxBatch];
+    for (const PuffDensity &puff : puffs) {
+        if (misses(puff, box))
+            continue;
+        puff.density_batch(ws_p, n, rho);
+        for (size_t i = 0; i < n; ++i)
+            if (rho[i] > 0) {
+                out[i].rho += rho[i];
+                out[i].rho_c += rho[i] * puff.color();
+            }
+    }
+    for (const auto &volume : volumes)
+        volume->sample_batch(ws_p, n, out);
+}
+
 } // namespace
 
 Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes) {
@@ -80,25 +102,13 @@ MediumSample Medium::sample(const V3d &ws_p) const {
 }
 
 void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
-    for (size_t i = 0; i < n; ++i)
-        out[i] = MediumSample{};
-    if (n == 0)
-        return;
-    float rho[PuffDensity::kMaxBatch];
-    const Box box = box_around(ws_p, n);
-    // Puff by puff, in the order of sample(): the sums are the same floats.
-    for (const PuffDensity &puff : puffs_) {
-        if (misses(puff, box))
-            continue;
-        puff.density_batch(ws_p, n, rho);
-        for (size_t i = 0; i < n; ++i)
-            if (rho[i] > 0) {
-                out[i].rho += rho[i];
-                out[i].rho_c += rho[i] * puff.color();
-            }
-    }
-    for (const auto &volume : volumes_)
-        volume->sample_batch(ws_p, n, out);
+    if (n > 0)
+        sample_in_box(puffs_, volumes_, ws_p, n, box_around(ws_p, n), out);
+}
+
+void Medium::sample_along(const V3d *ws_p, size_t n, MediumSample *out) const {
+    if (n > 0)
+        sample_in_box(puffs_, volumes_, ws_p, n, box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2), out);
 }
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {

@@ -38,6 +38,11 @@ class Medium {
     /// noise evaluated for all points at once on the SIMD unit.
     void sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const;
 
+    /// sample_batch at points that lie in order along one ray (each coordinate monotone, as the
+    /// samples (i + ζ)·Δs of a camera ray are): the same samples, the puffs near them found
+    /// from the first and the last point alone.
+    void sample_along(const V3d *ws_p, size_t n, MediumSample *out) const;
+
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 

@@ -51,5 +51,36 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
 }
 
+TEST(Medium, SampleAlongARayIsTheBatch) {
+    // Camera-ray samples with the box from their ends: the same floats as the batch's search,
+    // rays in every direction through the demo's three overlapping puffs.
+    std::vector<Puff> puffs(3);
+    puffs[0].center = {-1.7, -0.2, 0};
+    puffs[1].center = {1.5, 0.1, -0.6};
+    puffs[1].radius = 1.2;
+    puffs[2].center = {0.0, 1.5, -1.4};
+    puffs[2].radius = 0.8;
+    const Medium medium(puffs);
+    std::mt19937 rng(37);
+    std::normal_distribution<double> g;
+    std::uniform_real_distribution<double> u(-2.5, 2.5);
+    size_t nonzero = 0;
+    for (int r = 0; r < 1000; ++r) {
+        const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
+        const size_t n = 1 + size_t(r) % PuffDensity::kMaxBatch;
+        V3d ws_p[PuffDensity::kMaxBatch];
+        for (size_t k = 0; k < n; ++k)
+            ws_p[k] = ray.origin + ((double(k) + 0.37) * 0.02) * ray.dir;
+        MediumSample batch[PuffDensity::kMaxBatch], along[PuffDensity::kMaxBatch];
+        medium.sample_batch(ws_p, n, batch);
+        medium.sample_along(ws_p, n, along);
+        for (size_t k = 0; k < n; ++k) {
+            ASSERT_EQ(std::memcmp(&batch[k], &along[k], sizeof(MediumSample)), 0) << "ray " << r << " point " << k;
+            nonzero += batch[k].rho > 0;
+        }
+    }
+    EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
+}
+
 } // namespace
 } // namespace pyroclast

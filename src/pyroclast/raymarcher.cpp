@@ -171,16 +171,19 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
                 continue;
             Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], T_cam[lit[a]] * (1 - dT[lit[a]]), budget[l],
                                        stats);
-            // The samples between the previous knot and this one.
-            for (size_t b = prev + 1; b < a; ++b) {
-                // |ΔQ| ≤ kKnotAgreement·a/√T, squared.
+            // The samples between the previous knot and this one (none without the cache, where
+            // every sample with density is a knot).
+            if (a > prev + 1) {
                 const double dQ = Q[a] - Q[prev], blend = kKnotAgreement * agreement_[l];
-                if (dQ * dQ * T_cam[lit[b]] <= blend * blend) {
-                    const double u = double(lit[b] - lit[prev]) / double(lit[a] - lit[prev]);
-                    Q[b] = Q[prev] + u * (Q[a] - Q[prev]);
-                } else {
-                    Q[b] = light_transmittance(l, ws_x[lit[b]], T_cam[lit[b]], T_cam[lit[b]] * (1 - dT[lit[b]]),
-                                               budget[l], stats);
+                const double inv_gap = 1.0 / double(lit[a] - lit[prev]);
+                for (size_t b = prev + 1; b < a; ++b) {
+                    // |ΔQ| ≤ kKnotAgreement·a/√T, squared.
+                    if (dQ * dQ * T_cam[lit[b]] <= blend * blend) {
+                        Q[b] = Q[prev] + double(lit[b] - lit[prev]) * inv_gap * dQ;
+                    } else {
+                        Q[b] = light_transmittance(l, ws_x[lit[b]], T_cam[lit[b]], T_cam[lit[b]] * (1 - dT[lit[b]]),
+                                                   budget[l], stats);
+                    }
                 }
             }
             prev = a;
@@ -217,7 +220,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             MediumSample m[kCameraBatch];
             for (size_t k = 0; k < n; ++k)
                 ws_x[k] = ray.origin + ((double(b0 + int64_t(k)) + zeta) * step_) * ray.dir;
-            medium_.sample_batch(ws_x, n, m);
+            medium_.sample_along(ws_x, n, m);
             stats.camera_samples += n;
             // T before each sample depends on ρ alone: find it, and where the ray stops, first.
             double T_before[kCameraBatch], dT[kCameraBatch];
