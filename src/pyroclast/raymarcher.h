@@ -41,8 +41,10 @@ inline constexpr double kKnotAgreement = 0.6;
 /// spread beyond the agreement: Σ T_i·(1 − ΔT_i)·δ_i over those samples, δ_i the spread (at
 /// most the blend's error where Q lies between the four rays' values). It bounds what they add
 /// to the pixel's error at this fraction of a fully lit opaque pixel, F·c/κ. Mostly it pays for
-/// faint samples at the puffs' soft edges, whose rays spread most and weigh least.
-inline constexpr double kLightCacheBudget = 1e-3;
+/// faint samples at the puffs' soft edges, whose rays spread most and weigh least. 0.002 took
+/// 2.6% less CPU time than 0.001 on the demo, within 0.80% / 0.82% / 0.70% of "exact" at
+/// Δs = 0.01 / 0.02 / 0.005 (0.78% / 0.82% / 0.65%).
+inline constexpr double kLightCacheBudget = 2e-3;
 
 /// Behind this camera transmittance a sample takes the last Q found along its ray instead of
 /// asking the light cache (shadows "cached"): what all such samples add is at most this
