@@ -82,7 +82,7 @@ class ShadowFrustum {
 /// spread (a median of 6% where the rays disagree on the demo), the more so the closer the
 /// rays: with them 0.8 of a feature apart (kRaysPerFeature) and the agreement shared out
 /// between the demo's two lights, 0.055 kept it within 0.82% of "exact" at Δs = 0.02, 0.01
-/// and 0.005 (0.816%, 0.781%, 0.645%).
+/// and 0.005 (0.816%, 0.798%, 0.698%, with kLightCacheBudget 0.002).
 inline constexpr double kLightCacheAgreement = 0.055;
 
 /// The cache's rays lie this fraction of the puffs' finest feature apart (light_cache_spacing):
