@@ -9,9 +9,8 @@
 namespace pyroclast {
 namespace {
 
-TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
-    // Three overlapping default puffs (the demo's layout): the segment's two ends must bound
-    // every point for the puffs it leaves out, whatever the direction's signs.
+// Three overlapping default puffs in the demo's layout, each with its own seed.
+std::vector<Puff> demo_puffs() {
     std::vector<Puff> puffs(3);
     puffs[0].center = {-1.7, -0.2, 0};
     puffs[1].center = {1.5, 0.1, -0.6};
@@ -20,7 +19,13 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     puffs[2].radius = 0.8;
     for (size_t i = 0; i < puffs.size(); ++i)
         puffs[i].seed = uint32_t(i + 1);
-    Medium medium(puffs);
+    return puffs;
+}
+
+TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
+    // The segment's two ends must bound every point for the puffs it leaves out, whatever the
+    // direction's signs.
+    Medium medium(demo_puffs());
     medium.build_displacement_maps();
     // The along-ray points are found in float from the first, puff-local: they lie within
     // δ ≈ 3·10⁻⁷ world units of the double ones the batch takes (float rounding of coordinates
@@ -54,13 +59,7 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
 TEST(Medium, SampleAlongARayIsTheBatch) {
     // Camera-ray samples with the box from their ends: the same floats as the batch's search,
     // rays in every direction through the demo's three overlapping puffs.
-    std::vector<Puff> puffs(3);
-    puffs[0].center = {-1.7, -0.2, 0};
-    puffs[1].center = {1.5, 0.1, -0.6};
-    puffs[1].radius = 1.2;
-    puffs[2].center = {0.0, 1.5, -1.4};
-    puffs[2].radius = 0.8;
-    const Medium medium(puffs);
+    const Medium medium(demo_puffs());
     std::mt19937 rng(37);
     std::normal_distribution<double> g;
     std::uniform_real_distribution<double> u(-2.5, 2.5);
