@@ -43,6 +43,10 @@ HWY_INLINE VF Grad(DF df, VI pr, VF x, VF y, VF z) {
     return hn::Add(hn::Xor(u, su), hn::Xor(v, sv));
 }
 
+// The two entries of a pair of FbmBatchTables::pair: p[i] in its low byte, p[i + 1] above.
+template <class VI> HWY_INLINE VI PairLow(VI pr) { return hn::And(pr, hn::Set(hn::DFromV<VI>(), 255)); }
+template <class VI> HWY_INLINE VI PairHigh(VI pr) { return hn::ShiftRight<8>(pr); }
+
 template <class DF, class VF> HWY_INLINE VF Fade(DF df, VF t) {
     // t·t·t·(t·(t·6 − 15) + 10), evaluated left to right as in the scalar code.
     const VF t3 = hn::Mul(hn::Mul(t, t), t);
@@ -74,15 +78,12 @@ template <class DF, class VF> HWY_INLINE VF Perlin(DF df, const int32_t *HWY_RES
     hn::Vec<decltype(di)> X, Y, Z;
     Cell(df, x, y, z, X, Y, Z);
     const VF u = Fade(df, x), v = Fade(df, y), w = Fade(df, z);
-    const auto m255 = hn::Set(di, 255);
-    auto lo = [&](auto pr) { return hn::And(pr, m255); };
-    auto hi = [&](auto pr) { return hn::ShiftRight<8>(pr); };
     const auto pX = hn::GatherIndex(di, pair, X);        // p[X], p[X + 1]
-    const auto A = hn::Add(lo(pX), Y), B = hn::Add(hi(pX), Y);
+    const auto A = hn::Add(PairLow(pX), Y), B = hn::Add(PairHigh(pX), Y);
     const auto pA = hn::GatherIndex(di, pair, A);        // p[A], p[A + 1]
     const auto pB = hn::GatherIndex(di, pair, B);        // p[B], p[B + 1]
-    const auto AA = hn::Add(lo(pA), Z), AB = hn::Add(hi(pA), Z);
-    const auto BA = hn::Add(lo(pB), Z), BB = hn::Add(hi(pB), Z);
+    const auto AA = hn::Add(PairLow(pA), Z), AB = hn::Add(PairHigh(pA), Z);
+    const auto BA = hn::Add(PairLow(pB), Z), BB = hn::Add(PairHigh(pB), Z);
     const auto hAA = hn::GatherIndex(di, pair, AA), hBA = hn::GatherIndex(di, pair, BA);
     const auto hAB = hn::GatherIndex(di, pair, AB), hBB = hn::GatherIndex(di, pair, BB);
     const VF one = hn::Set(df, 1.0f);
@@ -121,24 +122,22 @@ HWY_INLINE VF Perlin4(DF df, const int32_t *HWY_RESTRICT perm, const int32_t *HW
     const VF u = Fade(df, x), v = Fade(df, y), s = Fade(df, z);
     const VF one = hn::Set(df, 1.0f);
     const VF wf1 = hn::Sub(wf, one);
-    const auto m255 = hn::Set(di, 255);
-    auto lo = [&](VI pr) { return hn::And(pr, m255); };
-    auto hi = [&](VI pr) { return hn::ShiftRight<8>(pr); };
     // h(i, j, k) = p[p[p[X + i] + Y + j] + Z + k]: pairs over i, then j, then k.
     const VI pX = hn::GatherIndex(di, pair, X);
-    const VI pA[2] = {hn::GatherIndex(di, pair, hn::Add(lo(pX), Y)), hn::GatherIndex(di, pair, hn::Add(hi(pX), Y))};
+    const VI pA[2] = {hn::GatherIndex(di, pair, hn::Add(PairLow(pX), Y)),
+                      hn::GatherIndex(di, pair, hn::Add(PairHigh(pX), Y))};
     VI pB[2][2];
     for (int i = 0; i < 2; ++i) {
-        pB[i][0] = hn::GatherIndex(di, pair, hn::Add(lo(pA[i]), Z));
-        pB[i][1] = hn::GatherIndex(di, pair, hn::Add(hi(pA[i]), Z));
+        pB[i][0] = hn::GatherIndex(di, pair, hn::Add(PairLow(pA[i]), Z));
+        pB[i][1] = hn::GatherIndex(di, pair, hn::Add(PairHigh(pA[i]), Z));
     }
     auto corner = [&](int i, int j, int k) {
-        const VI h = k ? hi(pB[i][j]) : lo(pB[i][j]);
+        const VI h = k ? PairHigh(pB[i][j]) : PairLow(pB[i][j]);
         VI g0, g1;
         if (w_adjacent) {
             const VI pw = hn::GatherIndex(di, pair, hn::Add(h, W0));
             g0 = pw;
-            g1 = hi(pw);
+            g1 = PairHigh(pw);
         } else {
             g0 = hn::GatherIndex(di, perm, hn::Add(h, W0));
             g1 = hn::GatherIndex(di, perm, hn::Add(h, W1));

@@ -44,12 +44,11 @@ RayMarcher::RayMarcher(const Scene &scene)
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         medium_.build_displacement_maps();
         cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_);
-        near_march_ = kNearMarchSpacings * cache_->spacing();
         // The cache resolves nothing finer than its spacing, so the march between lookups need
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
         near_step_ = std::max(shadow_step_, std::min(0.5 * cache_->spacing(), cache_->extinction_step()));
-        hop_steps_ = std::max<int64_t>(1, int64_t(std::ceil(near_march_ / near_step_)));
+        hop_steps_ = std::max<int64_t>(1, int64_t(std::ceil(kNearMarchSpacings * cache_->spacing() / near_step_)));
         // An error δ_l of Q towards light l of colour F_l is an error F_l·δ_l of the pixel:
         // lights brighter than 1 are asked to agree proportionally more. Between lights, the
         // agreements a_l ∝ 1/√F_l keep the sum Σ F_l·a_l of equal ones (a·ΣF) for the fewest

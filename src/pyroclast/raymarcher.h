@@ -120,9 +120,8 @@ class RayMarcher {
     Medium medium_;
     std::vector<PointLight> lights_;
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
-    double near_march_ = 0;             // world units marched before a disagreeing cache lookup
-    double near_step_ = 0;              // the step of that march
-    int64_t hop_steps_ = 1;             // steps of that march between lookups
+    double near_step_ = 0;              // the step of a march where the cache disagrees
+    int64_t hop_steps_ = 1;             // its steps before the cache is asked again (kNearMarchSpacings)
     std::vector<double> agreement_;     // per light: the cache's agreement at a ray's front
     std::vector<double> budget_;        // per light: a camera ray's budget (kLightCacheBudget / F)
     size_t knot_stride_ = 1;            // camera samples with density per cached Q found
