@@ -47,6 +47,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/scene_file.cpp
   src/pyroclast/camera.cpp
   src/pyroclast/light_cache.cpp
+  src/pyroclast/light_cache_simd.cpp
   src/pyroclast/raymarcher.cpp
   src/pyroclast/render.cpp
   src/pyroclast/image.cpp

@@ -163,6 +163,38 @@ void BM_LightCacheLookup(benchmark::State &state) {
 }
 BENCHMARK(BM_LightCacheLookup)->Arg(0)->Arg(1);
 
+// The light cache's lookups as a camera batch asks for them: Range(0) points 0.02 apart along
+// a camera ray through the default puff lit from (6, 7, 5) (a batch's knots), in one call.
+void BM_LightCacheLookupBatch(benchmark::State &state) {
+    const size_t n = size_t(state.range(0));
+    Puff puff;
+    puff.center = {0, 0, 0};
+    const std::vector<Puff> puffs = {puff};
+    Medium medium(puffs);
+    medium.build_displacement_maps();
+    const LightCache cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0);
+    const double R = medium.puffs()[0].bounding_radius();
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> c(-0.7 * R, 0.7 * R);
+    std::vector<V3d> points;
+    while (points.size() < 4096) {
+        const V3d p(c(rng), c(rng), -0.7 * R);
+        for (size_t k = 0; k < n; ++k)
+            points.push_back(p + V3d(0, 0, 0.02 * double(k)));
+    }
+    std::vector<double> Q(n), spread(n);
+    std::unique_ptr<bool[]> inside(new bool[n]);
+    size_t i = 0;
+    for (auto _ : state) {
+        cache.transmittance_batch(0, &points[i], n, inside.get(), Q.data(), spread.data());
+        benchmark::DoNotOptimize(Q.data());
+        i = i + 2 * n > points.size() ? 0 : i + n;
+    }
+    state.SetItemsProcessed(int64_t(state.iterations() * n));
+    state.SetLabel(simd_target());
+}
+BENCHMARK(BM_LightCacheLookupBatch)->Arg(1)->Arg(8)->Arg(16)->Arg(17);
+
 // One camera ray through the default puff's centre, lit by one light (exact shadows).
 void BM_LitRayThroughPuff(benchmark::State &state) {
     Scene scene;

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 namespace pyroclast {
 
@@ -43,6 +44,8 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     const V3d e1 = axis.cross(helper).normalized();
     // The cone from the light tangent to the sphere: sin θ = R/dist.
     const double tan_half = radius / std::sqrt(std::max(dist * dist - radius * radius, 1e-12));
+    origin_ = ws_center;
+    dist_ = dist;
     build(medium, axis, e1, axis.cross(e1), tan_half, std::max(0.0, dist - radius), dist + radius, h, kappa);
 }
 
@@ -53,6 +56,8 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
+    origin_ = ws_light;
+    dist_ = 0;
     build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, t_far, h, kappa);
 }
 
@@ -65,7 +70,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
     n_ = std::clamp(int(std::ceil(2 * tan_half_ * t_far / h)) + 1, 2, kMaxResolution);
     scale_ = (n_ - 1) / (2 * tan_half_);
     offset_ = tan_half_ * scale_;
-    inv_ds_ = 1 / ds_;
+    k_base_ = int64_t(std::floor(t_near / ds_));
 
     const double ds = ds_;
     const double max_depth = -std::log(kMinTransmittance) / kappa;
@@ -84,7 +89,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 const Ray ray{light_, (axis_ + u * e1_ + v * e2_).normalized()};
                 intervals.clear();
                 medium.intersect(ray, 0.0, t_far, intervals);
-                Span span{uint32_t(Qs.size()), 0, 0};
+                Span span{int32_t(Qs.size()), 0, 0};
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the
                 // steps' ends, from the first step with density past t_near on, is the march.
@@ -94,11 +99,11 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 int64_t last = -1; // the last step end stored
                 auto store = [&](int64_t k, double Q_k) {
                     if (last < 0) {
-                        span.k0 = int32_t(k);
+                        span.k0 = int32_t(k - k_base_);
                         last = k - 1;
                     }
                     // Steps without density keep Q.
-                    const uint16_t before = Qs.empty() || Qs.size() == span.offset ? 0 : Qs.back();
+                    const uint16_t before = Qs.size() == size_t(span.offset) ? 0 : Qs.back();
                     for (; last + 1 < k; ++last)
                         Qs.push_back(before);
                     Qs.push_back(uint16_t(Q_k * 65535.0 + 0.5));
@@ -139,15 +144,22 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 }
                 if (last < 0) // no density past t_near: Q is what the way there left
                     store(int64_t(std::floor(t_near / ds)), Q);
-                span.count = uint32_t(Qs.size() - span.offset);
+                span.count = int32_t(Qs.size() - size_t(span.offset));
                 row_spans[size_t(j)].push_back(span);
             }
         }
     });
 
+    size_t entries = 1;
+    for (size_t j = 0; j < rows; ++j)
+        entries += row_Q[j].size();
+    // The SIMD lookup reads Q at byte offsets in 32-bit lanes.
+    if (entries > size_t(std::numeric_limits<int32_t>::max()) / 2)
+        throw std::length_error("light cache: a shadow frustum of more than 2^30 entries");
     spans_.reserve(rows * rows);
+    Q_.reserve(entries);
     for (size_t j = 0; j < rows; ++j) {
-        const uint32_t base = uint32_t(Q_.size());
+        const int32_t base = int32_t(Q_.size());
         for (Span sp : row_spans[j]) {
             sp.offset += base;
             spans_.push_back(sp);
@@ -155,38 +167,81 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
         Q_.insert(Q_.end(), row_Q[j].begin(), row_Q[j].end());
         samples_ += row_samples[j];
     }
+    // A lookup reads each ray's entry after the one it blends from, multiplied by 0 at a span's
+    // end: the last span's needs to exist.
+    Q_.push_back(0);
+
+    FrustumTable &f = table_;
+    for (int c = 0; c < 3; ++c) {
+        f.axis[c] = float(axis_[c]);
+        f.e1[c] = float(e1_[c]);
+        f.e2[c] = float(e2_[c]);
+    }
+    f.dist = float(dist_);
+    f.scale = float(scale_);
+    f.offset = float(offset_);
+    f.last = float(n_ - 1);
+    f.inv_ds = float(1 / ds_);
+    // The origin sits dist_ from the light, (dist_ − k_base·Δs')/Δs' steps past k_base: a number
+    // of the sphere's size, found in double.
+    f.steps0 = float((dist_ - double(k_base_) * ds_) / ds_);
+    f.n = n_;
+    f.spans = nullptr;
+    f.Q = nullptr;
 }
 
 double ShadowFrustum::transmittance(const V3d &ws_x, double &spread) const {
-    const V3d d = ws_x - light_;
-    const double z = d.dot(axis_);
+    const V3d os_x = ws_x - origin_;
+    float s;
+    const float Q = transmittance(float(os_x.x), float(os_x.y), float(os_x.z), s);
+    spread = double(s);
+    return double(Q);
+}
+
+float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) const {
+    // In float, as each SIMD lane does it (light_cache_simd.cpp): the same operations in the
+    // same order, so that one point and a batch give the same bits.
+    const FrustumTable &f = table_;
+    auto dot = [&](const float *a) { return px * a[0] + py * a[1] + pz * a[2]; };
+    const float pa = dot(f.axis), u = dot(f.e1), v = dot(f.e2);
+    const float z = f.dist + pa;
     if (!(z > 0)) { // at the light itself: no way through the medium
         spread = 0;
         return 1;
     }
-    const double t = d.length();
-    // Window coordinates in rays: 0 … n − 1 (one division per lookup: the rest are products).
-    const double zs = scale_ / z;
-    const double fu = std::clamp(d.dot(e1_) * zs + offset_, 0.0, double(n_ - 1));
-    const double fv = std::clamp(d.dot(e2_) * zs + offset_, 0.0, double(n_ - 1));
+    // t − dist = pa + (u² + v²)/(t + z): small numbers, exact in float whatever dist.
+    const float w2 = u * u + v * v;
+    const float t = std::sqrt(z * z + w2);
+    const float steps = (pa + w2 / (t + z)) * f.inv_ds + f.steps0;
+    // Window coordinates in rays: 0 … n − 1.
+    const float zs = f.scale / z;
+    const float fu = std::min(std::max(u * zs + f.offset, 0.0f), f.last);
+    const float fv = std::min(std::max(v * zs + f.offset, 0.0f), f.last);
     const int i = std::min(int(fu), n_ - 2), j = std::min(int(fv), n_ - 2);
-    const double wu = fu - i, wv = fv - j;
-    const size_t r = size_t(j) * size_t(n_) + size_t(i);
-    const double steps = t * inv_ds_;
-    // Q is stored at the step ends k·Δs', k = k0 … k0 + count − 1, and constant beyond them.
-    // The four rays' spans first, then their values: the loads of one ray do not wait for
-    // another's.
-    const Span *sp[4] = {&spans_[r], &spans_[r + 1], &spans_[r + size_t(n_)], &spans_[r + size_t(n_) + 1]};
-    double q[4];
-    for (int k = 0; k < 4; ++k) {
-        const double m = std::clamp(steps - double(sp[k]->k0), 0.0, double(sp[k]->count - 1));
-        const uint32_t a = uint32_t(m), b = std::min(a + 1, sp[k]->count - 1);
-        const uint16_t *v = Q_.data() + sp[k]->offset;
-        q[k] = (double(v[a]) + (m - double(a)) * (double(v[b]) - double(v[a]))) * (1.0 / 65535.0);
-    }
-    const double q00 = q[0], q10 = q[1], q01 = q[2], q11 = q[3];
-    spread = std::max({q00, q10, q01, q11}) - std::min({q00, q10, q01, q11});
-    return (1 - wv) * ((1 - wu) * q00 + wu * q10) + wv * ((1 - wu) * q01 + wu * q11);
+    const float wu = fu - float(i), wv = fv - float(j);
+    const int r = j * n_ + i;
+    // Q is stored at the step ends, linear between them and constant beyond them.
+    auto ray_Q = [&](int ray) {
+        const Span &sp = spans_[size_t(ray)];
+        const float m = std::min(std::max(steps - float(sp.k0), 0.0f), float(sp.count - 1));
+        const int a = int(m);
+        const uint16_t *e = Q_.data() + sp.offset + a;
+        const float v0 = float(e[0]), v1 = float(e[1]);
+        return (v0 + (m - float(a)) * (v1 - v0)) * (1.0f / 65535.0f);
+    };
+    const float q00 = ray_Q(r), q10 = ray_Q(r + 1), q01 = ray_Q(r + n_), q11 = ray_Q(r + n_ + 1);
+    spread = std::max(std::max(q00, q10), std::max(q01, q11)) - std::min(std::min(q00, q10), std::min(q01, q11));
+    const float nu = 1.0f - wu;
+    return (1.0f - wv) * (nu * q00 + wu * q10) + wv * (nu * q01 + wu * q11);
+}
+
+void ShadowFrustum::transmittance_batch(const float *os_x, const float *os_y, const float *os_z, size_t count,
+                                        float *Q, float *spread) const {
+    FrustumTable table = table_;
+    table.spans = &spans_.data()->offset;
+    table.Q = Q_.data();
+    for (size_t k = frustum_lookup_batch(table, os_x, os_y, os_z, count, Q, spread); k < count; ++k)
+        Q[k] = transmittance(os_x[k], os_y[k], os_z[k], spread[k]);
 }
 
 size_t ShadowFrustum::memory_bytes() const {
@@ -257,19 +312,52 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
     }
 }
 
-bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const {
+const ShadowFrustum *LightCache::frustum(size_t light, const V3d &ws_x) const {
     for (size_t p = 0; p < occluders_.size(); ++p) {
         const double R = occluders_[p].radius;
         if ((ws_x - occluders_[p].center).length2() < R * R) {
             const std::vector<ShadowFrustum> &views = frustums_[light][p];
             if (views.empty())
-                return false;
-            const size_t face = views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0;
-            Q = views[face].transmittance(ws_x, spread);
-            return true;
+                return nullptr;
+            return &views[views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0];
         }
     }
-    return false;
+    return nullptr;
+}
+
+bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const {
+    const ShadowFrustum *f = frustum(light, ws_x);
+    if (f)
+        Q = f->transmittance(ws_x, spread);
+    return f != nullptr;
+}
+
+void LightCache::transmittance_batch(size_t light, const V3d *ws_x, size_t count, bool *inside, double *Q,
+                                     double *spread) const {
+    constexpr size_t kRun = 64;
+    float x[kRun], y[kRun], z[kRun], q[kRun], s[kRun];
+    // Runs of consecutive points in the same frustum (along a camera ray, mostly all of them).
+    for (size_t k0 = 0; k0 < count;) {
+        const ShadowFrustum *f = frustum(light, ws_x[k0]);
+        size_t k1 = k0 + 1;
+        while (k1 < count && k1 - k0 < kRun && frustum(light, ws_x[k1]) == f)
+            ++k1;
+        if (f) {
+            for (size_t k = k0; k < k1; ++k) {
+                const V3d os_x = ws_x[k] - f->origin();
+                x[k - k0] = float(os_x.x);
+                y[k - k0] = float(os_x.y);
+                z[k - k0] = float(os_x.z);
+            }
+            f->transmittance_batch(x, y, z, k1 - k0, q, s);
+        }
+        for (size_t k = k0; k < k1; ++k) {
+            inside[k] = f != nullptr;
+            Q[k] = f ? double(q[k - k0]) : 0.0;
+            spread[k] = f ? double(s[k - k0]) : 0.0;
+        }
+        k0 = k1;
+    }
 }
 
 size_t LightCache::memory_bytes() const {

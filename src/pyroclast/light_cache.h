@@ -11,6 +11,27 @@
 
 namespace pyroclast {
 
+/// What the SIMD lookup (light_cache_simd.cpp) reads of a ShadowFrustum, in float: points come
+/// as offsets from the frustum's origin (ShadowFrustum::origin), so that their distance from
+/// the light is found from small numbers whatever the light's distance.
+struct FrustumTable {
+    float axis[3], e1[3], e2[3]; // the window's axis and the two across it, world space
+    float dist;                  // the origin's distance from the light along the axis, world units
+    float scale, offset, last;   // rays per tangent unit, the window's edge in rays, n − 1
+    float inv_ds;                // 1/Δs', per world unit
+    float steps0;                // the origin's distance from step k_base, in steps of Δs'
+    int n;                       // rays per side
+    const int32_t *spans;        // per ray: its offset into Q, its first step − k_base, its count
+    const uint16_t *Q;           // Q·65535 at the step ends, one entry past the last readable
+};
+
+/// Q and the spread of the four rays around the first of `count` points (offsets os_x, os_y,
+/// os_z from the frustum's origin, world units) on the widest SIMD unit, a vector of them at a
+/// time and the same bits on every one (see ShadowFrustum::transmittance). Returns how many it
+/// looked up: all but the last few where they would fill less than a quarter of a vector.
+size_t frustum_lookup_batch(const FrustumTable &table, const float *os_x, const float *os_y, const float *os_z,
+                            size_t count, float *Q, float *spread);
+
 /// One light's view of one puff's bounding sphere (a deep shadow map, Lokovic & Veach 2000):
 /// n×n rays from the light through a square window that covers the sphere, each holding its
 /// transmittance Q(t) from the light at the ends of its march's steps, from its first step with
@@ -40,6 +61,18 @@ class ShadowFrustum {
     /// in the sphere (elsewhere the window coordinates are clamped to its edge).
     double transmittance(const V3d &ws_x, double &spread) const;
 
+    /// The same at a point given as its offset (px, py, pz) from origin(), world units, in float.
+    float transmittance(float px, float py, float pz, float &spread) const;
+
+    /// The same at `count` points given as offsets (os_x, os_y, os_z) from origin(), world
+    /// units, a SIMD vector of them at a time (the same bits as one by one).
+    void transmittance_batch(const float *os_x, const float *os_y, const float *os_z, size_t count, float *Q,
+                             float *spread) const;
+
+    /// Where lookups measure their points from, world space: the sphere's centre, or the light
+    /// for a cube map's face.
+    const V3d &origin() const { return origin_; }
+
     /// The light's position, world space.
     const V3d &light() const { return light_; }
     /// Bytes held by the table.
@@ -55,22 +88,26 @@ class ShadowFrustum {
     void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double t_near,
                double t_far, double h, double kappa);
 
-    // Ray r's Q at distance (k0 + m)·Δs' from the light is Q_[offset + m] / 65535, m < count.
+    // Ray r's Q at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m] / 65535,
+    // m < count. Three int32 in a row, as the SIMD lookup gathers them.
     struct Span {
-        uint32_t offset;
+        int32_t offset;
         int32_t k0;
-        uint32_t count; // ≥ 1
+        int32_t count; // ≥ 1
     };
+    static_assert(sizeof(Span) == 3 * sizeof(int32_t));
 
-    V3d light_, axis_, e1_, e2_;
+    V3d light_, axis_, e1_, e2_, origin_;
+    double dist_;     // the origin's distance from the light
     double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
     double scale_;    // rays per tangent unit: (n − 1)/(2·tan_half)
     double offset_;   // tan_half·scale_: the window's edge in rays from its centre
     double ds_;       // the cache's step Δs', world units
-    double inv_ds_;   // 1/Δs'
+    int64_t k_base_;  // the step that spans count their first from: ⌊t_near/Δs'⌋
     int n_;           // rays per side
     std::vector<Span> spans_; // per ray, row by row
-    std::vector<uint16_t> Q_;
+    std::vector<uint16_t> Q_; // and one entry past the last, which lookups may read
+    FrustumTable table_; // its pointers set at each lookup: a copied frustum has its own tables
     uint64_t samples_ = 0;
 };
 
@@ -111,6 +148,11 @@ class LightCache {
     /// sphere; false outside every one (or in one of radius 0), where nothing is cached.
     bool transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const;
 
+    /// The same at `count` points: inside[k] says whether ws_x[k] has an answer, Q[k] and
+    /// spread[k] are it. Points in the same frustum are looked up a SIMD vector at a time.
+    void transmittance_batch(size_t light, const V3d *ws_x, size_t count, bool *inside, double *Q,
+                             double *spread) const;
+
     /// Bytes held by every frustum and the puffs' displacement maps.
     size_t memory_bytes() const;
     /// Density samples its construction took.
@@ -127,6 +169,9 @@ class LightCache {
     double extinction_step() const { return extinction_step_; }
 
   private:
+    // The frustum of `light` that holds ws_x, or nullptr.
+    const ShadowFrustum *frustum(size_t light, const V3d &ws_x) const;
+
     // A sphere that one frustum per light covers: a puff's bounding sphere, or a volume's.
     struct Occluder {
         V3d center;

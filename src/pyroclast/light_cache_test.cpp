@@ -1,5 +1,7 @@
 #include "pyroclast/light_cache.h"
 
+#include "pyroclast/noise.h"
+
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 #include "pyroclast/test_images.h"
@@ -7,6 +9,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <memory>
 #include <random>
 
 namespace pyroclast {
@@ -163,6 +167,45 @@ TEST(LightCache, LightInsideAPuffWithinOnePercentOfExact) {
     std::printf("light inside: max diff %.4f of brightest %.3f (%.2f%%), shadow samples %llu (exact: %llu)\n", d.largest,
                 d.brightest, 100 * d.relative(), (unsigned long long)stats.samples.shadow_samples,
                 (unsigned long long)exact_stats.samples.shadow_samples);
+}
+
+TEST(LightCache, BatchLookupHasTheBitsOfOneByOneOnEveryTarget) {
+    // The three puffs, a light far off (one window per puff) and one inside a puff (a cube
+    // map): a camera batch's knots looked up a SIMD vector at a time must give each point's
+    // bits, on every target and for every batch length (full vectors, tails, one point).
+    const Scene s = three_puffs(0.01);
+    Medium medium(s.puffs);
+    medium.build_displacement_maps();
+    const LightCache cache(medium, s.puffs, {V3d(5, 6, 4), s.puffs[0].center}, 0.01, 1.0);
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> c(-2.5, 2.5);
+    std::vector<V3d> points;
+    double Q0, spread0;
+    while (points.size() < 301)
+        if (const V3d p(c(rng), c(rng), c(rng)); cache.transmittance(0, p, Q0, spread0))
+            points.push_back(p);
+    for (size_t light = 0; light < 2; ++light) {
+        std::vector<double> Q(points.size()), spread(points.size());
+        std::vector<char> inside(points.size());
+        for (size_t k = 0; k < points.size(); ++k)
+            inside[k] = cache.transmittance(light, points[k], Q[k], spread[k]);
+        for (int64_t target : simd_targets()) {
+            force_simd_target(target);
+            for (size_t count : {size_t(1), size_t(3), size_t(16), size_t(37), points.size()}) {
+                std::vector<double> bQ(count), bspread(count);
+                std::unique_ptr<bool[]> binside(new bool[count]);
+                cache.transmittance_batch(light, points.data(), count, binside.get(), bQ.data(), bspread.data());
+                for (size_t k = 0; k < count; ++k) {
+                    ASSERT_EQ(binside[k], bool(inside[k]));
+                    EXPECT_EQ(std::memcmp(&bQ[k], &Q[k], sizeof(double)), 0)
+                        << simd_target_name(target) << ", light " << light << ", " << count << " points, point " << k;
+                    EXPECT_EQ(std::memcmp(&bspread[k], &spread[k], sizeof(double)), 0)
+                        << simd_target_name(target) << ", light " << light << ", " << count << " points, point " << k;
+                }
+            }
+        }
+        force_simd_target(0);
+    }
 }
 
 } // namespace

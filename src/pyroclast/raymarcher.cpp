@@ -74,6 +74,13 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
                                        MarchStats &stats) const {
     if (!cache_)
         return light_transmittance(ws_x, lights_[light].position, stats);
+    double Q, spread;
+    const bool inside = cache_->transmittance(light, ws_x, Q, spread);
+    return from_cache(light, ws_x, inside, Q, spread, T_cam, w, budget, stats);
+}
+
+double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double Q, double spread, double T_cam,
+                              double w, double &budget, MarchStats &stats) const {
     // A sample behind camera transmittance T_cam adds w ∝ T_cam·(1 − ΔT) of its Q to the pixel:
     // an error δ ≤ a/√T_cam there adds at most a·Σ√T_i·(1 − ΔT_i) ≤ 2a over the whole ray
     // (∫ e^(−x/2) dx = 2), so deep samples may take the cache's answer where it agrees less.
@@ -93,8 +100,6 @@ double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_c
         budget -= cost;
         return true;
     };
-    double Q, spread;
-    bool inside = cache_->transmittance(light, ws_x, Q, spread);
     if (inside && take(spread, 1.0))
         return Q;
     // Where the cache's rays disagree (the point lies near the lit side of a bumpy surface, or
@@ -158,18 +163,29 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
     if (cache_)
         while (head > 0 && T_cam[lit[head - 1]] < kTailTransmittance && !std::isnan(Q_last[0]))
             --head;
+    // Knots: every stride-th sample with density, and those next to an empty one, so that no
+    // blend spans a gap (where the ray leaves a bump and enters another).
+    size_t knots[kCameraBatch], n_knots = 0;
+    for (size_t a = 0, phase = 0; a < head; ++a, phase = phase + 1 == knot_stride_ ? 0 : phase + 1)
+        if (phase == 0 || a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1)
+            knots[n_knots++] = a;
+    V3d ws_knot[kCameraBatch];
+    for (size_t k = 0; k < n_knots; ++k)
+        ws_knot[k] = ws_x[lit[knots[k]]];
     for (size_t l = 0; l < lights_.size(); ++l) {
+        // The cache's answers at the knots first, a SIMD vector of them at a time, then in order
+        // what each answer leaves to do.
+        bool inside[kCameraBatch];
+        double Q_cache[kCameraBatch], spread[kCameraBatch];
+        if (cache_)
+            cache_->transmittance_batch(l, ws_knot, n_knots, inside, Q_cache, spread);
         double Q[kCameraBatch];
-        size_t prev = 0;  // the last knot, an index into lit
-        size_t phase = 0; // a mod knot_stride_, counted (no division per sample)
-        for (size_t a = 0; a < head; ++a, phase = phase + 1 == knot_stride_ ? 0 : phase + 1) {
-            // Knots: every stride-th sample with density, and those next to an empty one, so that
-            // no blend spans a gap (where the ray leaves a bump and enters another).
-            const bool edge = a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1;
-            if (phase != 0 && !edge)
-                continue;
-            Q[a] = light_transmittance(l, ws_x[lit[a]], T_cam[lit[a]], T_cam[lit[a]] * (1 - dT[lit[a]]), budget[l],
-                                       stats);
+        size_t prev = 0; // the last knot, an index into lit
+        for (size_t k = 0; k < n_knots; ++k) {
+            const size_t a = knots[k], i = lit[a];
+            const double w = T_cam[i] * (1 - dT[i]);
+            Q[a] = cache_ ? from_cache(l, ws_x[i], inside[k], Q_cache[k], spread[k], T_cam[i], w, budget[l], stats)
+                          : light_transmittance(ws_x[i], lights_[l].position, stats);
             // The samples between the previous knot and this one (none without the cache, where
             // every sample with density is a knot).
             if (a > prev + 1) {

@@ -103,6 +103,11 @@ class RayMarcher {
     double light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,
                                MarchStats &stats) const;
 
+    // The same, given the light cache's answer at ws_x: `inside` whether it has one there, Q its
+    // blend and `spread` the spread of its four rays (LightCache::transmittance).
+    double from_cache(size_t light, const V3d &ws_x, bool inside, double Q, double spread, double T_cam, double w,
+                      double &budget, MarchStats &stats) const;
+
     // Σ_l F_l·Q_l at each of the n samples with density, T_cam the camera transmittance before
     // each, dT its step's transmittance. Q_last[l]: the last Q found towards light l along the
     // ray (NaN: none), budget[l]: what is left of the ray's budget towards it; both updated.
