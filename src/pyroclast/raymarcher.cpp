@@ -17,6 +17,15 @@ std::vector<Interval> &interval_scratch(int which) {
 
 const double kMaxOpticalDepth = -std::log(kMinTransmittance);
 
+// Σ rho[j], j < n, in four independent sums (a chain of n additions would be a hop's longest
+// wait), the same floats for the same batch.
+double sum_of(const float *rho, size_t n) {
+    double part[4] = {0, 0, 0, 0};
+    for (size_t j = 0; j < n; ++j)
+        part[j % 4] += double(rho[j]);
+    return (part[0] + part[1]) + (part[2] + part[3]);
+}
+
 // Samples whose densities are evaluated together. A camera ray usually ends within a few dozen
 // samples of entering a puff, so a long batch wastes samples past its end, a short one SIMD
 // lanes and knots (in_scatter_batch starts them anew per batch): 32 ran the lit demo 1.5%
@@ -115,10 +124,13 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
         const V3d to_light = ws_light - ws_p;
         const double D = to_light.length();
         if (inside) {
-            tau += optical_depth(ws_p, ws_light, near_step_, steps, true, stats);
-            if (hop >= D || kappa_ * tau > kMaxOpticalDepth)
+            if (hop >= D) // the light is within the hop: the rest, its last step clipped at the light
+                return std::exp(-kappa_ * (tau + optical_depth(ws_p, ws_light, near_step_, steps, true, stats)));
+            const Ray shadow{ws_p, to_light * (1.0 / D)};
+            tau += hop_depth(shadow, stats);
+            if (kappa_ * tau > kMaxOpticalDepth)
                 return std::exp(-kappa_ * tau);
-            ws_p += (hop / D) * to_light;
+            ws_p = shadow.origin + hop * shadow.dir;
         } else {
             // Outside every bounding sphere, where the density is zero: on to the next sphere
             // towards the light, just inside it, and ask its cache there.
@@ -292,6 +304,21 @@ double RayMarcher::light_transmittance(const V3d &ws_x, const V3d &ws_light, Mar
                     optical_depth(ws_x, ws_light, shadow_step_, std::numeric_limits<int64_t>::max(), mapped, stats));
 }
 
+double RayMarcher::hop_depth(const Ray &shadow, MarchStats &stats) const {
+    // Whole steps only, read from the maps, in one call along the ray per batch: steps outside
+    // every bounding sphere read 0, so the hop needs no search for the spheres it crosses (the
+    // medium tests the segment against each).
+    double tau = 0;
+    for (int64_t b0 = 0; b0 < hop_steps_; b0 += int64_t(kShadowBatch)) {
+        const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), hop_steps_ - b0));
+        float rho[kShadowBatch];
+        medium_.density_mapped_along(shadow, b0, near_step_, n, rho);
+        stats.shadow_samples += n;
+        tau += sum_of(rho, n) * near_step_;
+    }
+    return tau;
+}
+
 double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
                                  MarchStats &stats) const {
     const V3d to_light = ws_light - ws_x;
@@ -322,14 +349,10 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
                 // Whole steps only (the light is farther): the same points, found along the ray.
                 medium_.density_mapped_along(shadow, b0, ds, n, rho);
                 stats.shadow_samples += n;
-                // The batch's ∫ρ in four independent sums (a chain of n additions would be the
-                // hop's longest wait; the sums depend on the batch, which depends on the ray
+                // The batch's ∫ρ in four sums (they depend on the batch, which depends on the ray
                 // alone); only a batch that turns the way opaque is summed again in order, to
                 // stop at its first sample past the threshold.
-                double part[4] = {0, 0, 0, 0};
-                for (size_t j = 0; j < n; ++j)
-                    part[j % 4] += double(rho[j]);
-                const double batch = ((part[0] + part[1]) + (part[2] + part[3])) * ds;
+                const double batch = sum_of(rho, n) * ds;
                 if (kappa_ * (tau + batch) <= kMaxOpticalDepth) {
                     tau += batch;
                     continue;

@@ -114,6 +114,10 @@ class RayMarcher {
     void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT, size_t n,
                           double *Q_last, double *budget, Color *in_scatter, MarchStats &stats) const;
 
+    // ∫ρ ds' over a hop: hop_steps_ midpoint steps of near_step_ along `shadow` from its origin,
+    // with ρ read from the displacement maps (the light lies beyond the hop).
+    double hop_depth(const Ray &shadow, MarchStats &stats) const;
+
     // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
     double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
