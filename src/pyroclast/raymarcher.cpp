@@ -192,12 +192,17 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         if (cache_)
             cache_->transmittance_batch(l, ws_knot, n_knots, inside, Q_cache, spread);
         double Q[kCameraBatch];
+        const double agree2 = cache_ ? agreement_[l] * agreement_[l] : 0.0;
         size_t prev = 0; // the last knot, an index into lit
         for (size_t k = 0; k < n_knots; ++k) {
             const size_t a = knots[k], i = lit[a];
-            const double w = T_cam[i] * (1 - dT[i]);
-            Q[a] = cache_ ? from_cache(l, ws_x[i], inside[k], Q_cache[k], spread[k], T_cam[i], w, budget[l], stats)
-                          : light_transmittance(ws_x[i], lights_[l].position, stats);
+            if (!cache_)
+                Q[a] = light_transmittance(ws_x[i], lights_[l].position, stats);
+            else if (inside[k] && spread[k] * spread[k] * T_cam[i] <= agree2)
+                Q[a] = Q_cache[k]; // the cache's rays agree (from_cache's first test, most knots)
+            else
+                Q[a] = from_cache(l, ws_x[i], inside[k], Q_cache[k], spread[k], T_cam[i], T_cam[i] * (1 - dT[i]),
+                                  budget[l], stats);
             // The samples between the previous knot and this one (none without the cache, where
             // every sample with density is a knot).
             if (a > prev + 1) {
