@@ -56,9 +56,10 @@ class ShadowFrustum {
                   double kappa);
 
     /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
-    /// step ends (an O(1) lookup). `spread`: the largest difference between those four, large
-    /// where a shadow edge passes between them and the blend could be far off. ws_x must lie
-    /// in the sphere (elsewhere the window coordinates are clamped to its edge).
+    /// step ends (an O(1) lookup, in float from ws_x − origin(), as transmittance_batch does).
+    /// `spread`: the largest difference between those four, large where a shadow edge passes
+    /// between them and the blend could be far off. ws_x must lie in the sphere (elsewhere the
+    /// window coordinates are clamped to its edge).
     double transmittance(const V3d &ws_x, double &spread) const;
 
     /// The same at a point given as its offset (px, py, pz) from origin(), world units, in float.
