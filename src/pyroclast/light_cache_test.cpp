@@ -91,6 +91,22 @@ TEST(LightCache, WithinOnePercentOfExactForStrongExtinctionAndBrightLights) {
     std::printf("kappa 3, bright key: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
 }
 
+TEST(LightCache, WithinOnePercentOfExactForAFarLight) {
+    // A sun-like point light 1000 units off: each window is about 0.15° wide and its rays'
+    // steps are counted from 10⁵ steps away, while the lookups work in float (from the puff's
+    // centre, so that neither costs them precision).
+    Scene s = three_puffs(0.01);
+    s.lights[0].position = 1000.0 * s.lights[0].position.normalized();
+    s.march.shadows = Shadows::Exact;
+    const Image exact = render(s);
+    s.march.shadows = Shadows::Cached;
+    const Image cached = render(s);
+    const ImageDifference d = image_difference(exact, cached);
+    EXPECT_GT(d.brightest, 0.3);
+    EXPECT_LT(d.relative(), 0.01);
+    std::printf("far light: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
+}
+
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
     // (its rays keep their spacing, and their steps are at least half of it).
