@@ -8,6 +8,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -128,67 +129,68 @@ void BM_MappedDensityHop(benchmark::State &state) {
 }
 BENCHMARK(BM_MappedDensityHop)->Arg(16)->Arg(17)->Arg(32);
 
-// One light cache lookup (Q and the spread of its four rays) in the default puff lit from
-// (6, 7, 5): Range(0) = 0 at random points of the puff's sphere, 1 along camera rays through
-// it (0.01 apart, as a render asks), where consecutive lookups share their memory.
-void BM_LightCacheLookup(benchmark::State &state) {
-    const bool along_rays = state.range(0) != 0;
+// The default puff at the origin lit from (6, 7, 5), its light cache built (Δs′ 0.01, κ = 1),
+// and 4096 points in its middle: runs of `per_run` points `spacing` apart along +z (camera
+// rays through it) from random starts, or random points for a run of one.
+std::vector<Puff> puff_at_origin() {
     Puff puff;
     puff.center = {0, 0, 0};
-    const std::vector<Puff> puffs = {puff};
+    return {puff};
+}
+
+Medium mapped_medium(const std::vector<Puff> &puffs) {
     Medium medium(puffs);
     medium.build_displacement_maps();
-    const LightCache cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0);
-    const double R = medium.puffs()[0].bounding_radius();
-    std::mt19937 rng(4);
-    std::uniform_real_distribution<double> c(-0.7 * R, 0.7 * R);
-    std::vector<V3d> points;
-    while (points.size() < 4096) {
-        const V3d p(c(rng), c(rng), c(rng) - (along_rays ? 0.7 * R : 0.0));
-        if (!along_rays) {
-            points.push_back(p);
-            continue;
+    return medium;
+}
+
+struct LitDefaultPuff {
+    explicit LitDefaultPuff(size_t per_run, double spacing)
+        : puffs(puff_at_origin()), medium(mapped_medium(puffs)), cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0) {
+        const double R = medium.puffs()[0].bounding_radius();
+        std::mt19937 rng(4);
+        std::uniform_real_distribution<double> c(-0.7 * R, 0.7 * R);
+        const double z0 = per_run > 1 ? 0.7 * R : 0.0;
+        while (points.size() < 4096) {
+            const V3d p(c(rng), c(rng), c(rng) - z0);
+            for (size_t k = 0; k < per_run && points.size() < 4096; ++k)
+                points.push_back(p + V3d(0, 0, spacing * double(k)));
         }
-        for (int k = 0; k < 64 && points.size() < 4096; ++k)
-            points.push_back(p + V3d(0, 0, 0.01 * k));
     }
+    std::vector<Puff> puffs;
+    Medium medium;
+    LightCache cache;
+    std::vector<V3d> points;
+};
+
+// One light cache lookup (Q and the spread of its four rays): Range(0) = 0 at random points of
+// the puff's sphere, 1 along camera rays through it (0.01 apart, as a render asks), where
+// consecutive lookups share their memory.
+void BM_LightCacheLookup(benchmark::State &state) {
+    const LitDefaultPuff lit(state.range(0) != 0 ? 64 : 1, 0.01);
     size_t i = 0;
     double Q, spread;
     for (auto _ : state) {
-        benchmark::DoNotOptimize(cache.transmittance(0, points[i++ & 4095], Q, spread));
+        benchmark::DoNotOptimize(lit.cache.transmittance(0, lit.points[i++ & 4095], Q, spread));
         benchmark::DoNotOptimize(Q);
     }
     state.SetItemsProcessed(state.iterations());
-    state.counters["cache MB"] = double(cache.memory_bytes()) / 1e6;
+    state.counters["cache MB"] = double(lit.cache.memory_bytes()) / 1e6;
 }
 BENCHMARK(BM_LightCacheLookup)->Arg(0)->Arg(1);
 
 // The light cache's lookups as a camera batch asks for them: Range(0) points 0.02 apart along
-// a camera ray through the default puff lit from (6, 7, 5) (a batch's knots), in one call.
+// a camera ray (a batch's knots), in one call.
 void BM_LightCacheLookupBatch(benchmark::State &state) {
     const size_t n = size_t(state.range(0));
-    Puff puff;
-    puff.center = {0, 0, 0};
-    const std::vector<Puff> puffs = {puff};
-    Medium medium(puffs);
-    medium.build_displacement_maps();
-    const LightCache cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0);
-    const double R = medium.puffs()[0].bounding_radius();
-    std::mt19937 rng(4);
-    std::uniform_real_distribution<double> c(-0.7 * R, 0.7 * R);
-    std::vector<V3d> points;
-    while (points.size() < 4096) {
-        const V3d p(c(rng), c(rng), -0.7 * R);
-        for (size_t k = 0; k < n; ++k)
-            points.push_back(p + V3d(0, 0, 0.02 * double(k)));
-    }
+    const LitDefaultPuff lit(n, 0.02);
     std::vector<double> Q(n), spread(n);
     std::unique_ptr<bool[]> inside(new bool[n]);
     size_t i = 0;
     for (auto _ : state) {
-        cache.transmittance_batch(0, &points[i], n, inside.get(), Q.data(), spread.data());
+        lit.cache.transmittance_batch(0, &lit.points[i], n, inside.get(), Q.data(), spread.data());
         benchmark::DoNotOptimize(Q.data());
-        i = i + 2 * n > points.size() ? 0 : i + n;
+        i = i + 2 * n > lit.points.size() ? 0 : i + n;
     }
     state.SetItemsProcessed(int64_t(state.iterations() * n));
     state.SetLabel(simd_target());

@@ -209,7 +209,7 @@ float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) 
         spread = 0;
         return 1;
     }
-    // t − dist = pa + (u² + v²)/(t + z): small numbers, exact in float whatever dist.
+    // t − dist = pa + (u² + v²)/(t + z): small numbers, free of t − dist's cancellation in float.
     const float w2 = u * u + v * v;
     const float t = std::sqrt(z * z + w2);
     const float steps = (pa + w2 / (t + z)) * f.inv_ds + f.steps0;

@@ -56,7 +56,7 @@ HWY_INLINE void Lookup(DF df, const FrustumTable &f, VF px, VF py, VF pz, VF &Q,
     const auto ahead = hn::Gt(z, hn::Zero(df));
     const VF zz = hn::IfThenElse(ahead, z, hn::Set(df, 1.0f));
     // The distance from the light past the origin's, t − dist = pa + (u² + v²)/(t + z): small
-    // numbers, exact in float whatever dist.
+    // numbers, free of the cancellation of t − dist in float whatever dist.
     const VF w2 = hn::Add(hn::Mul(u, u), hn::Mul(v, v));
     const VF t = hn::Sqrt(hn::Add(hn::Mul(zz, zz), w2));
     const VF t_rel = hn::Add(pa, hn::Div(w2, hn::Add(t, zz)));

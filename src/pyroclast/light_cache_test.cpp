@@ -58,16 +58,20 @@ Puff smooth_ball(double density) {
     return p;
 }
 
+// The scene rendered with shadows "exact" and with "cached": how far apart the two images are.
+ImageDifference cached_against_exact(Scene s, RenderStats *exact_stats = nullptr, RenderStats *cached_stats = nullptr) {
+    s.march.shadows = Shadows::Exact;
+    const Image exact = render(s, {}, exact_stats);
+    s.march.shadows = Shadows::Cached;
+    return image_difference(exact, render(s, {}, cached_stats));
+}
+
 TEST(LightCache, WithinOnePercentOfExactShadows) {
     // The bound: at Δs = 0.01 no pixel of the cached render differs from the exact one
     // by more than 1% of the exact image's brightest value.
     Scene s = three_puffs(0.01);
-    s.march.shadows = Shadows::Exact;
-    const Image exact = render(s);
-    s.march.shadows = Shadows::Cached;
     RenderStats stats;
-    const Image cached = render(s, {}, &stats);
-    const ImageDifference d = image_difference(exact, cached);
+    const ImageDifference d = cached_against_exact(s, nullptr, &stats);
     EXPECT_GT(d.brightest, 0.3) << "a lit scene worth comparing";
     EXPECT_LT(d.relative(), 0.01);
     EXPECT_GT(stats.light_cache_bytes, 0u);
@@ -81,11 +85,7 @@ TEST(LightCache, WithinOnePercentOfExactForStrongExtinctionAndBrightLights) {
     Scene s = three_puffs(0.01);
     s.march.kappa = 3;
     s.lights[0].color = {2.0, 1.8, 1.4};
-    s.march.shadows = Shadows::Exact;
-    const Image exact = render(s);
-    s.march.shadows = Shadows::Cached;
-    const Image cached = render(s);
-    const ImageDifference d = image_difference(exact, cached);
+    const ImageDifference d = cached_against_exact(s);
     EXPECT_GT(d.brightest, 0.2);
     EXPECT_LT(d.relative(), 0.01);
     std::printf("kappa 3, bright key: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
@@ -97,11 +97,7 @@ TEST(LightCache, WithinOnePercentOfExactForAFarLight) {
     // centre, so that neither costs them precision).
     Scene s = three_puffs(0.01);
     s.lights[0].position = 1000.0 * s.lights[0].position.normalized();
-    s.march.shadows = Shadows::Exact;
-    const Image exact = render(s);
-    s.march.shadows = Shadows::Cached;
-    const Image cached = render(s);
-    const ImageDifference d = image_difference(exact, cached);
+    const ImageDifference d = cached_against_exact(s);
     EXPECT_GT(d.brightest, 0.3);
     EXPECT_LT(d.relative(), 0.01);
     std::printf("far light: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
@@ -169,12 +165,8 @@ TEST(LightCache, LightInsideAPuffWithinOnePercentOfExact) {
     s.lights[1].position = s.puffs[0].center;
     s.lights[1].color = {1.5, 0.6, 0.2};
     s.puffs[0].density = 2;
-    s.march.shadows = Shadows::Exact;
     RenderStats exact_stats, stats;
-    const Image exact = render(s, {}, &exact_stats);
-    s.march.shadows = Shadows::Cached;
-    const Image cached = render(s, {}, &stats);
-    const ImageDifference d = image_difference(exact, cached);
+    const ImageDifference d = cached_against_exact(s, &exact_stats, &stats);
     EXPECT_GT(d.brightest, 0.3);
     EXPECT_LT(d.relative(), 0.01);
     // The shadow samples it still takes (hops where the cache's rays disagree) are a small part
