@@ -143,7 +143,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                         break;
                 }
                 if (last < 0) // no density past t_near: Q is what the way there left
-                    store(int64_t(std::floor(t_near / ds)), Q);
+                    store(k_base_, Q);
                 span.count = int32_t(Qs.size() - size_t(span.offset));
                 row_spans[size_t(j)].push_back(span);
             }

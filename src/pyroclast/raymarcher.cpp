@@ -182,7 +182,7 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         if (phase == 0 || a == 0 || a + 1 == head || lit[a] - lit[a - 1] > 1 || lit[a + 1] - lit[a] > 1)
             knots[n_knots++] = a;
     V3d ws_knot[kCameraBatch];
-    for (size_t k = 0; k < n_knots; ++k)
+    for (size_t k = 0; cache_ && k < n_knots; ++k)
         ws_knot[k] = ws_x[lit[knots[k]]];
     for (size_t l = 0; l < lights_.size(); ++l) {
         // The cache's answers at the knots first, a SIMD vector of them at a time, then in order
