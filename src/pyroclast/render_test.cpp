@@ -2,6 +2,7 @@
 
 #include "pyroclast/camera.h"
 #include "pyroclast/image_io.h"
+#include "pyroclast/noise.h"
 #include "pyroclast/scene_file.h"
 
 #include <gtest/gtest.h>
@@ -61,6 +62,32 @@ TEST(Render, SameBitsWhateverTheThreadCount) {
     EXPECT_EQ(one_stats.samples.camera_samples, all_stats.samples.camera_samples);
     EXPECT_EQ(one_stats.samples.shadow_samples, all_stats.samples.shadow_samples);
     EXPECT_EQ(one_stats.camera_rays, 40u * 30u * 4u);
+}
+
+TEST(Render, SameBitsOnEverySimdUnit) {
+    // Render farms mix machines: the noise, the displacement maps and the light cache's lookups
+    // run on the widest SIMD unit there is, and each must give the same image. The small scene
+    // lit with cached and exact shadows, and with an evolving puff (4D noise), on each unit.
+    Scene cached = small_scene();
+    cached.march.step = 0.02;
+    Scene exact = cached;
+    exact.march.shadows = Shadows::Exact;
+    exact.image.width = 20;
+    exact.image.height = 15;
+    Scene evolving = cached;
+    evolving.puffs[1].evolve = 0.5;
+    evolving.puffs[1].noise_w = 3.25;
+    const std::vector<int64_t> targets = simd_targets();
+    ASSERT_FALSE(targets.empty());
+    force_simd_target(targets.back()); // the scalar fallback
+    const Image expected[] = {render(cached), render(exact), render(evolving)};
+    for (int64_t target : targets) {
+        force_simd_target(target);
+        EXPECT_TRUE(same_bits(render(cached), expected[0])) << simd_target_name(target) << ", cached shadows";
+        EXPECT_TRUE(same_bits(render(exact), expected[1])) << simd_target_name(target) << ", exact shadows";
+        EXPECT_TRUE(same_bits(render(evolving), expected[2])) << simd_target_name(target) << ", evolving noise";
+    }
+    force_simd_target(0);
 }
 
 TEST(Render, JitterIsSeededAndChangesTheImage) {
