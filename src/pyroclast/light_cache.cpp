@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -119,9 +120,14 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                         float rho[kBatch];
                         medium.density_mapped_along(ray, b0, ds, count, rho);
                         row_samples[size_t(j)] += count;
-                        for (size_t k = 0; k < count && !opaque; ++k) {
-                            if (rho[k] <= 0)
-                                continue;
+                        // Most of a ray's samples have no density (before the puff, in its gaps
+                        // and past it): the loop visits those with density alone.
+                        static_assert(kBatch <= 32, "one bit per sample");
+                        uint32_t with_density = 0;
+                        for (size_t k = 0; k < count; ++k)
+                            with_density |= uint32_t(rho[k] > 0) << k;
+                        for (; with_density != 0 && !opaque; with_density &= with_density - 1) {
+                            const size_t k = size_t(std::countr_zero(with_density));
                             const int64_t step = b0 + int64_t(k);
                             if (double(rho[k]) != step_rho) {
                                 step_rho = double(rho[k]);
@@ -130,7 +136,10 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                             const double Q_start = Q;
                             tau += double(rho[k]) * ds;
                             Q *= step_T;
-                            if (double(step + 1) * ds > t_near) {
+                            if (last == step) { // the step before had density and was stored
+                                Qs.push_back(uint16_t(Q * 65535.0 + 0.5));
+                                last = step + 1;
+                            } else if (double(step + 1) * ds > t_near) {
                                 if (last < step)
                                     store(step, Q_start);
                                 store(step + 1, Q);
