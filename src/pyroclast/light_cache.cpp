@@ -8,7 +8,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -120,14 +119,13 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                         float rho[kBatch];
                         medium.density_mapped_along(ray, b0, ds, count, rho);
                         row_samples[size_t(j)] += count;
-                        // Most of a ray's samples have no density (before the puff, in its gaps
-                        // and past it): the loop visits those with density alone.
-                        static_assert(kBatch <= 32, "one bit per sample");
-                        uint32_t with_density = 0;
-                        for (size_t k = 0; k < count; ++k)
-                            with_density |= uint32_t(rho[k] > 0) << k;
-                        for (; with_density != 0 && !opaque; with_density &= with_density - 1) {
-                            const size_t k = size_t(std::countr_zero(with_density));
+                        for (size_t k = 0; !opaque; ++k) {
+                            // Most of a ray's samples have no density (before the puff, in its
+                            // gaps and past it): a tight loop passes them.
+                            while (k < count && !(rho[k] > 0))
+                                ++k;
+                            if (k == count)
+                                break;
                             const int64_t step = b0 + int64_t(k);
                             if (double(rho[k]) != step_rho) {
                                 step_rho = double(rho[k]);
