@@ -144,12 +144,16 @@ void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t 
     if (n == 0)
         return;
     const V3d first = ray.origin + ((double(k0) + 0.5) * ds) * ray.dir;
-    const V3d last = ray.origin + ((double(k0 + int64_t(n) - 1) + 0.5) * ds) * ray.dir;
-    // Each coordinate is monotone along the ray: the segment's ends bound every point.
-    const Box box = box_around(std::array<V3d, 2>{first, last}.data(), 2);
-    for (const PuffDensity &puff : puffs_)
-        if (!misses(puff, box))
+    // Every point lies within half the segment's length of its middle: a puff whose bounding
+    // sphere (with misses' margin for the float rounding of the points) is farther from the
+    // middle than that has density 0 at all of them.
+    const double half = 0.5 * double(n - 1) * ds;
+    const V3d mid = first + half * ray.dir;
+    for (const PuffDensity &puff : puffs_) {
+        const double reach = puff.bounding_radius() * (1 + 1e-5) + 1e-9 + half;
+        if ((mid - puff.center()).length2() <= reach * reach)
             puff.add_density_mapped_along(first, ray.dir, ds, n, rho);
+    }
     if (volumes_.empty())
         return;
     V3d ws_p[PuffDensity::kMaxBatch];
