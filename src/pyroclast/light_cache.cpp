@@ -35,7 +35,7 @@ constexpr size_t kBatch = 32;
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
                              double h, double shadow_step, double kappa)
-    : light_(ws_light), ds_(shadow_step) {
+    : light_(ws_light), origin_(ws_center) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     const V3d axis = to_center / dist;
@@ -44,35 +44,25 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     const V3d e1 = axis.cross(helper).normalized();
     // The cone from the light tangent to the sphere: sin θ = R/dist.
     const double tan_half = radius / std::sqrt(std::max(dist * dist - radius * radius, 1e-12));
-    origin_ = ws_center;
-    dist_ = dist;
-    build(medium, axis, e1, axis.cross(e1), tan_half, std::max(0.0, dist - radius), dist + radius, h, kappa);
+    build(medium, axis, e1, axis.cross(e1), tan_half, dist, std::max(0.0, dist - radius), dist + radius, h,
+          shadow_step, kappa);
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
                              double shadow_step, double kappa)
-    : light_(ws_light), ds_(shadow_step) {
+    : light_(ws_light), origin_(ws_light) {
     // Face k looks along axis k/2, positive for even k (cube_face): the six 90° windows.
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
-    origin_ = ws_light;
-    dist_ = 0;
-    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, t_far, h, kappa);
+    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
-                          double t_near, double t_far, double h, double kappa) {
-    axis_ = axis;
-    e1_ = e1;
-    e2_ = e2;
-    tan_half_ = tan_half;
-    n_ = std::clamp(int(std::ceil(2 * tan_half_ * t_far / h)) + 1, 2, kMaxResolution);
-    scale_ = (n_ - 1) / (2 * tan_half_);
-    offset_ = tan_half_ * scale_;
-    k_base_ = int64_t(std::floor(t_near / ds_));
-
-    const double ds = ds_;
+                          double dist, double t_near, double t_far, double h, double ds, double kappa) {
+    n_ = std::clamp(int(std::ceil(2 * tan_half * t_far / h)) + 1, 2, kMaxResolution);
+    // Spans count their steps from k_base = ⌊t_near/Δs'⌋, so that lookups subtract small numbers.
+    const int64_t k_base = int64_t(std::floor(t_near / ds));
     const double max_depth = -std::log(kMinTransmittance) / kappa;
     const size_t rows = size_t(n_);
     std::vector<std::vector<uint16_t>> row_Q(rows);
@@ -83,10 +73,10 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
         std::vector<Interval> intervals;
         for (int j = range.begin(); j != range.end(); ++j) {
             std::vector<uint16_t> &Qs = row_Q[size_t(j)];
-            const double v = -tan_half_ + 2 * tan_half_ * j / (n_ - 1);
+            const double v = -tan_half + 2 * tan_half * j / (n_ - 1);
             for (int i = 0; i < n_; ++i) {
-                const double u = -tan_half_ + 2 * tan_half_ * i / (n_ - 1);
-                const Ray ray{light_, (axis_ + u * e1_ + v * e2_).normalized()};
+                const double u = -tan_half + 2 * tan_half * i / (n_ - 1);
+                const Ray ray{light_, (axis + u * e1 + v * e2).normalized()};
                 intervals.clear();
                 medium.intersect(ray, 0.0, t_far, intervals);
                 Span span{int32_t(Qs.size()), 0, 0};
@@ -99,7 +89,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 int64_t last = -1; // the last step end stored
                 auto store = [&](int64_t k, double Q_k) {
                     if (last < 0) {
-                        span.k0 = int32_t(k - k_base_);
+                        span.k0 = int32_t(k - k_base);
                         last = k - 1;
                     }
                     // Steps without density keep Q.
@@ -150,7 +140,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                         break;
                 }
                 if (last < 0) // no density past t_near: Q is what the way there left
-                    store(k_base_, Q);
+                    store(k_base, Q);
                 span.count = int32_t(Qs.size() - size_t(span.offset));
                 row_spans[size_t(j)].push_back(span);
             }
@@ -180,18 +170,19 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
 
     FrustumTable &f = table_;
     for (int c = 0; c < 3; ++c) {
-        f.axis[c] = float(axis_[c]);
-        f.e1[c] = float(e1_[c]);
-        f.e2[c] = float(e2_[c]);
+        f.axis[c] = float(axis[c]);
+        f.e1[c] = float(e1[c]);
+        f.e2[c] = float(e2[c]);
     }
-    f.dist = float(dist_);
-    f.scale = float(scale_);
-    f.offset = float(offset_);
+    const double scale = (n_ - 1) / (2 * tan_half); // rays per tangent unit
+    f.dist = float(dist);
+    f.scale = float(scale);
+    f.offset = float(tan_half * scale);
     f.last = float(n_ - 1);
-    f.inv_ds = float(1 / ds_);
-    // The origin sits dist_ from the light, (dist_ − k_base·Δs')/Δs' steps past k_base: a number
+    f.inv_ds = float(1 / ds);
+    // The origin sits dist from the light, (dist − k_base·Δs')/Δs' steps past k_base: a number
     // of the sphere's size, found in double.
-    f.steps0 = float((dist_ - double(k_base_) * ds_) / ds_);
+    f.steps0 = float((dist - double(k_base) * ds) / ds);
     f.n = n_;
     f.spans = nullptr;
     f.Q = nullptr;

@@ -85,12 +85,13 @@ class ShadowFrustum {
 
   private:
     // Marches the n×n rays through the window of half-width tan_half around `axis` (e1, e2 its
-    // other axes), from t_near to t_far; light_ and ds_ are set.
-    void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double t_near,
-               double t_far, double h, double kappa);
+    // other axes), from t_near to t_far in steps of ds; the origin lies `dist` from the light
+    // along the axis. light_ and origin_ are set.
+    void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double dist,
+               double t_near, double t_far, double h, double ds, double kappa);
 
     // Ray r's Q at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m] / 65535,
-    // m < count. Three int32 in a row, as the SIMD lookup gathers them.
+    // m < count, k_base = ⌊t_near/Δs'⌋. Three int32 in a row, as the SIMD lookup gathers them.
     struct Span {
         int32_t offset;
         int32_t k0;
@@ -98,14 +99,8 @@ class ShadowFrustum {
     };
     static_assert(sizeof(Span) == 3 * sizeof(int32_t));
 
-    V3d light_, axis_, e1_, e2_, origin_;
-    double dist_;     // the origin's distance from the light
-    double tan_half_; // the window spans [−tan_half, tan_half]² in tangent units
-    double scale_;    // rays per tangent unit: (n − 1)/(2·tan_half)
-    double offset_;   // tan_half·scale_: the window's edge in rays from its centre
-    double ds_;       // the cache's step Δs', world units
-    int64_t k_base_;  // the step that spans count their first from: ⌊t_near/Δs'⌋
-    int n_;           // rays per side
+    V3d light_, origin_;
+    int n_; // rays per side
     std::vector<Span> spans_; // per ray, row by row
     std::vector<uint16_t> Q_; // and one entry past the last, which lookups may read
     FrustumTable table_; // its pointers set at each lookup: a copied frustum has its own tables
