@@ -334,12 +334,17 @@ void LightCache::transmittance_batch(size_t light, const V3d *ws_x, size_t count
                                      double *spread) const {
     constexpr size_t kRun = 64;
     float x[kRun], y[kRun], z[kRun], q[kRun], s[kRun];
-    // Runs of consecutive points in the same frustum (along a camera ray, mostly all of them).
+    // Runs of consecutive points in the same frustum (along a camera ray, mostly all of them),
+    // each point's frustum found once.
+    const ShadowFrustum *f = count > 0 ? frustum(light, ws_x[0]) : nullptr;
     for (size_t k0 = 0; k0 < count;) {
-        const ShadowFrustum *f = frustum(light, ws_x[k0]);
         size_t k1 = k0 + 1;
-        while (k1 < count && k1 - k0 < kRun && frustum(light, ws_x[k1]) == f)
-            ++k1;
+        const ShadowFrustum *next = nullptr; // the frustum of ws_x[k1]
+        for (; k1 < count; ++k1) {
+            next = frustum(light, ws_x[k1]);
+            if (next != f || k1 - k0 == kRun)
+                break;
+        }
         if (f) {
             for (size_t k = k0; k < k1; ++k) {
                 const V3d os_x = ws_x[k] - f->origin();
@@ -355,6 +360,7 @@ void LightCache::transmittance_batch(size_t light, const V3d *ws_x, size_t count
             spread[k] = f ? double(s[k - k0]) : 0.0;
         }
         k0 = k1;
+        f = next;
     }
 }
 
