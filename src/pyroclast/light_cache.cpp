@@ -60,22 +60,22 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
                           double dist, double t_near, double t_far, double h, double ds, double kappa) {
-    n_ = std::clamp(int(std::ceil(2 * tan_half * t_far / h)) + 1, 2, kMaxResolution);
+    const int n = std::clamp(int(std::ceil(2 * tan_half * t_far / h)) + 1, 2, kMaxResolution);
     // Spans count their steps from k_base = ⌊t_near/Δs'⌋, so that lookups subtract small numbers.
     const int64_t k_base = int64_t(std::floor(t_near / ds));
     const double max_depth = -std::log(kMinTransmittance) / kappa;
-    const size_t rows = size_t(n_);
+    const size_t rows = size_t(n);
     std::vector<std::vector<uint16_t>> row_Q(rows);
     std::vector<std::vector<Span>> row_spans(rows);
     std::vector<uint64_t> row_samples(rows, 0);
 
-    tbb::parallel_for(tbb::blocked_range<int>(0, n_), [&](const tbb::blocked_range<int> &range) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int> &range) {
         std::vector<Interval> intervals;
         for (int j = range.begin(); j != range.end(); ++j) {
             std::vector<uint16_t> &Qs = row_Q[size_t(j)];
-            const double v = -tan_half + 2 * tan_half * j / (n_ - 1);
-            for (int i = 0; i < n_; ++i) {
-                const double u = -tan_half + 2 * tan_half * i / (n_ - 1);
+            const double v = -tan_half + 2 * tan_half * j / (n - 1);
+            for (int i = 0; i < n; ++i) {
+                const double u = -tan_half + 2 * tan_half * i / (n - 1);
                 const Ray ray{light_, (axis + u * e1 + v * e2).normalized()};
                 intervals.clear();
                 medium.intersect(ray, 0.0, t_far, intervals);
@@ -174,16 +174,16 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
         f.e1[c] = float(e1[c]);
         f.e2[c] = float(e2[c]);
     }
-    const double scale = (n_ - 1) / (2 * tan_half); // rays per tangent unit
+    const double scale = (n - 1) / (2 * tan_half); // rays per tangent unit
     f.dist = float(dist);
     f.scale = float(scale);
     f.offset = float(tan_half * scale);
-    f.last = float(n_ - 1);
+    f.last = float(n - 1);
     f.inv_ds = float(1 / ds);
     // The origin sits dist from the light, (dist − k_base·Δs')/Δs' steps past k_base: a number
     // of the sphere's size, found in double.
     f.steps0 = float((dist - double(k_base) * ds) / ds);
-    f.n = n_;
+    f.n = n;
     f.spans = nullptr;
     f.Q = nullptr;
 }
@@ -215,9 +215,9 @@ float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) 
     const float zs = f.scale / z;
     const float fu = std::min(std::max(u * zs + f.offset, 0.0f), f.last);
     const float fv = std::min(std::max(v * zs + f.offset, 0.0f), f.last);
-    const int i = std::min(int(fu), n_ - 2), j = std::min(int(fv), n_ - 2);
+    const int i = std::min(int(fu), f.n - 2), j = std::min(int(fv), f.n - 2);
     const float wu = fu - float(i), wv = fv - float(j);
-    const int r = j * n_ + i;
+    const int r = j * f.n + i;
     // Q is stored at the step ends, linear between them and constant beyond them.
     auto ray_Q = [&](int ray) {
         const Span &sp = spans_[size_t(ray)];
@@ -227,7 +227,7 @@ float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) 
         const float v0 = float(e[0]), v1 = float(e[1]);
         return (v0 + (m - float(a)) * (v1 - v0)) * (1.0f / 65535.0f);
     };
-    const float q00 = ray_Q(r), q10 = ray_Q(r + 1), q01 = ray_Q(r + n_), q11 = ray_Q(r + n_ + 1);
+    const float q00 = ray_Q(r), q10 = ray_Q(r + 1), q01 = ray_Q(r + f.n), q11 = ray_Q(r + f.n + 1);
     spread = std::max(std::max(q00, q10), std::max(q01, q11)) - std::min(std::min(q00, q10), std::min(q01, q11));
     const float nu = 1.0f - wu;
     return (1.0f - wv) * (nu * q00 + wu * q10) + wv * (nu * q01 + wu * q11);

@@ -79,7 +79,7 @@ class ShadowFrustum {
     /// Bytes held by the table.
     size_t memory_bytes() const;
     /// Rays per side of the window.
-    int resolution() const { return n_; }
+    int resolution() const { return table_.n; }
     /// Density samples its construction took.
     uint64_t samples() const { return samples_; }
 
@@ -100,7 +100,6 @@ class ShadowFrustum {
     static_assert(sizeof(Span) == 3 * sizeof(int32_t));
 
     V3d light_, origin_;
-    int n_; // rays per side
     std::vector<Span> spans_; // per ray, row by row
     std::vector<uint16_t> Q_; // and one entry past the last, which lookups may read
     FrustumTable table_; // its pointers set at each lookup: a copied frustum has its own tables

@@ -101,7 +101,7 @@ size_t FrustumLookupBatch(const FrustumTable &f, const float *HWY_RESTRICT xs, c
         hn::StoreU(q, df, Q + i);
         hn::StoreU(s, df, spread + i);
     }
-    if (4 * (count - i) >= N && i < count) {
+    if (4 * (count - i) >= N) {
         // The tail through a full vector of copies of the last point (every lane valid).
         constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
         HWY_ALIGN float tx[kMax], ty[kMax], tz[kMax], tq[kMax], ts[kMax];
