@@ -56,6 +56,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/volume_grid.cpp
   src/pyroclast/bake.cpp
   src/pyroclast/animation.cpp
+  src/pyroclast/points.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")

@@ -4,6 +4,7 @@
 #include "pyroclast/animation.h"
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
+#include "pyroclast/points.h"
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
@@ -479,16 +480,37 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
 }
 
 int run_check(const CommonOptions &common) {
-    const Scene scene = load_scene(common.scene, common.overrides);
+    const Scene loaded = load_scene(common.scene, common.overrides);
+    std::vector<PointsFile> files;
+    const Scene scene = scene_at_frame(with_points(loaded, loaded.animation.start, &files), loaded.animation.start);
     const Medium medium(scene.puffs, scene.volumes); // reads each volume's file once
     const WorkEstimate est = estimate_work(scene, medium);
     std::printf("# %s, resolved: every default filled in\n", common.scene.c_str());
-    std::fputs(to_toml(scene).c_str(), stdout);
+    std::fputs(to_toml(loaded).c_str(), stdout);
+    const size_t explicit_puffs = loaded.puffs.size();
     std::printf("\n# bounding spheres, outside which a puff's density is zero (world units)\n");
-    for (size_t i = 0; i < scene.puffs.size(); ++i) {
+    for (size_t i = 0; i < explicit_puffs; ++i) {
         const Puff &p = scene.puffs[i];
         std::printf("#   puff %zu: center [%g, %g, %g], radius %g, bounding radius %g\n", i + 1, p.center.x,
                     p.center.y, p.center.z, p.radius, bounding_radius(p));
+    }
+    for (size_t i = 0, first = explicit_puffs; i < files.size(); ++i) {
+        const PointsFile &f = files[i];
+        const size_t count = f.count;
+        double r_max = 0;
+        for (size_t k = first; k < first + count; ++k)
+            r_max = std::max(r_max, bounding_radius(scene.puffs[k]));
+        std::printf("#   points %zu: %s, %s points (puffs %zu-%zu), centres in [%g, %g, %g] to [%g, %g, %g], "
+                    "bounding radius up to %g\n",
+                    i + 1, f.path.c_str(), cmd::si(double(count)).c_str(), first + 1, first + count, f.ws_min.x,
+                    f.ws_min.y, f.ws_min.z, f.ws_max.x, f.ws_max.y, f.ws_max.z, r_max);
+        if (!f.ignored.empty()) {
+            std::string names;
+            for (const std::string &c : f.ignored)
+                names += (names.empty() ? "" : ", ") + c;
+            std::printf("#     ignored columns: %s\n", names.c_str());
+        }
+        first += count;
     }
     for (size_t i = 0; i < scene.volumes.size(); ++i) {
         const VolumeGrid &grid = *medium.volumes()[i];
@@ -504,6 +526,9 @@ int run_check(const CommonOptions &common) {
                 scene.march.shadows == Shadows::Cached && est.shadow_samples > 0
                     ? " with shadows = \"exact\" (the light cache takes far fewer)"
                     : "");
+    std::printf("#   memory: %sB for %zu puffs (%zu bytes each), %sB for the image\n",
+                cmd::si(double(scene.puffs.size() * bytes_per_puff())).c_str(), scene.puffs.size(), bytes_per_puff(),
+                cmd::si(double(scene.image.width) * scene.image.height * 4 * sizeof(float)).c_str());
     if (scene.format >= kAnimationFormat)
         std::printf("# frames %d-%d at %g fps (estimates for frame %d)\n", scene.animation.start, scene.animation.end,
                     scene.animation.fps, scene.animation.start);
@@ -512,7 +537,8 @@ int run_check(const CommonOptions &common) {
 
 int run_preview(const CommonOptions &common, const std::string &output) {
     check_output(output, true);
-    const Scene scene = load_scene(common.scene, common.overrides);
+    const Scene loaded = load_scene(common.scene, common.overrides);
+    const Scene scene = scene_at_frame(loaded, loaded.animation.start);
     const Image image = render_preview(scene);
     ImageWriteOptions options = write_options(scene);
     options.background_blend = BackgroundBlend::Over;

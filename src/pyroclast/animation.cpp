@@ -1,6 +1,7 @@
 #include "pyroclast/animation.h"
 
 #include "pyroclast/error.h"
+#include "pyroclast/points.h"
 
 #include <algorithm>
 #include <charconv>
@@ -53,7 +54,7 @@ void set_key(Light &l, const std::string &key, const V3d &v) {
 } // namespace
 
 Scene scene_at_frame(const Scene &scene, double frame) {
-    Scene s = scene;
+    Scene s = with_points(scene, frame);
     for (const Track &t : scene.tracks) {
         const V3d v = track_value(t, frame);
         if (t.entity == Track::Entity::Puff && t.index < s.puffs.size())

@@ -17,8 +17,9 @@ V3d track_value(const Track &track, double frame);
 /// The still scene at `frame`: every track's value set into its entry, and each evolving puff's
 /// noise time: w = evolve·(frame − start)/fps lattice cells, or, with `loop` = P frames,
 /// w = K·((frame − start) mod P)/P with period K = max(1, round(evolve·P/fps)) cells, so that
-/// frame start + P repeats frame start exactly. A scene without tracks or evolving noise comes
-/// back unchanged.
+/// frame start + P repeats frame start exactly. Its [[points]] entries are read at `frame` and
+/// become puffs (with_points). A scene without tracks, evolving noise or points comes back
+/// unchanged.
 Scene scene_at_frame(const Scene &scene, double frame);
 
 /// The frames of a frame list: "7", "1-48", "1-100:4" (every 4th), and lists of those joined

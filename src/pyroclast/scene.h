@@ -18,8 +18,12 @@ using Color = Imath::V3f;
 using Rgb = Imath::V3d;
 
 /// The newest scene format this renderer reads. Format 2 adds [[volume]], format 3 animation
-/// ([animation], keyframes, evolving noise); an older file means what it always meant.
-inline constexpr int kSceneFormat = 3;
+/// ([animation], keyframes, evolving noise), format 4 [[points]]; an older file means what it
+/// always meant.
+inline constexpr int kSceneFormat = 4;
+
+/// The first scene format with [[points]] entries.
+inline constexpr int kPointsFormat = 4;
 
 /// The first scene format with animation.
 inline constexpr int kAnimationFormat = 3;
@@ -95,6 +99,19 @@ struct Volume {
     int line = 0, column = 0;   ///< where `file` is written in it
 };
 
+/// A [[points]] entry (scene format 4): one puff per point of a CSV or OpenVDB points file,
+/// placed in the world as ws_center = scale · p + translate, radius = scale · radius.
+struct Points {
+    std::string file;       ///< as written in the scene; a run of '#' is the frame number
+    std::string path;       ///< `file` resolved against the scene's folder (its '#' run kept)
+    Puff puff;              ///< the values of points that do not carry their own (center unused)
+    uint32_t seed_offset = 0; ///< a point without a seed takes its index in the file (from 1) plus this
+    V3d translate{0, 0, 0}; ///< world units
+    double scale = 1;       ///< uniform scale about the file's origin
+    std::string source;     ///< the scene file, for errors about the points file
+    int line = 0, column = 0; ///< where `file` is written in it
+};
+
 /// The [animation] table: the frame range and rate of a sequence.
 struct Animation {
     int start = 1;   ///< first frame
@@ -124,6 +141,8 @@ struct Scene {
     std::vector<Light> lights;
     std::vector<Puff> puffs;
     std::vector<Volume> volumes;
+    /// [[points]] entries, read into `puffs` (after the explicit ones, in order) by scene_at_frame.
+    std::vector<Points> points;
     Animation animation;       ///< meaningful in format 3; a still scene is frame 1 of 1
     std::vector<Track> tracks; ///< keyframed keys; the entries hold their values at the first key
 };

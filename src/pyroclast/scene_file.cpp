@@ -17,7 +17,7 @@ namespace {
 using namespace std::string_view_literals;
 using Names = std::vector<std::string_view>;
 
-const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff", "volume", "animation"};
+const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff", "volume", "points", "animation"};
 const Names kAnimationKeys = {"start", "end", "fps"};
 const Names kTrackKeys = {"keys", "ease"};
 const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
@@ -27,6 +27,9 @@ const Names kLightKeys = {"position", "color"};
 const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness", "amplitude",
                          "frequency", "octaves",   "softness", "seed",    "evolve",    "loop"};
 const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
+// Every [[puff]] key but center, and the file and its placement.
+const Names kPointsKeys = {"file",      "translate", "scale",   "radius",   "color",  "density", "thickness",
+                           "amplitude", "frequency", "octaves", "softness", "seed",   "evolve",  "loop"};
 
 // Overrides are parsed as TOML documents whose source path is this prefix and the option.
 constexpr std::string_view kOverridePrefix = "--set ";
@@ -44,6 +47,8 @@ const Names *keys_of_table(std::string_view table) {
         return &kPuffKeys;
     if (table == "volume")
         return &kVolumeKeys;
+    if (table == "points")
+        return &kPointsKeys;
     if (table == "animation")
         return &kAnimationKeys;
     return nullptr;
@@ -374,6 +379,40 @@ std::vector<const toml::table *> table_array(const toml::table &root, std::strin
     return out;
 }
 
+// The keys that [[puff]] and [[points]] share: all but center and seed (keyframes where the
+// reader allows them).
+void read_puff_keys(const TableReader &r, int format, Puff &p) {
+    p.radius = r.animated_number("radius", p.radius, kPositive);
+    p.color = r.animated_vec3("color", p.color, kNonNegative);
+    p.density = r.animated_number("density", p.density, kNonNegative);
+    p.thickness = r.animated_number("thickness", p.thickness, kAny);
+    p.amplitude = r.animated_number("amplitude", p.amplitude, kAny);
+    p.frequency = r.animated_number("frequency", p.frequency, kPositive);
+    p.octaves = int(r.integer("octaves", p.octaves, 0, 16));
+    p.softness = r.animated_number("softness", p.softness, kPositive);
+    for (const char *key : {"evolve", "loop"})
+        if (const toml::node *n = r.find(key))
+            require_format(n->source(), format, kAnimationFormat, r.name(key));
+    p.evolve = r.number("evolve", p.evolve, kNonNegative);
+    p.loop = int(r.integer("loop", p.loop, 0, 1000000));
+}
+
+// The required `file` of a [[volume]] or [[points]] entry, resolved against the scene's folder,
+// and where it is written (for errors about that file).
+template <class Entry>
+void locate_file(const TableReader &r, const std::filesystem::path &base_dir, std::string_view expected, Entry &e) {
+    e.file = r.required_string("file", expected);
+    const toml::source_region &where = r.find("file")->source();
+    e.path = (base_dir / std::filesystem::path(e.file)).lexically_normal().string();
+    e.source = where.path ? *where.path : std::string();
+    e.line = int(where.begin.line);
+    e.column = int(where.begin.column);
+    if (e.source.starts_with(kOverridePrefix)) {
+        e.source = "option " + e.source;
+        e.line = e.column = 0;
+    }
+}
+
 const toml::table &empty_table() {
     static const toml::table t;
     return t;
@@ -448,21 +487,23 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         r.allow_keyframes(&scene.tracks, Track::Entity::Puff, scene.puffs.size(), scene.format);
         Puff p;
         p.center = r.required_animated_vec3("center");
-        p.radius = r.animated_number("radius", p.radius, kPositive);
-        p.color = r.animated_vec3("color", p.color, kNonNegative);
-        p.density = r.animated_number("density", p.density, kNonNegative);
-        p.thickness = r.animated_number("thickness", p.thickness, kAny);
-        p.amplitude = r.animated_number("amplitude", p.amplitude, kAny);
-        p.frequency = r.animated_number("frequency", p.frequency, kPositive);
-        p.octaves = int(r.integer("octaves", p.octaves, 0, 16));
-        p.softness = r.animated_number("softness", p.softness, kPositive);
+        read_puff_keys(r, scene.format, p);
         p.seed = uint32_t(r.integer("seed", int64_t(scene.puffs.size() + 1), 0, 0xffffffffLL));
-        for (const char *key : {"evolve", "loop"})
-            if (const toml::node *n = r.find(key))
-                require_format(n->source(), scene.format, kAnimationFormat, r.name(key));
-        p.evolve = r.number("evolve", p.evolve, kNonNegative);
-        p.loop = int(r.integer("loop", p.loop, 0, 1000000));
         scene.puffs.push_back(p);
+    }
+
+    const std::vector<const toml::table *> points_tables = table_array(root, "points");
+    if (!points_tables.empty())
+        require_format(root.get("points")->source(), scene.format, kPointsFormat, "[[points]]");
+    for (const toml::table *t : points_tables) {
+        const TableReader r(*t, "[[points]] " + std::to_string(scene.points.size() + 1), kPointsKeys);
+        Points e;
+        locate_file(r, base_dir, "the path of a .csv or .vdb points file", e);
+        read_puff_keys(r, scene.format, e.puff);
+        e.seed_offset = uint32_t(r.integer("seed", 0, 0, 0xffffffffLL));
+        e.translate = r.vec3("translate", e.translate);
+        e.scale = r.number("scale", e.scale, kPositive);
+        scene.points.push_back(e);
     }
 
     const std::vector<const toml::table *> volume_tables = table_array(root, "volume");
@@ -471,16 +512,7 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
     for (const toml::table *t : volume_tables) {
         const TableReader r(*t, "[[volume]] " + std::to_string(scene.volumes.size() + 1), kVolumeKeys);
         Volume v;
-        v.file = r.required_string("file", "the path of an OpenVDB file");
-        const toml::source_region &where = r.find("file")->source();
-        v.path = (base_dir / std::filesystem::path(v.file)).lexically_normal().string();
-        v.source = where.path ? *where.path : std::string();
-        v.line = int(where.begin.line);
-        v.column = int(where.begin.column);
-        if (v.source.starts_with(kOverridePrefix)) {
-            v.source = "option " + v.source;
-            v.line = v.column = 0;
-        }
+        locate_file(r, base_dir, "the path of an OpenVDB file", v);
         v.grid = r.string("grid").value_or(v.grid);
         if (const toml::node *c = r.find("color"); c && c->is_string())
             v.color_grid = *r.string("color");
@@ -540,7 +572,8 @@ void apply_override(toml::table &root, const std::string &text) {
     auto error = [&](const std::string &message) -> SceneError { return SceneError("option " + source, 0, 0, message); };
     const size_t eq = text.find('=');
     if (eq == std::string::npos || eq == 0)
-        throw error("expected TABLE.KEY=VALUE (or puff.N.KEY=VALUE, light.N.KEY=VALUE, volume.N.KEY=VALUE)");
+        throw error("expected TABLE.KEY=VALUE (or puff.N.KEY=VALUE, light.N.KEY=VALUE, volume.N.KEY=VALUE, "
+                        "points.N.KEY=VALUE)");
     auto trim = [](std::string_view v) {
         const size_t b = v.find_first_not_of(" \t"), e = v.find_last_not_of(" \t");
         return b == std::string_view::npos ? std::string() : std::string(v.substr(b, e - b + 1));
@@ -565,7 +598,7 @@ void apply_override(toml::table &root, const std::string &text) {
         if (parts.size() != 1)
             throw error("format is a top-level key: write format=N");
         key = table;
-    } else if (table == "puff" || table == "light" || table == "volume") {
+    } else if (table == "puff" || table == "light" || table == "volume" || table == "points") {
         if (parts.size() != 3)
             throw error("expected " + table + ".N.KEY=VALUE, N counting [[" + table + "]] entries from 1");
         const Names &keys = *keys_of_table(table);
@@ -617,25 +650,34 @@ Scene parse_table(toml::table root, const std::vector<std::string> &overrides, c
 toml::array to_array(const V3d &v) { return toml::array{v.x, v.y, v.z}; }
 
 toml::table to_table(const Scene &s) {
-    toml::array lights, puffs;
+    toml::array lights, puffs, points;
     for (const Light &l : s.lights)
         lights.push_back(toml::table{{"position", to_array(l.position)}, {"color", to_array(l.color)}});
-    for (const Puff &p : s.puffs)
-        puffs.push_back(toml::table{{"center", to_array(p.center)},
-                                    {"radius", p.radius},
-                                    {"color", to_array(p.color)},
-                                    {"density", p.density},
-                                    {"thickness", p.thickness},
-                                    {"amplitude", p.amplitude},
-                                    {"frequency", p.frequency},
-                                    {"octaves", p.octaves},
-                                    {"softness", p.softness},
-                                    {"seed", int64_t(p.seed)}});
-    if (s.format >= kAnimationFormat)
-        for (size_t i = 0; i < s.puffs.size(); ++i) {
-            puffs.get(i)->as_table()->insert("evolve", s.puffs[i].evolve);
-            puffs.get(i)->as_table()->insert("loop", s.puffs[i].loop);
+    // The keys [[puff]] and [[points]] share (all but center and seed).
+    auto puff_keys = [&s](const Puff &p) {
+        toml::table t{{"radius", p.radius},       {"color", to_array(p.color)},   {"density", p.density},
+                      {"thickness", p.thickness}, {"amplitude", p.amplitude},     {"frequency", p.frequency},
+                      {"octaves", p.octaves},     {"softness", p.softness}};
+        if (s.format >= kAnimationFormat) {
+            t.insert("evolve", p.evolve);
+            t.insert("loop", p.loop);
         }
+        return t;
+    };
+    for (const Puff &p : s.puffs) {
+        toml::table t = puff_keys(p);
+        t.insert("center", to_array(p.center));
+        t.insert("seed", int64_t(p.seed));
+        puffs.push_back(std::move(t));
+    }
+    for (const Points &e : s.points) {
+        toml::table t = puff_keys(e.puff);
+        t.insert("file", e.file);
+        t.insert("translate", to_array(e.translate));
+        t.insert("scale", e.scale);
+        t.insert("seed", int64_t(e.seed_offset));
+        points.push_back(std::move(t));
+    }
     // Keyframed keys as written: { keys = [[frame, value], ...], ease = "..." }.
     for (const Track &t : s.tracks) {
         toml::array *entries = t.entity == Track::Entity::Puff ? &puffs : &lights;
@@ -678,6 +720,8 @@ toml::table to_table(const Scene &s) {
         root.insert("light", std::move(lights));
     if (!puffs.empty())
         root.insert("puff", std::move(puffs));
+    if (!points.empty())
+        root.insert("points", std::move(points));
     toml::array volumes;
     for (const Volume &v : s.volumes) {
         toml::table t{{"file", v.file}, {"grid", v.grid}};

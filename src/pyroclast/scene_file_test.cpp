@@ -144,7 +144,7 @@ TEST(SceneFile, OutOfRangeValues) {
         {"[[puff]]\ncenter = [0,0,0]\nsoftness = 0\n", "softness: must be > 0"},
         {"[[puff]]\ncenter = [0,0,0]\ndensity = -0.5\n", "density: must be >= 0"},
         {"[[puff]]\ncenter = [0,0,0]\ncolor = [1, -1, 0]\n", "each component must be >= 0, got -1"},
-        {"format = 4\n", "format 4 is newer than this Pyroclast reads (3)"},
+        {"format = 5\n", "format 5 is newer than this Pyroclast reads (4)"},
     };
     for (const Case &c : cases) {
         const SceneError e = error_of(c.text);

@@ -1,0 +1,432 @@
+#include "pyroclast/points.h"
+
+#include "pyroclast/animation.h"
+#include "pyroclast/error.h"
+#include "pyroclast/openvdb_init.h"
+#include "pyroclast/puff.h"
+
+#include <openvdb/openvdb.h>
+#include <openvdb/points/PointCount.h>
+#include <openvdb/points/PointDataGrid.h>
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+namespace pyroclast {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kAbsent = std::numeric_limits<double>::quiet_NaN(); // a value the point does not carry
+
+// The values a point may carry, in the order of the CSV columns that hold them.
+enum Field { kX, kY, kZ, kRadius, kR, kG, kB, kDensity, kThickness, kAmplitude, kFrequency, kOctaves, kSoftness,
+             kSeed, kFieldCount };
+
+struct FieldInfo {
+    const char *name;
+    double lo, hi;
+    bool lo_open; // lo itself is outside the range
+    bool integer;
+};
+
+// The ranges are those of the [[puff]] keys the fields stand for.
+constexpr std::array<FieldInfo, kFieldCount> kFields = {{
+    {"x", -kInf, kInf, false, false},
+    {"y", -kInf, kInf, false, false},
+    {"z", -kInf, kInf, false, false},
+    {"radius", 0, kInf, true, false},
+    {"r", 0, kInf, false, false},
+    {"g", 0, kInf, false, false},
+    {"b", 0, kInf, false, false},
+    {"density", 0, kInf, false, false},
+    {"thickness", -kInf, kInf, false, false},
+    {"amplitude", -kInf, kInf, false, false},
+    {"frequency", 0, kInf, true, false},
+    {"octaves", 0, 16, false, true},
+    {"softness", 0, kInf, true, false},
+    {"seed", 0, 4294967295.0, false, true},
+}};
+
+std::string range_text(const FieldInfo &f) {
+    char buf[96];
+    if (std::isfinite(f.lo) && std::isfinite(f.hi))
+        std::snprintf(buf, sizeof buf, "an integer in [%.0f, %.0f]", f.lo, f.hi);
+    else if (std::isfinite(f.lo))
+        std::snprintf(buf, sizeof buf, "%s %g", f.lo_open ? ">" : ">=", f.lo);
+    else
+        std::snprintf(buf, sizeof buf, "a finite number");
+    return buf;
+}
+
+// Empty when v is a valid value of field f, else what is wrong with it.
+std::string invalid(const FieldInfo &f, double v) {
+    if (!std::isfinite(v))
+        return "expected a finite number";
+    if (f.integer && v != std::floor(v))
+        return std::string("expected an integer (") + f.name + " is " + range_text(f) + ")";
+    if ((f.lo_open ? v <= f.lo : v < f.lo) || v > f.hi)
+        return std::string(f.name) + " must be " + range_text(f);
+    return {};
+}
+
+std::string bytes_text(double bytes) {
+    char buf[32];
+    if (bytes >= 1e9)
+        std::snprintf(buf, sizeof buf, "%.1f GB", bytes / 1e9);
+    else
+        std::snprintf(buf, sizeof buf, "%.0f MB", bytes / 1e6);
+    return buf;
+}
+
+// A points file's point count, checked against the memory it would take before any is read.
+void check_point_memory(const std::string &path, double points) {
+    const double need = points * double(bytes_per_puff()), have = 0.5 * memory_available();
+    if (need > have)
+        throw SceneError(path, 0, 0,
+                         "about " + std::to_string(int64_t(points)) + " points would need " + bytes_text(need) +
+                             " of memory to render, more than half of what this process may use (" +
+                             bytes_text(2 * have) + "): split the file or thin the points");
+}
+
+// The puff of a point: the entry's values, with those the point carries (v[f], NaN where it
+// carries none), placed by the entry's translate and scale; `index` counts points from 1.
+Puff make_puff(const Points &e, const double *v, uint64_t index) {
+    Puff p = e.puff;
+    p.center = e.scale * V3d(v[kX], v[kY], v[kZ]) + e.translate;
+    p.radius = e.scale * (std::isnan(v[kRadius]) ? e.puff.radius : v[kRadius]);
+    if (!std::isnan(v[kR]))
+        p.color = Rgb(v[kR], v[kG], v[kB]);
+    auto take = [&](Field f, double &key) {
+        if (!std::isnan(v[f]))
+            key = v[f];
+    };
+    take(kDensity, p.density);
+    take(kThickness, p.thickness);
+    take(kAmplitude, p.amplitude);
+    take(kFrequency, p.frequency);
+    take(kSoftness, p.softness);
+    if (!std::isnan(v[kOctaves]))
+        p.octaves = int(v[kOctaves]);
+    // Seeds wrap modulo 2³², as the offset added to an index may pass it.
+    p.seed = std::isnan(v[kSeed]) ? uint32_t((index + e.seed_offset) & 0xffffffffu) : uint32_t(v[kSeed]);
+    return p;
+}
+
+std::string_view trim(std::string_view s) {
+    const size_t b = s.find_first_not_of(" \t");
+    if (b == std::string_view::npos)
+        return {};
+    return s.substr(b, s.find_last_not_of(" \t") - b + 1);
+}
+
+// Whether a CSV line is skipped: blank, or a '#' comment.
+bool skipped(std::string_view line) {
+    const std::string_view t = trim(line);
+    return t.empty() || t.front() == '#';
+}
+
+// A CSV line's fields, trimmed, with the 1-based column where each starts.
+struct Cell {
+    std::string_view text;
+    uint32_t column;
+};
+
+void split(std::string_view line, std::vector<Cell> &cells) {
+    cells.clear();
+    for (size_t start = 0;;) {
+        const size_t comma = line.find(',', start);
+        const std::string_view raw = line.substr(start, comma == std::string_view::npos ? line.npos : comma - start);
+        const size_t lead = raw.find_first_not_of(" \t");
+        cells.push_back({trim(raw), uint32_t(start + (lead == raw.npos ? raw.size() : lead) + 1)});
+        if (comma == std::string_view::npos)
+            break;
+        start = comma + 1;
+    }
+}
+
+bool read_line(std::istream &in, std::string &line) {
+    if (!std::getline(in, line))
+        return false;
+    if (!line.empty() && line.back() == '\r')
+        line.pop_back();
+    return true;
+}
+
+void read_csv(const Points &e, const std::string &path, PointsFile &out) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        throw SceneError(path, 0, 0, "cannot read points file: permission denied or unreadable");
+    {
+        // Rows, at most: a count of lines, before anything is allocated.
+        uint64_t lines = 0;
+        char buf[1 << 16];
+        while (in.read(buf, sizeof buf) || in.gcount() > 0)
+            lines += uint64_t(std::count(buf, buf + in.gcount(), '\n'));
+        check_point_memory(path, double(lines));
+        in.clear();
+        in.seekg(0);
+    }
+    std::string line;
+    uint32_t line_no = 0;
+    while (read_line(in, line) && (++line_no, skipped(line))) {
+    }
+    if (in.eof() && skipped(line))
+        throw SceneError(path, 0, 0, "empty points file: expected a header row naming the columns x, y, z");
+
+    // The header: which field each column holds (-1: ignored).
+    std::vector<Cell> cells;
+    split(line, cells);
+    std::vector<int> field_of(cells.size(), -1);
+    std::array<int, kFieldCount> column_of;
+    column_of.fill(-1);
+    for (size_t c = 0; c < cells.size(); ++c) {
+        const std::string name(cells[c].text);
+        if (name.empty())
+            throw SceneError(path, line_no, cells[c].column, "empty column name in the header row");
+        for (size_t d = 0; d < c; ++d)
+            if (cells[d].text == cells[c].text)
+                throw SceneError(path, line_no, cells[c].column, "column '" + name + "' appears twice in the header");
+        for (int f = 0; f < kFieldCount; ++f)
+            if (name == kFields[size_t(f)].name) {
+                field_of[c] = f;
+                column_of[size_t(f)] = int(c);
+            }
+        if (field_of[c] < 0)
+            out.ignored.push_back(name);
+    }
+    for (int f : {kX, kY, kZ})
+        if (column_of[size_t(f)] < 0)
+            throw SceneError(path, line_no, 1,
+                             std::string("the header has no column '") + kFields[size_t(f)].name +
+                                 "': a points file needs x, y and z (and may have radius, r, g, b, density, "
+                                 "thickness, amplitude, frequency, octaves, softness, seed)");
+    const int colours = int(column_of[kR] >= 0) + int(column_of[kG] >= 0) + int(column_of[kB] >= 0);
+    if (colours != 0 && colours != 3)
+        throw SceneError(path, line_no, 1, "the colour needs all three columns r, g, b, or none of them");
+
+    const size_t n_columns = cells.size();
+    uint64_t index = 0;
+    while (read_line(in, line)) {
+        ++line_no;
+        if (skipped(line))
+            continue;
+        split(line, cells);
+        if (cells.size() != n_columns)
+            throw SceneError(path, line_no,
+                             cells.size() > n_columns ? cells[n_columns].column : uint32_t(line.size() + 1),
+                             "expected " + std::to_string(n_columns) + " fields as in the header, got " +
+                                 std::to_string(cells.size()));
+        double v[kFieldCount];
+        std::fill(v, v + kFieldCount, kAbsent);
+        for (size_t c = 0; c < n_columns; ++c) {
+            const int f = field_of[c];
+            if (f < 0)
+                continue;
+            const FieldInfo &info = kFields[size_t(f)];
+            const std::string_view text = cells[c].text;
+            if (text.empty()) {
+                if (f == kX || f == kY || f == kZ)
+                    throw SceneError(path, line_no, cells[c].column,
+                                     std::string("column ") + info.name + ": a point needs its position");
+                continue;
+            }
+            double x = 0;
+            const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), x);
+            if (ec != std::errc() || ptr != text.data() + text.size())
+                throw SceneError(path, line_no, cells[c].column,
+                                 std::string("column ") + info.name + ": expected a number, got '" + std::string(text) +
+                                     "'");
+            if (const std::string why = invalid(info, x); !why.empty())
+                throw SceneError(path, line_no, cells[c].column,
+                                 std::string("column ") + info.name + ": " + why + ", got " + std::string(text));
+            v[f] = x;
+        }
+        if (colours == 3 && (std::isnan(v[kR]) != std::isnan(v[kG]) || std::isnan(v[kR]) != std::isnan(v[kB])))
+            throw SceneError(path, line_no, cells[size_t(column_of[kR])].column,
+                             "the colour needs all three of r, g, b, or none of them");
+        out.puffs.push_back(make_puff(e, v, ++index));
+    }
+}
+
+std::string grid_list(openvdb::io::File &file) {
+    std::string names;
+    for (auto it = file.beginName(); it != file.endName(); ++it)
+        names += (names.empty() ? "" : ", ") + it.gridName();
+    return names.empty() ? "no grids" : "grids " + names;
+}
+
+void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
+    initialize_openvdb();
+    using namespace openvdb::points;
+    openvdb::GridPtrVecPtr grids;
+    std::string names;
+    try {
+        openvdb::io::File file(path);
+        file.open();
+        names = grid_list(file);
+        grids = file.getGrids();
+        file.close();
+    } catch (const openvdb::Exception &ex) {
+        throw SceneError(path, 0, 0, std::string("cannot read points file as OpenVDB: ") + ex.what());
+    }
+    std::vector<PointDataGrid::Ptr> point_grids;
+    double count = 0;
+    for (const openvdb::GridBase::Ptr &g : *grids)
+        if (auto p = openvdb::gridPtrCast<PointDataGrid>(g)) {
+            point_grids.push_back(p);
+            count += double(pointCount(p->tree()));
+        }
+    if (point_grids.empty())
+        throw SceneError(path, 0, 0, "no PointDataGrid in this OpenVDB file (it has " + names + ")");
+    check_point_memory(path, count);
+
+    const std::vector<std::string> read = {"P", "pscale", "Cd", "density", "id"};
+    uint64_t index = 0;
+    for (const PointDataGrid::Ptr &grid : point_grids) {
+        const openvdb::math::Transform &xform = grid->transform();
+        for (auto leaf = grid->tree().cbeginLeaf(); leaf; ++leaf) {
+            const AttributeSet::Descriptor &desc = leaf->attributeSet().descriptor();
+            if (index == 0 && leaf)
+                for (const auto &[name, pos] : desc.map())
+                    if (std::find(read.begin(), read.end(), name) == read.end() &&
+                        std::find(out.ignored.begin(), out.ignored.end(), name) == out.ignored.end())
+                        out.ignored.push_back(name);
+            auto handle = [&](const char *name) { return desc.find(name); };
+            const size_t P_i = handle("P"), r_i = handle("pscale"), c_i = handle("Cd"), d_i = handle("density"),
+                         id_i = handle("id");
+            const AttributeHandle<openvdb::Vec3f> P(leaf->constAttributeArray(P_i));
+            std::unique_ptr<AttributeHandle<float>> radius, density;
+            std::unique_ptr<AttributeHandle<openvdb::Vec3f>> color;
+            std::unique_ptr<AttributeHandle<int32_t>> id32;
+            std::unique_ptr<AttributeHandle<int64_t>> id64;
+            if (r_i != AttributeSet::INVALID_POS)
+                radius = std::make_unique<AttributeHandle<float>>(leaf->constAttributeArray(r_i));
+            if (d_i != AttributeSet::INVALID_POS)
+                density = std::make_unique<AttributeHandle<float>>(leaf->constAttributeArray(d_i));
+            if (c_i != AttributeSet::INVALID_POS)
+                color = std::make_unique<AttributeHandle<openvdb::Vec3f>>(leaf->constAttributeArray(c_i));
+            if (id_i != AttributeSet::INVALID_POS) {
+                const AttributeArray &a = leaf->constAttributeArray(id_i);
+                if (a.hasValueType<int64_t>())
+                    id64 = std::make_unique<AttributeHandle<int64_t>>(a);
+                else if (a.hasValueType<int32_t>())
+                    id32 = std::make_unique<AttributeHandle<int32_t>>(a);
+                else
+                    throw SceneError(path, 0, 0, "attribute 'id': expected integers, got " + a.type().first);
+            }
+            for (auto it = leaf->beginIndexOn(); it; ++it) {
+                ++index;
+                auto fail = [&](const std::string &what) {
+                    throw SceneError(path, 0, 0, "point " + std::to_string(index) + ": " + what);
+                };
+                const openvdb::Vec3d ws = xform.indexToWorld(P.get(*it) + it.getCoord().asVec3d());
+                double v[kFieldCount];
+                std::fill(v, v + kFieldCount, kAbsent);
+                v[kX] = ws.x();
+                v[kY] = ws.y();
+                v[kZ] = ws.z();
+                if (!std::isfinite(v[kX]) || !std::isfinite(v[kY]) || !std::isfinite(v[kZ]))
+                    fail("attribute P: expected a finite position");
+                auto set = [&](Field f, double x, const char *attribute) {
+                    if (const std::string why = invalid(kFields[f], x); !why.empty())
+                        fail(std::string("attribute ") + attribute + ": " + why + ", got " + std::to_string(x));
+                    v[f] = x;
+                };
+                if (radius)
+                    set(kRadius, radius->get(*it), "pscale");
+                if (density)
+                    set(kDensity, density->get(*it), "density");
+                if (color) {
+                    const openvdb::Vec3f c = color->get(*it);
+                    set(kR, c.x(), "Cd");
+                    set(kG, c.y(), "Cd");
+                    set(kB, c.z(), "Cd");
+                }
+                if (id64)
+                    set(kSeed, double(id64->get(*it)), "id");
+                if (id32)
+                    set(kSeed, double(id32->get(*it)), "id");
+                out.puffs.push_back(make_puff(e, v, index));
+            }
+        }
+    }
+}
+
+} // namespace
+
+size_t bytes_per_puff() { return sizeof(Puff) + sizeof(PuffDensity); }
+
+double memory_available() {
+    double bytes = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGESIZE));
+    // A cgroup (v2) limit, as a container or a farm's job slot sets it.
+    if (std::ifstream cg("/sys/fs/cgroup/memory.max"); cg) {
+        std::string text;
+        cg >> text;
+        double limit = 0;
+        if (std::from_chars(text.data(), text.data() + text.size(), limit).ec == std::errc() && limit > 0)
+            bytes = std::min(bytes, limit);
+    }
+    rlimit as{};
+    if (getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY)
+        bytes = std::min(bytes, double(as.rlim_cur));
+    return bytes;
+}
+
+PointsFile read_points(const Points &entry, double frame) {
+    PointsFile out;
+    out.path = frame_path(entry.path, int(std::lround(frame)));
+    std::error_code ec;
+    auto where = [&]() -> std::string {
+        return entry.source.empty() ? "" : " (" + entry.source + ":" + std::to_string(entry.line) + ")";
+    };
+    if (!std::filesystem::exists(out.path, ec))
+        throw SceneError(out.path, 0, 0, "cannot read points file: no such file" + where());
+    if (std::filesystem::is_directory(out.path, ec))
+        throw SceneError(out.path, 0, 0, "cannot read points file: it is a directory" + where());
+    const std::string ext = std::filesystem::path(out.path).extension().string();
+    if (ext == ".csv")
+        read_csv(entry, out.path, out);
+    else if (ext == ".vdb")
+        read_vdb(entry, out.path, out);
+    else
+        throw SceneError(out.path, 0, 0, "a points file is .csv or .vdb, got '" + ext + "'" + where());
+    out.count = out.puffs.size();
+    for (size_t i = 0; i < out.puffs.size(); ++i) {
+        const V3d &c = out.puffs[i].center;
+        if (i == 0)
+            out.ws_min = out.ws_max = c;
+        for (int a = 0; a < 3; ++a) {
+            out.ws_min[a] = std::min(out.ws_min[a], c[a]);
+            out.ws_max[a] = std::max(out.ws_max[a], c[a]);
+        }
+    }
+    return out;
+}
+
+Scene with_points(const Scene &scene, double frame, std::vector<PointsFile> *files) {
+    if (scene.points.empty())
+        return scene;
+    Scene s = scene;
+    s.points.clear();
+    for (const Points &entry : scene.points) {
+        PointsFile f = read_points(entry, frame);
+        s.puffs.insert(s.puffs.end(), f.puffs.begin(), f.puffs.end());
+        if (files) {
+            f.puffs = {};
+            files->push_back(std::move(f));
+        }
+    }
+    return s;
+}
+
+} // namespace pyroclast
