@@ -57,6 +57,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/bake.cpp
   src/pyroclast/animation.cpp
   src/pyroclast/points.cpp
+  src/pyroclast/sphere_bvh.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")

@@ -185,10 +185,14 @@ FrameResult render_frame(const Scene &scene, const std::string &output, int thre
     const RenderStats &stats = result.stats;
     if (!quiet) {
         std::string cache;
-        if (stats.light_cache_bytes > 0)
-            cache = ", light cache " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
+        if (stats.light_cache_bytes > 0) {
+            std::string layout;
+            for (const std::string &l : stats.light_cache_layout)
+                layout += (layout.empty() ? "" : "/") + l;
+            cache = ", light cache " + layout + " " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
                     cmd::si(double(stats.light_cache_samples)) + " samples, " +
                     cmd::duration(stats.light_cache_seconds) + ")";
+        }
         std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
                      scene.image.width, scene.image.height, cmd::duration(stats.seconds).c_str(),
                      cmd::si(double(stats.samples.camera_samples)).c_str(),
@@ -200,7 +204,20 @@ FrameResult render_frame(const Scene &scene, const std::string &output, int thre
 }
 
 toml::table stats_table(const RenderStats &stats) {
+    toml::array layout;
+    for (const std::string &l : stats.light_cache_layout)
+        layout.push_back(l);
+    auto numbers = [](const std::vector<double> &v) {
+        toml::array a;
+        for (double x : v)
+            a.push_back(x);
+        return a;
+    };
     return toml::table{
+        {"light_cache_layout", std::move(layout)},
+        {"light_cache_estimates", toml::table{{"per_puff", numbers(stats.light_cache_cost_per_puff)},
+                                              {"shared", numbers(stats.light_cache_cost_shared)},
+                                              {"exact", numbers(stats.light_cache_cost_exact)}}},
         {"seconds", stats.seconds},
         {"camera_rays", int64_t(stats.camera_rays)},
         {"camera_samples", int64_t(stats.samples.camera_samples)},
@@ -309,6 +326,11 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         total.light_cache_samples += r.stats.light_cache_samples;
         total.light_cache_bytes = std::max(total.light_cache_bytes, r.stats.light_cache_bytes);
         total.light_cache_seconds += r.stats.light_cache_seconds;
+        // The layout and estimates of the last frame rendered (a sequence's frames mostly agree).
+        total.light_cache_layout = r.stats.light_cache_layout;
+        total.light_cache_cost_per_puff = r.stats.light_cache_cost_per_puff;
+        total.light_cache_cost_shared = r.stats.light_cache_cost_shared;
+        total.light_cache_cost_exact = r.stats.light_cache_cost_exact;
         toml::table entry = stats_table(r.stats);
         entry.insert("frame", frame);
         entry.insert("output", path);
@@ -483,7 +505,8 @@ int run_check(const CommonOptions &common) {
     const Scene loaded = load_scene(common.scene, common.overrides);
     std::vector<PointsFile> files;
     const Scene scene = scene_at_frame(with_points(loaded, loaded.animation.start, &files), loaded.animation.start);
-    const Medium medium(scene.puffs, scene.volumes); // reads each volume's file once
+    // Reads each volume's file once; no puff needs its displacement bound for an estimate.
+    const Medium medium(scene.puffs, scene.volumes, std::vector<bool>(scene.puffs.size(), false));
     const WorkEstimate est = estimate_work(scene, medium);
     std::printf("# %s, resolved: every default filled in\n", common.scene.c_str());
     std::fputs(to_toml(loaded).c_str(), stdout);

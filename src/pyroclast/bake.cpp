@@ -100,6 +100,17 @@ bool parallel_items(size_t n, uint64_t voxels, const BakeOptions &options, Body 
 }
 
 // ρ and ρc at the voxel centres ws_p[i] = (ijk[i])·h, batch by batch.
+// Which puffs pay for their displacement bounds in a bake of voxel h: those whose bounding
+// spheres hold more voxels than a bound costs.
+std::vector<bool> bounded_for_bake(const Scene &scene, double h) {
+    std::vector<bool> bounded;
+    for (const Puff &p : scene.puffs) {
+        const double cells = bounding_radius(p) / h;
+        bounded.push_back(bound_pays_off(4.18879 * cells * cells * cells)); // (4π/3)·(R/h)³
+    }
+    return bounded;
+}
+
 void sample_voxels(const Medium &medium, const V3d *ws_p, size_t n, MediumSample *out) {
     for (size_t b = 0; b < n; b += PuffDensity::kMaxBatch)
         medium.sample_batch(ws_p + b, std::min(PuffDensity::kMaxBatch, n - b), out + b);
@@ -112,7 +123,7 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
     initialize_openvdb();
     const auto start = std::chrono::steady_clock::now();
     const double h = voxel_size_of(scene, options);
-    const Medium medium(scene.puffs, scene.volumes);
+    const Medium medium(scene.puffs, scene.volumes, bounded_for_bake(scene, h));
 
     // The leaves (8³ blocks of voxels, origins multiples of 8) that some extent touches.
     std::vector<Coord> blocks;
@@ -213,7 +224,7 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
 DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *stats) {
     const auto start = std::chrono::steady_clock::now();
     const double h = voxel_size_of(scene, options);
-    const Medium medium(scene.puffs, scene.volumes);
+    const Medium medium(scene.puffs, scene.volumes, bounded_for_bake(scene, h));
     DenseGrid grid;
     grid.voxel_size = h;
     const std::vector<Extent> extents = extents_of(medium, h);

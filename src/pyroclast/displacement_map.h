@@ -110,7 +110,14 @@ class DisplacementBound {
     DisplacementBound() = default;
 
     /// Samples `fbm` on a (cells·4 + 1)² grid per face; `lipschitz` bounds |fBm(u) − fBm(v)|/|u − v|.
-    DisplacementBound(const DisplacementMap::BatchFbm &fbm, double lipschitz, int cells = 64);
+    DisplacementBound(const DisplacementMap::BatchFbm &fbm, double lipschitz, int cells = kCells);
+
+    /// Cells per face side by default: with fewer the Lipschitz margin outgrows the noise
+    /// (at 8 cells it is larger than the default puff's whole |fBm|) and the bound proves nothing.
+    static constexpr int kCells = 64;
+
+    /// fBm evaluations that building a bound of `cells` per face side takes: 6·(4·cells + 1)².
+    static constexpr double build_samples(int cells = kCells) { return 6.0 * (4.0 * cells + 1) * (4.0 * cells + 1); }
 
     /// An upper bound of |fBm(u)| for a direction u (any length > 0); +∞ when not built.
     float bound(const V3f &u) const;

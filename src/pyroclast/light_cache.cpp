@@ -262,59 +262,262 @@ double light_cache_spacing(const std::vector<Puff> &puffs) {
     return kRaysPerFeature * h;
 }
 
+const char *to_string(CacheLayout v) {
+    switch (v) {
+    case CacheLayout::PerPuff:
+        return "per_puff";
+    case CacheLayout::Shared:
+        return "shared";
+    default:
+        return "exact";
+    }
+}
+
+namespace {
+
+// What a density sample of a march with fBm costs, in cache-build samples (read from the
+// displacement maps): the fBm of the default puff takes 22 ns a sample on the SIMD unit, a
+// mapped sample about 5.
+constexpr double kFbmSampleCost = 4.0;
+
+// Where a cache's rays are read along camera rays, per camera sample with density: a lookup
+// and its share of the hops, in cache-build samples.
+constexpr double kLookupCost = 2.0;
+
+// What finding a cache ray's intervals costs, in cache-build samples.
+constexpr double kRayCost = 4.0;
+
+// Cache rays no farther apart than this many camera rays at a puff's nearest depth, and no more
+// than kMaxCoarsening times the noise's own spacing (light_cache_spacing): what a pixel can
+// show of a shadow without the cache's blend leaving the 1% contract. Measured on the cloud
+// banks of bench/cloud_bank.py against "exact" (docs/light-cache.md): 1 camera ray gave 2.7%
+// (3 puffs) to 6.4% (3000) at 160×90; 0.25 with no cap on the coarsening 0.87% / 0.65% / 1.5%,
+// and a cap of 4 1.4% at 80×45; a cap of 2 kept every bank within 0.85%.
+constexpr double kFootprintSpacing = 0.25;
+constexpr double kMaxCoarsening = 2.0;
+
+// The cache's step along its rays for ray spacing h: no finer than half the spacing (finer
+// steps would cost more and resolve nothing more across the rays), no coarser than a tenth of
+// the densest puff's extinction length (Q is linear between step ends, which errs by
+// (κρΔs)²/8·Q, 0.125% there, and a ray turns opaque within about 92 such steps).
+double cache_step_for(double h, double shadow_step, double extinction_step) {
+    return std::min(std::max(shadow_step, 0.5 * h), extinction_step);
+}
+
+// Rays of a frustum over the sphere (center, radius) from the light, as ShadowFrustum lays them
+// out: one window, or a cube map of six around a light near or inside the sphere.
+double frustum_rays(const V3d &light, const V3d &center, double radius, double h) {
+    const double dist = (center - light).length();
+    auto side = [&](double tan_half, double t_far) {
+        return double(std::clamp(int(std::ceil(std::min(2 * tan_half * t_far / h, 1e6))) + 1, 2, kMaxResolution));
+    };
+    if (dist >= kOmniDistance * radius) {
+        const double n = side(radius / std::sqrt(dist * dist - radius * radius), dist + radius);
+        return n * n;
+    }
+    const double n = side(1.0, dist + radius);
+    return 6 * n * n;
+}
+
+// Length of `ray` within the medium's bounding spheres up to t_far, at most `cap`.
+double length_in_medium(const Medium &medium, const Ray &ray, double t_far, double cap, std::vector<Interval> &scratch) {
+    scratch.clear();
+    medium.intersect(ray, 0.0, t_far, scratch);
+    double length = 0;
+    for (const Interval &iv : scratch)
+        length += iv.t1 - iv.t0;
+    return std::min(length, cap);
+}
+
+} // namespace
+
+double estimated_opaque_length(double rho_max, double kappa) {
+    return rho_max > 0 ? 1.5 * -std::log(kMinTransmittance) / (kappa * rho_max) : std::numeric_limits<double>::infinity();
+}
+
+LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
+                                double shadow_step, double kappa, const CameraFootprint &camera,
+                                const std::vector<double> &exact_samples, double camera_samples) {
+    LightCachePlan plan;
+    const std::vector<PuffDensity> &pd = medium.puffs();
+    const double h_noise = light_cache_spacing(puffs); // what the puffs' maps resolve by default
+    double h_feature = h_noise;
+    for (const auto &volume : medium.volumes())
+        if (volume->active_voxels() > 0)
+            h_feature = std::min(h_feature, volume->voxel_size());
+    // The camera rays' spacing where a sphere comes nearest to the camera.
+    auto footprint = [&](const V3d &c, double R) { return camera.pixel * std::max(0.0, (c - camera.position).length() - R); };
+    double rho_max = 0;
+    for (const Puff &p : puffs)
+        rho_max = std::max(rho_max, p.density);
+    const double extinction_step = rho_max > 0 ? kExtinctionSteps / (kappa * rho_max) : std::numeric_limits<double>::infinity();
+    const double cap = estimated_opaque_length(rho_max, kappa); // the estimates' cap on a ray's length
+
+    double map_cost = 0;
+    V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+    for (size_t i = 0; i < pd.size(); ++i) {
+        const double R = pd[i].bounding_radius();
+        plan.puff_spacing.push_back(std::max(h_feature, std::min(kFootprintSpacing * footprint(pd[i].center(), R), kMaxCoarsening * h_feature)));
+        plan.puff_coarsening.push_back(std::max(1.0, plan.puff_spacing[i] / h_noise));
+        if (puffs[i].octaves > 0) {
+            const double n = std::max(16.0, std::ceil(pd[i].displacement_map_resolution() / plan.puff_coarsening[i]));
+            map_cost += 6 * (n + 2) * (n + 2) * kFbmSampleCost;
+        }
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], pd[i].center()[a] - R);
+            hi[a] = std::max(hi[a], pd[i].center()[a] + R);
+        }
+    }
+    for (const auto &volume : medium.volumes())
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], volume->ws_min()[a]);
+            hi[a] = std::max(hi[a], volume->ws_max()[a]);
+        }
+    const V3d center = pd.empty() && medium.volumes().empty() ? V3d(0, 0, 0) : 0.5 * (lo + hi);
+    double radius = 0;
+    for (const PuffDensity &p : pd)
+        radius = std::max(radius, (p.center() - center).length() + p.bounding_radius());
+    for (const auto &volume : medium.volumes())
+        radius = std::max(radius, 0.5 * (volume->ws_max() - volume->ws_min()).length() +
+                                      (0.5 * (volume->ws_max() + volume->ws_min()) - center).length());
+    plan.shared_spacing = std::max(h_feature, std::min(kFootprintSpacing * footprint(center, radius), kMaxCoarsening * h_feature));
+
+    std::vector<Interval> scratch;
+    for (size_t l = 0; l < lights.size(); ++l) {
+        const V3d &x_l = lights[l];
+        // Per puff: each frustum's rays march from the light through whatever lies before its
+        // sphere, about as far as its central ray does.
+        const double common = map_cost + kLookupCost * camera_samples;
+        double per_puff = common;
+        for (size_t i = 0; i < pd.size(); ++i) {
+            const double R = pd[i].bounding_radius(), h = plan.puff_spacing[i];
+            const V3d to = pd[i].center() - x_l;
+            const double dist = to.length();
+            const double length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
+            per_puff += frustum_rays(x_l, pd[i].center(), R, h) *
+                        (length / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
+        }
+        // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
+        double shared = common;
+        {
+            const double h = plan.shared_spacing;
+            const V3d to = center - x_l;
+            const double dist = to.length();
+            double mean = 0;
+            if (dist >= kOmniDistance * radius) {
+                const V3d axis = to / dist;
+                const V3d e1 = axis.cross(std::abs(axis.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0)).normalized();
+                const V3d e2 = axis.cross(e1);
+                const double tan_half = radius / std::sqrt(dist * dist - radius * radius);
+                constexpr int kGrid = 12;
+                for (int j = 0; j < kGrid; ++j)
+                    for (int i = 0; i < kGrid; ++i) {
+                        const double u = tan_half * (2 * (i + 0.5) / kGrid - 1), v = tan_half * (2 * (j + 0.5) / kGrid - 1);
+                        mean += length_in_medium(medium, {x_l, (axis + u * e1 + v * e2).normalized()}, dist + radius, cap, scratch);
+                    }
+                mean /= kGrid * kGrid;
+            } else {
+                mean = std::min(radius, cap); // a cube map from inside: rays cross about a radius
+            }
+            shared += frustum_rays(x_l, center, radius, h) * (mean / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
+        }
+        const double exact = l < exact_samples.size() ? kFbmSampleCost * exact_samples[l] : std::numeric_limits<double>::infinity();
+        // The maps and the reads are the same for both cached layouts: their frustums decide.
+        CacheLayout layout = shared - common < 0.5 * (per_puff - common) ? CacheLayout::Shared : CacheLayout::PerPuff;
+        if (exact < std::min(per_puff, shared))
+            layout = CacheLayout::Exact;
+        plan.layout.push_back(layout);
+        plan.cost_per_puff.push_back(per_puff);
+        plan.cost_shared.push_back(shared);
+        plan.cost_exact.push_back(exact);
+    }
+    return plan;
+}
+
 LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
-                       double shadow_step, double kappa)
+                       double shadow_step, double kappa, const LightCachePlan *plan)
     : medium_(medium), h_(light_cache_spacing(puffs)) {
-    for (const PuffDensity &puff : medium.puffs())
-        occluders_.push_back({puff.center(), puff.bounding_radius(), h_});
+    std::vector<Occluder> per_puff;
+    for (size_t i = 0; i < medium.puffs().size(); ++i) {
+        const PuffDensity &puff = medium.puffs()[i];
+        per_puff.push_back({puff.center(), puff.bounding_radius(), plan ? plan->puff_spacing[i] : h_});
+    }
     // A grid has no detail finer than its voxels.
     for (const auto &volume : medium.volumes())
         if (volume->active_voxels() > 0) {
             const V3d lo = volume->ws_min(), hi = volume->ws_max();
-            occluders_.push_back({0.5 * (lo + hi), 0.5 * (hi - lo).length(), volume->voxel_size()});
+            per_puff.push_back({0.5 * (lo + hi), 0.5 * (hi - lo).length(), volume->voxel_size()});
             h_ = std::min(h_, volume->voxel_size());
         }
-    // Along its rays the cache needs no finer steps than across them: with Δs′ below half a
-    // spacing, the build would cost more as the step shrinks and resolve nothing more. Nor
-    // coarser ones than a tenth of the densest puff's extinction length: Q is linear between
-    // step ends, which errs by (κρΔs)²/8·Q, 0.125% there (and a ray turns opaque within about
-    // 92 such steps, so memory stays bounded).
     double rho_max = 0;
     for (const Puff &p : puffs)
         rho_max = std::max(rho_max, p.density);
-    double cache_step = std::max(shadow_step, 0.5 * h_);
-    if (rho_max > 0) {
+    if (rho_max > 0)
         extinction_step_ = kExtinctionSteps / (kappa * rho_max);
-        cache_step = std::min(cache_step, extinction_step_);
-        // Rays farther apart than a quarter of the densest puff's extinction length see Q
-        // change across them faster than the four-ray spread shows: ask them to agree more.
-        agreement_ = kLightCacheAgreement * std::min(1.0, kAgreementOpticalSpacing / (h_ * kappa * rho_max));
+    // The shared frustum's sphere: around every occluder.
+    Occluder all{V3d(0, 0, 0), 0, plan ? plan->shared_spacing : h_};
+    if (!per_puff.empty()) {
+        V3d lo = per_puff[0].center, hi = lo;
+        for (const Occluder &o : per_puff)
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], o.center[a] - o.radius);
+                hi[a] = std::max(hi[a], o.center[a] + o.radius);
+            }
+        all.center = 0.5 * (lo + hi);
+        for (const Occluder &o : per_puff)
+            all.radius = std::max(all.radius, (o.center - all.center).length() + o.radius);
     }
-    frustums_.resize(lights.size());
+    // The finest spacing in use (what the marcher's hops and knots follow) and the coarsest
+    // (what the agreement must allow for).
+    double finest = std::numeric_limits<double>::infinity(), coarsest = 0;
+    per_light_.resize(lights.size());
     for (size_t l = 0; l < lights.size(); ++l) {
-        for (const Occluder &o : occluders_) {
-            std::vector<ShadowFrustum> &views = frustums_[l].emplace_back();
+        const CacheLayout layout = plan ? plan->layout[l] : CacheLayout::PerPuff;
+        PerLight &pl = per_light_[l];
+        if (layout == CacheLayout::Exact)
+            continue;
+        pl.occluders = layout == CacheLayout::Shared ? std::vector<Occluder>{all} : per_puff;
+        std::vector<Sphere> spheres;
+        for (const Occluder &o : pl.occluders) {
+            spheres.push_back({o.center, o.radius});
+            finest = std::min(finest, o.h);
+            coarsest = std::max(coarsest, o.h);
+        }
+        pl.bvh = SphereBvh(spheres);
+        for (const Occluder &o : pl.occluders) {
+            std::vector<ShadowFrustum> &views = pl.frustums.emplace_back();
             if (o.radius <= 0)
                 continue;
+            const double step = cache_step_for(o.h, shadow_step, extinction_step_);
             const double dist = (o.center - lights[l]).length();
             if (dist >= kOmniDistance * o.radius) {
-                views.emplace_back(medium, lights[l], o.center, o.radius, o.h, cache_step, kappa);
+                views.emplace_back(medium, lights[l], o.center, o.radius, o.h, step, kappa);
             } else {
                 // Too close for one window (or inside): a cube map around the light.
                 for (int face = 0; face < 6; ++face)
-                    views.emplace_back(medium, lights[l], face, dist + o.radius, o.h, cache_step, kappa);
+                    views.emplace_back(medium, lights[l], face, dist + o.radius, o.h, step, kappa);
             }
             for (const ShadowFrustum &f : views)
                 samples_ += f.samples();
         }
     }
+    if (std::isfinite(finest))
+        h_ = finest;
+    // Rays farther apart than a quarter of the densest puff's extinction length see Q change
+    // across them faster than the four-ray spread shows: ask them to agree more.
+    if (rho_max > 0 && coarsest > 0)
+        agreement_ = kLightCacheAgreement * std::min(1.0, kAgreementOpticalSpacing / (coarsest * kappa * rho_max));
 }
 
 const ShadowFrustum *LightCache::frustum(size_t light, const V3d &ws_x) const {
-    for (size_t p = 0; p < occluders_.size(); ++p) {
-        const double R = occluders_[p].radius;
-        if ((ws_x - occluders_[p].center).length2() < R * R) {
-            const std::vector<ShadowFrustum> &views = frustums_[light][p];
+    const PerLight &pl = per_light_[light];
+    thread_local std::vector<uint32_t> near;
+    near.clear();
+    pl.bvh.overlapping(ws_x, ws_x, near);
+    for (uint32_t p : near) {
+        const double R = pl.occluders[p].radius;
+        if ((ws_x - pl.occluders[p].center).length2() < R * R) {
+            const std::vector<ShadowFrustum> &views = pl.frustums[p];
             if (views.empty())
                 return nullptr;
             return &views[views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0];
@@ -366,8 +569,8 @@ void LightCache::transmittance_batch(size_t light, const V3d *ws_x, size_t count
 
 size_t LightCache::memory_bytes() const {
     size_t bytes = medium_.displacement_map_bytes();
-    for (const auto &per_light : frustums_)
-        for (const auto &views : per_light)
+    for (const PerLight &pl : per_light_)
+        for (const auto &views : pl.frustums)
             for (const ShadowFrustum &f : views)
                 bytes += f.memory_bytes();
     return bytes;

@@ -127,16 +127,63 @@ inline constexpr double kRaysPerFeature = 0.8;
 /// the cache holds a cube map of six around the light instead (a fire inside its smoke).
 inline constexpr double kOmniDistance = 1.25;
 
+/// How a light's Q is found (LightCachePlan).
+enum class CacheLayout {
+    PerPuff, ///< a frustum per puff (and volume): few puffs, each large
+    Shared,  ///< one frustum over the sphere around every puff: many puffs, each small
+    Exact,   ///< none: every shadow ray is marched, where that costs less than any cache
+};
+
+/// Name of a layout, as `--stats` writes it.
+const char *to_string(CacheLayout v);
+
+/// What the camera can show, for sizing a light cache by it: cache rays finer than the camera's
+/// own rays at a puff's depth would resolve what no pixel shows.
+struct CameraFootprint {
+    V3d position;     ///< the camera, world space
+    double pixel = 0; ///< spacing of camera rays at unit distance, world units (tan-space pixel / k)
+};
+
+/// The light cache's layout per light and its ray spacing per puff, chosen before anything is
+/// built from estimates of what each layout costs, in density samples.
+struct LightCachePlan {
+    std::vector<CacheLayout> layout;   ///< per light
+    std::vector<double> puff_spacing;  ///< per puff: its rays' spacing, world units
+    std::vector<double> puff_coarsening; ///< per puff: puff_spacing over the noise's, ≥ 1 (for its map)
+    double shared_spacing = 0;         ///< the shared frustum's spacing, world units
+    std::vector<double> cost_per_puff, cost_shared, cost_exact; ///< per light, the estimates
+};
+
+/// How far a ray goes through bounding spheres before it turns opaque, as the cost estimates
+/// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the densest
+/// puff's density ρ_max (∞ without density). World units.
+double estimated_opaque_length(double rho_max, double kappa);
+
+/// Chooses each light's layout: the footprint of camera rays at each puff's nearest depth (or
+/// the scene's, for the shared frustum) sets the spacing, no finer than light_cache_spacing;
+/// `exact_samples[l]` is what marching every shadow ray towards light l would take (see
+/// RayMarcher), `camera_samples` the camera samples with density that read the cache; the cache's
+/// costs are its build's samples, its displacement maps' and those reads. A layout must
+/// cost less than half of the cheaper other to replace the per-puff one, so that scenes near the
+/// balance keep their images.
+LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
+                                double shadow_step, double kappa, const CameraFootprint &camera,
+                                const std::vector<double> &exact_samples, double camera_samples);
+
 /// Q for every light at any point with density: the shadow frustums of every (light, puff)
 /// pair, one window towards the puff's bounding sphere, or a cube map of six around a light
-/// that is near or inside it.
+/// that is near or inside it; or, by the plan, one frustum per light over every puff, or none.
 class LightCache {
   public:
     /// The frustums of the lights at `lights` (world space) over `medium`'s puffs, which were
     /// built from `puffs`, and over its volumes (the sphere around each one's box, rays a voxel
-    /// apart), marched with `shadow_step` and extinction `kappa`.
+    /// apart), marched with `shadow_step` and extinction `kappa`; laid out by `plan` (its
+    /// displacement maps built for its spacing), or per puff at light_cache_spacing without one.
     LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
-               double shadow_step, double kappa);
+               double shadow_step, double kappa, const LightCachePlan *plan = nullptr);
+
+    /// Whether light `light` is cached (else its Q is to be marched, by the plan).
+    bool cached(size_t light) const { return !per_light_[light].frustums.empty(); }
 
     /// Q(ws_x, light) and the spread of the four cached rays around ws_x (see
     /// ShadowFrustum::transmittance), at a point inside some puff's bounding sphere or volume's
@@ -167,18 +214,25 @@ class LightCache {
     // The frustum of `light` that holds ws_x, or nullptr.
     const ShadowFrustum *frustum(size_t light, const V3d &ws_x) const;
 
-    // A sphere that one frustum per light covers: a puff's bounding sphere, or a volume's.
+    // A sphere that one frustum per light covers: a puff's bounding sphere, a volume's, or the
+    // sphere around them all.
     struct Occluder {
         V3d center;
         double radius;
         double h; // ray spacing at the far side
     };
+    // One light's occluders (none for a light marched exactly), their hierarchy, and per
+    // occluder its frustums: 1, or 6 for a cube map (none for r = 0).
+    struct PerLight {
+        std::vector<Occluder> occluders;
+        SphereBvh bvh;
+        std::vector<std::vector<ShadowFrustum>> frustums;
+    };
     const Medium &medium_;
     double h_;
     double agreement_ = kLightCacheAgreement;
     double extinction_step_ = std::numeric_limits<double>::infinity();
-    std::vector<Occluder> occluders_;
-    std::vector<std::vector<std::vector<ShadowFrustum>>> frustums_; // [light][occluder]: 1 or 6 (none for r = 0)
+    std::vector<PerLight> per_light_;
     uint64_t samples_ = 0;
 };
 

@@ -63,7 +63,15 @@ ImageDifference cached_against_exact(Scene s, RenderStats *exact_stats = nullptr
     s.march.shadows = Shadows::Exact;
     const Image exact = render(s, {}, exact_stats);
     s.march.shadows = Shadows::Cached;
-    return image_difference(exact, render(s, {}, cached_stats));
+    RenderStats stats;
+    const Image cached = render(s, {}, &stats);
+    // The comparison is of the cache: a plan that marched a light instead would compare nothing.
+    for (const std::string &layout : stats.light_cache_layout)
+        EXPECT_NE(layout, "exact");
+    EXPECT_GT(stats.light_cache_bytes, 0u);
+    if (cached_stats)
+        *cached_stats = stats;
+    return image_difference(exact, cached);
 }
 
 TEST(LightCache, WithinOnePercentOfExactShadows) {
@@ -85,6 +93,10 @@ TEST(LightCache, WithinOnePercentOfExactForStrongExtinctionAndBrightLights) {
     Scene s = three_puffs(0.01);
     s.march.kappa = 3;
     s.lights[0].color = {2.0, 1.8, 1.4};
+    // Opaque sooner, shadow rays cost less: at 64×40 marching them is cheaper than a cache, and
+    // the plan marches them; at 128×80 the cache pays and is what this compares.
+    s.image.width = 128;
+    s.image.height = 80;
     const ImageDifference d = cached_against_exact(s);
     EXPECT_GT(d.brightest, 0.2);
     EXPECT_LT(d.relative(), 0.01);
@@ -106,13 +118,17 @@ TEST(LightCache, WithinOnePercentOfExactForAFarLight) {
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
     // (its rays keep their spacing, and their steps are at least half of it).
-    RenderStats coarse, fine;
-    Scene s = three_puffs(0.01);
-    s.image.width = s.image.height = 4; // the cache is what is measured, not the image
-    render(s, {}, &coarse);
-    s.march.step = s.march.shadow_step = 0.005;
-    render(s, {}, &fine);
-    EXPECT_LT(double(fine.light_cache_bytes), 1.5 * double(coarse.light_cache_bytes));
+    // (The cache itself, without a plan: a tiny image's plan would march every shadow ray.)
+    const Scene s = three_puffs(0.01);
+    Medium medium(s.puffs);
+    medium.build_displacement_maps();
+    std::vector<V3d> lights;
+    for (const Light &l : s.lights)
+        lights.push_back(l.position);
+    const LightCache coarse(medium, s.puffs, lights, 0.01, s.march.kappa);
+    const LightCache fine(medium, s.puffs, lights, 0.005, s.march.kappa);
+    ASSERT_GT(coarse.memory_bytes(), 0u);
+    EXPECT_LT(double(fine.memory_bytes()), 1.5 * double(coarse.memory_bytes()));
     EXPECT_EQ(light_cache_spacing(three_puffs(0.01).puffs), light_cache_spacing(three_puffs(0.005).puffs));
 }
 
@@ -214,6 +230,62 @@ TEST(LightCache, BatchLookupHasTheBitsOfOneByOneOnEveryTarget) {
         }
         force_simd_target(0);
     }
+}
+
+} // namespace
+} // namespace pyroclast
+
+namespace pyroclast {
+namespace {
+
+// The cloud bank of bench/cloud_bank.py: n puffs of radius (3/n)^(1/3) in one box.
+std::vector<Puff> cloud_bank(size_t n) {
+    std::mt19937 rng{uint32_t(n)};
+    std::uniform_real_distribution<double> x(-2.5, 2.5), y(-1, 1.5), z(-1.5, 0.5);
+    std::vector<Puff> puffs;
+    for (size_t i = 0; i < n; ++i) {
+        Puff p;
+        p.center = V3d(x(rng), y(rng), z(rng));
+        p.radius = std::cbrt(3.0 / double(n));
+        p.seed = uint32_t(i + 1);
+        puffs.push_back(p);
+    }
+    return puffs;
+}
+
+LightCachePlan plan_for(const std::vector<Puff> &puffs, double pixel, const std::vector<double> &exact) {
+    const Medium medium(puffs, {}, std::vector<bool>(puffs.size(), false));
+    return plan_light_cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, 1e6);
+}
+
+TEST(LightCachePlan, FewLargePuffsKeepAFrustumEach) {
+    // The demo's case: three unit puffs, 1280×720 through a 40° lens, and marching every shadow
+    // ray would cost a thousand times the cache: per puff, at the noise's own spacing.
+    const std::vector<Puff> puffs = cloud_bank(3);
+    const double pixel = 2 * std::tan(20 * M_PI / 180) / 720;
+    const LightCachePlan plan = plan_for(puffs, pixel, {1e12});
+    ASSERT_EQ(plan.layout.size(), 1u);
+    EXPECT_EQ(plan.layout[0], CacheLayout::PerPuff);
+    for (size_t i = 0; i < puffs.size(); ++i)
+        EXPECT_EQ(plan.puff_spacing[i], light_cache_spacing(puffs)) << "the footprint is finer than the noise here";
+}
+
+TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
+    // 3000 particles: a frustum per puff would march each one's rays through the whole bank.
+    const std::vector<Puff> puffs = cloud_bank(3000);
+    const double pixel = 2 * std::tan(20 * M_PI / 180) / 720;
+    const LightCachePlan cached = plan_for(puffs, pixel, {1e12});
+    EXPECT_EQ(cached.layout[0], CacheLayout::Shared);
+    EXPECT_LT(cached.cost_shared[0], cached.cost_per_puff[0]);
+    // The rays follow the camera's footprint, within twice the noise's spacing.
+    const double h = light_cache_spacing(puffs);
+    for (double s : cached.puff_spacing) {
+        EXPECT_GE(s, h);
+        EXPECT_LE(s, 2 * h * (1 + 1e-12));
+    }
+    // And where marching costs less than either cache, nothing is built.
+    const LightCachePlan marched = plan_for(puffs, pixel, {1e3});
+    EXPECT_EQ(marched.layout[0], CacheLayout::Exact);
 }
 
 } // namespace

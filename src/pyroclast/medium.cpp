@@ -1,5 +1,8 @@
 #include "pyroclast/medium.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -23,6 +26,13 @@ Box box_around(const V3d *ws_p, size_t n) {
     return b;
 }
 
+// The puffs a query may meet, reused so that sampling allocates nothing per batch.
+std::vector<uint32_t> &candidates() {
+    thread_local std::vector<uint32_t> scratch;
+    scratch.clear();
+    return scratch;
+}
+
 // Whether the puff's bounding sphere misses the box by more than the float rounding of the
 // puff's own test (relative 10⁻⁵ ≫ 2⁻²³): then its density is exactly 0 at every point of the
 // batch and the puff can be left out without changing a bit.
@@ -37,10 +47,25 @@ bool misses(const PuffDensity &puff, const Box &b) {
     return d2 > R * R;
 }
 
+} // namespace
+
+void Medium::puffs_near(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const {
+    // Points found in float from puff-local offsets lie within about 10⁻⁷ world units of their
+    // double positions: a margin far above that, so that no puff they are inside is left out.
+    double scale = 1;
+    for (int a = 0; a < 3; ++a)
+        scale = std::max({scale, std::abs(lo[a]), std::abs(hi[a])});
+    const V3d margin(1e-6 * scale, 1e-6 * scale, 1e-6 * scale);
+    bvh_.overlapping(lo - margin, hi + margin, out);
+}
+
+namespace {
+
 // ρ at ws_p[i], 0 < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps (the puffs
-// whose spheres miss `box`, which holds every point, left out) and the volumes.
-void mapped_density(const std::vector<PuffDensity> &puffs, const std::vector<std::shared_ptr<const VolumeGrid>> &volumes,
-                    const V3d *ws_p, size_t n, const Box &box, float *rho) {
+// `near` the box, less those whose spheres miss it, which holds every point) and the volumes.
+void mapped_density(const std::vector<PuffDensity> &puffs, const std::vector<uint32_t> &near,
+                    const std::vector<std::shared_ptr<const VolumeGrid>> &volumes, const V3d *ws_p, size_t n,
+                    const Box &box, float *rho) {
     std::fill(rho, rho + n, 0.0f);
     float x[PuffDensity::kMaxBatch], y[PuffDensity::kMaxBatch], z[PuffDensity::kMaxBatch];
     for (size_t i = 0; i < n; ++i) {
@@ -48,22 +73,24 @@ void mapped_density(const std::vector<PuffDensity> &puffs, const std::vector<std
         y[i] = float(ws_p[i].y);
         z[i] = float(ws_p[i].z);
     }
-    for (const PuffDensity &puff : puffs)
-        if (!misses(puff, box))
-            puff.add_density_mapped(x, y, z, n, rho);
+    for (uint32_t p : near)
+        if (!misses(puffs[p], box))
+            puffs[p].add_density_mapped(x, y, z, n, rho);
     for (const auto &volume : volumes)
         volume->add_density_batch(ws_p, n, rho);
 }
 
-// ρ and ρc at ws_p[i], 0 < n ≤ PuffDensity::kMaxBatch, the puffs whose spheres miss `box`
-// (which holds every point) left out: puff by puff, in the order of sample(), so that the sums
-// are the same floats.
-void sample_in_box(const std::vector<PuffDensity> &puffs, const std::vector<std::shared_ptr<const VolumeGrid>> &volumes,
-                   const V3d *ws_p, size_t n, const Box &box, MediumSample *out) {
+// ρ and ρc at ws_p[i], 0 < n ≤ PuffDensity::kMaxBatch, from the puffs `near` the box (which
+// holds every point), less those whose spheres miss it: puff by puff, in the order of sample(),
+// so that the sums are the same floats.
+void sample_in_box(const std::vector<PuffDensity> &puffs, const std::vector<uint32_t> &near,
+                   const std::vector<std::shared_ptr<const VolumeGrid>> &volumes, const V3d *ws_p, size_t n,
+                   const Box &box, MediumSample *out) {
     for (size_t i = 0; i < n; ++i)
         out[i] = MediumSample{};
     float rho[PuffDensity::kMaxBatch];
-    for (const PuffDensity &puff : puffs) {
+    for (uint32_t p : near) {
+        const PuffDensity &puff = puffs[p];
         if (misses(puff, box))
             continue;
         puff.density_batch(ws_p, n, rho);
@@ -79,21 +106,39 @@ void sample_in_box(const std::vector<PuffDensity> &puffs, const std::vector<std:
 
 } // namespace
 
-Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes) {
+Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes, const std::vector<bool> &bounded) {
+    // In parallel, in chunks that each build their puffs in order: the same puffs whatever the
+    // thread count (each depends on its own Puff alone).
+    constexpr size_t kChunk = 16;
+    std::vector<std::vector<PuffDensity>> chunks((puffs.size() + kChunk - 1) / kChunk);
+    tbb::parallel_for(size_t(0), chunks.size(), [&](size_t c) {
+        const size_t end = std::min(puffs.size(), (c + 1) * kChunk);
+        chunks[c].reserve(end - c * kChunk);
+        for (size_t i = c * kChunk; i < end; ++i)
+            chunks[c].emplace_back(puffs[i], bounded.empty() || bounded[i]);
+    });
     puffs_.reserve(puffs.size());
-    for (const Puff &p : puffs)
-        puffs_.emplace_back(p);
+    for (std::vector<PuffDensity> &chunk : chunks)
+        for (PuffDensity &p : chunk)
+            puffs_.push_back(std::move(p));
+    std::vector<Sphere> spheres;
+    spheres.reserve(puffs_.size());
+    for (const PuffDensity &p : puffs_)
+        spheres.push_back({p.center(), p.bounding_radius()});
+    bvh_ = SphereBvh(spheres);
     for (const Volume &v : volumes)
         volumes_.push_back(std::make_shared<const VolumeGrid>(v));
 }
 
 MediumSample Medium::sample(const V3d &ws_p) const {
     MediumSample s;
-    for (const PuffDensity &puff : puffs_) {
-        const float rho = puff.density(ws_p);
+    std::vector<uint32_t> &near = candidates();
+    puffs_near(ws_p, ws_p, near);
+    for (uint32_t p : near) {
+        const float rho = puffs_[p].density(ws_p);
         if (rho > 0) {
             s.rho += rho;
-            s.rho_c += rho * puff.color();
+            s.rho_c += rho * puffs_[p].color();
         }
     }
     for (const auto &volume : volumes_)
@@ -102,13 +147,21 @@ MediumSample Medium::sample(const V3d &ws_p) const {
 }
 
 void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
-    if (n > 0)
-        sample_in_box(puffs_, volumes_, ws_p, n, box_around(ws_p, n), out);
+    if (n == 0)
+        return;
+    const Box box = box_around(ws_p, n);
+    std::vector<uint32_t> &near = candidates();
+    puffs_near(box.lo, box.hi, near);
+    sample_in_box(puffs_, near, volumes_, ws_p, n, box, out);
 }
 
 void Medium::sample_along(const V3d *ws_p, size_t n, MediumSample *out) const {
-    if (n > 0)
-        sample_in_box(puffs_, volumes_, ws_p, n, box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2), out);
+    if (n == 0)
+        return;
+    const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
+    std::vector<uint32_t> &near = candidates();
+    puffs_near(box.lo, box.hi, near);
+    sample_in_box(puffs_, near, volumes_, ws_p, n, box, out);
 }
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
@@ -117,7 +170,10 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         return;
     float one[PuffDensity::kMaxBatch];
     const Box box = box_around(ws_p, n);
-    for (const PuffDensity &puff : puffs_) {
+    std::vector<uint32_t> &near = candidates();
+    puffs_near(box.lo, box.hi, near);
+    for (uint32_t p : near) {
+        const PuffDensity &puff = puffs_[p];
         if (misses(puff, box))
             continue;
         puff.density_batch(ws_p, n, one);
@@ -129,14 +185,20 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         volume->add_density_batch(ws_p, n, rho);
 }
 
-void Medium::build_displacement_maps() {
-    for (PuffDensity &puff : puffs_)
-        puff.build_displacement_map();
+void Medium::build_displacement_maps(const std::vector<double> &coarsening) {
+    tbb::parallel_for(size_t(0), puffs_.size(), [&](size_t i) {
+        const int n = puffs_[i].displacement_map_resolution();
+        puffs_[i].build_displacement_map(coarsening.empty() ? n : int(std::ceil(n / coarsening[i])));
+    });
 }
 
 void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
-    if (n > 0)
-        mapped_density(puffs_, volumes_, ws_p, n, box_around(ws_p, n), rho);
+    if (n == 0)
+        return;
+    const Box box = box_around(ws_p, n);
+    std::vector<uint32_t> &near = candidates();
+    puffs_near(box.lo, box.hi, near);
+    mapped_density(puffs_, near, volumes_, ws_p, n, box, rho);
 }
 
 void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const {
@@ -149,10 +211,31 @@ void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t 
     // middle than that has density 0 at all of them.
     const double half = 0.5 * double(n - 1) * ds;
     const V3d mid = first + half * ray.dir;
-    for (const PuffDensity &puff : puffs_) {
-        const double reach = puff.bounding_radius() * (1 + 1e-5) + 1e-9 + half;
-        if ((mid - puff.center()).length2() <= reach * reach)
+    const Box box = box_around(std::array<V3d, 2>{first, first + (2 * half) * ray.dir}.data(), 2);
+    std::vector<uint32_t> &near = candidates();
+    puffs_near(box.lo, box.hi, near);
+    const double rounding = 1e-6 * std::max({1.0, std::abs(first.x), std::abs(first.y), std::abs(first.z)});
+    for (uint32_t p : near) {
+        const PuffDensity &puff = puffs_[p];
+        const double R = puff.bounding_radius() * (1 + 1e-5) + 1e-9;
+        const double reach = R + half;
+        if ((mid - puff.center()).length2() > reach * reach)
+            continue;
+        if (4 * R >= half) {
             puff.add_density_mapped_along(first, ray.dir, ds, n, rho);
+            continue;
+        }
+        // A puff far smaller than the segment (a particle's) reads only the steps its sphere
+        // holds (widened by the points' float rounding): the others would add 0.
+        const V3d oc = first - puff.center();
+        const double Rr = R + rounding, b = oc.dot(ray.dir), disc = b * b - (oc.length2() - Rr * Rr);
+        if (disc <= 0)
+            continue;
+        const double root = std::sqrt(disc);
+        const int64_t lo = std::max<int64_t>(0, int64_t(std::floor((-b - root) / ds)));
+        const int64_t hi = std::min<int64_t>(int64_t(n) - 1, int64_t(std::ceil((-b + root) / ds)));
+        if (lo <= hi)
+            puff.add_density_mapped_along(first + (double(lo) * ds) * ray.dir, ray.dir, ds, size_t(hi - lo + 1), rho + lo);
     }
     if (volumes_.empty())
         return;
@@ -172,7 +255,10 @@ size_t Medium::displacement_map_bytes() const {
 
 void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
     const size_t first = out.size();
-    for (const PuffDensity &puff : puffs_) {
+    std::vector<uint32_t> &near = candidates();
+    bvh_.along(ray, t_min, t_max, near);
+    for (uint32_t p : near) {
+        const PuffDensity &puff = puffs_[p];
         // |o + t·dir − c|² = R² with |dir| = 1: t² + 2bt + cc = 0.
         const V3d oc = ray.origin - puff.center();
         const double R = puff.bounding_radius();

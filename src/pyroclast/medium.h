@@ -3,6 +3,7 @@
 
 #include "pyroclast/camera.h"
 #include "pyroclast/puff.h"
+#include "pyroclast/sphere_bvh.h"
 #include "pyroclast/volume_grid.h"
 
 #include <memory>
@@ -28,8 +29,11 @@ struct MediumSample {
 class Medium {
   public:
     /// The puffs, and the volumes' grids read from their files (throws SceneError for a bad
-    /// file, see VolumeGrid).
-    explicit Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes = {});
+    /// file, see VolumeGrid). `bounded[i]` says whether puff i tabulates its displacement bound
+    /// (PuffDensity; the same densities, bit for bit, for a set-up cost that pays off only for
+    /// a puff with many samples); empty: every puff does. Puffs are set up in parallel (oneTBB).
+    explicit Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes = {},
+                    const std::vector<bool> &bounded = {});
 
     /// ρ and ρc at ws_p (world space).
     MediumSample sample(const V3d &ws_p) const;
@@ -46,8 +50,10 @@ class Medium {
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 
-    /// Tabulates every puff's displacement over directions, for density_mapped_batch.
-    void build_displacement_maps();
+    /// Tabulates every puff's displacement over directions, for density_mapped_batch, in
+    /// parallel; with `coarsening` (per puff, ≥ 1), that many times coarser than its noise
+    /// needs: what a light cache whose rays lie that many times farther apart can resolve.
+    void build_displacement_maps(const std::vector<double> &coarsening = {});
 
     /// ρ at ws_p[i], i < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps: within
     /// their tabulation error of sample(), for the light cache (volumes are sampled as ever).
@@ -72,7 +78,11 @@ class Medium {
     const std::vector<std::shared_ptr<const VolumeGrid>> &volumes() const { return volumes_; }
 
   private:
+    // Appends to `out` the puffs whose bounding spheres may meet the box [lo, hi], in order.
+    void puffs_near(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const;
+
     std::vector<PuffDensity> puffs_;
+    SphereBvh bvh_; // over the puffs' bounding spheres
     std::vector<std::shared_ptr<const VolumeGrid>> volumes_; // shared: read-only once loaded
 };
 

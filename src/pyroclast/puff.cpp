@@ -96,13 +96,13 @@ void PuffDensity::fbm_of_directions(const float *x, const float *y, const float 
     fbm4_batch(batch_tables_, w_, w_period_, x, y, z, n, out);
 }
 
-void PuffDensity::build_displacement_map() {
+void PuffDensity::build_displacement_map(int max_resolution) {
     if (fbm_.octaves > 0 && map_.resolution() == 0)
         map_ = DisplacementMap(
             [this](const float *x, const float *y, const float *z, size_t n, float *out) {
                 fbm_of_directions(x, y, z, n, out);
             },
-            map_resolution_);
+            std::min(map_resolution_, std::max(16, max_resolution)));
 }
 
 void PuffDensity::add_density_mapped(const float *x, const float *y, const float *z, size_t n, float *rho) const {

@@ -8,6 +8,11 @@
 
 namespace pyroclast {
 
+/// Whether a puff whose density will be sampled about `samples` times pays for its displacement
+/// bound: the bound costs DisplacementBound::build_samples() evaluations of fBm and saves at
+/// most one per sample (a thumbnail's or a particle system's small puffs take far fewer).
+inline bool bound_pays_off(double samples) { return samples >= DisplacementBound::build_samples(); }
+
 /// A puff ready for sampling: its permutation table and the constants of its density.
 class PuffDensity {
   public:
@@ -41,8 +46,9 @@ class PuffDensity {
     /// that need it evaluated together on the SIMD unit (fbm_batch).
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 
-    /// Tabulates |fBm| over directions (DisplacementMap::resolution_for) for density_mapped_batch.
-    void build_displacement_map();
+    /// Tabulates |fBm| over directions for density_mapped_batch, at DisplacementMap::resolution_for
+    /// texels per face side or `max_resolution` where that is fewer (at least 16).
+    void build_displacement_map(int max_resolution = std::numeric_limits<int>::max());
 
     /// rho[i] += ρ_puff at world point (x, y, z)[i], i < n, with |fBm(u)| read from the
     /// displacement map (bilinear) instead of evaluated, in float throughout: for the light
@@ -52,6 +58,10 @@ class PuffDensity {
     /// rho[k] += ρ_puff, read as add_density_mapped does, at ws_first + (k·ds)·dir, k < n: the
     /// point found in float from the puff-local ws_first − x_s (DisplacementMap::add_mapped_density_along).
     void add_density_mapped_along(const V3d &ws_first, const V3d &dir, double ds, size_t n, float *rho) const;
+
+    /// Texels per face side that build_displacement_map takes by default
+    /// (DisplacementMap::resolution_for).
+    int displacement_map_resolution() const { return map_resolution_; }
 
     /// The displacement map (empty until build_displacement_map).
     const DisplacementMap &displacement_map() const { return map_; }

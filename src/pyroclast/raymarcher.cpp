@@ -38,10 +38,92 @@ constexpr size_t kShadowBatch = 32;
 // the bounding sphere).
 constexpr double kSphereNudge = 1e-6;
 
+// Shadow samples that marching every shadow ray towards each light would take, and the camera
+// samples with density (returned in camera_samples), estimated from the bounding spheres on a
+// grid of at most 48×27 camera rays: a ray's samples up to estimated_opaque_length (as
+// plan_light_cache caps its rays), each sample's
+// shadow ray measured at four points along them.
+std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &medium, const std::vector<V3d> &lights,
+                                         double &camera_samples) {
+    const int W = scene.image.width, H = scene.image.height;
+    const Camera camera(scene.camera, W, H);
+    const int nx = std::min(W, 48), ny = std::min(H, 27);
+    const double rays_per_probe = double(W) * H * scene.image.samples / (double(nx) * ny);
+    double rho_max = 0;
+    for (const Puff &p : scene.puffs)
+        rho_max = std::max(rho_max, p.density);
+    const double cap = estimated_opaque_length(rho_max, scene.march.kappa);
+    std::vector<double> out(lights.size(), 0.0);
+    camera_samples = 0;
+    std::vector<Interval> intervals, shadow;
+    for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+            const Ray ray = camera.ray((i + 0.5) * W / nx, (j + 0.5) * H / ny);
+            intervals.clear();
+            medium.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
+            double length = 0;
+            for (const Interval &iv : intervals)
+                length += iv.t1 - iv.t0;
+            length = std::min(length, cap);
+            if (length <= 0)
+                continue;
+            const double n = length / scene.march.step * rays_per_probe;
+            camera_samples += n;
+            // Four points a quarter of the capped length apart, through the intervals.
+            for (int q = 0; q < 4; ++q) {
+                double left = (q + 0.5) * 0.25 * length, s = intervals.front().t0;
+                for (const Interval &iv : intervals) {
+                    s = iv.t0 + left;
+                    if (left <= iv.t1 - iv.t0)
+                        break;
+                    left -= iv.t1 - iv.t0;
+                }
+                const V3d ws_x = ray.origin + s * ray.dir;
+                for (size_t l = 0; l < lights.size(); ++l) {
+                    const V3d to = lights[l] - ws_x;
+                    const double D = to.length();
+                    if (D <= 0)
+                        continue;
+                    shadow.clear();
+                    medium.intersect({ws_x, to / D}, 0.0, D, shadow);
+                    double ls = 0;
+                    for (const Interval &sv : shadow)
+                        ls += sv.t1 - sv.t0;
+                    out[l] += 0.25 * n * (std::min(ls, cap) / scene.march.shadow_step + 1);
+                }
+            }
+        }
+    return out;
+}
+
+// Which puffs pay for their displacement bounds (bound_pays_off): the camera samples a puff
+// takes, about its bounding sphere's area on screen in pixels times its rays per pixel times
+// the mean chord 4R/3 of the sphere in steps. A puff the camera is near or inside counts as
+// large; one wholly outside the view as taking none.
+std::vector<bool> bounded_for_camera(const Scene &scene) {
+    const Camera camera(scene.camera, scene.image.width, scene.image.height);
+    const double W = scene.image.width, H = scene.image.height;
+    const double pixel = 2 * std::tan(scene.camera.fov * M_PI / 360) / H; // world units per pixel at depth 1
+    std::vector<bool> bounded;
+    for (const Puff &p : scene.puffs) {
+        const double R = bounding_radius(p);
+        const double z = (p.center - camera.position()).dot(camera.forward());
+        double x, y, samples = std::numeric_limits<double>::infinity();
+        if (z > 2 * R && camera.project(p.center, x, y)) {
+            const double r_px = R / (z * pixel);
+            const bool off_screen = x + r_px < 0 || x - r_px > W || y + r_px < 0 || y - r_px > H;
+            const double area = std::min(M_PI * r_px * r_px, W * H);
+            samples = off_screen ? 0.0 : area * scene.image.samples * (4.0 / 3.0) * R / scene.march.step;
+        }
+        bounded.push_back(bound_pays_off(samples));
+    }
+    return bounded;
+}
+
 } // namespace
 
 RayMarcher::RayMarcher(const Scene &scene)
-    : medium_(scene.puffs, scene.volumes), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
+    : medium_(scene.puffs, scene.volumes, bounded_for_camera(scene)), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
     std::vector<V3d> positions;
@@ -51,8 +133,20 @@ RayMarcher::RayMarcher(const Scene &scene)
             positions.push_back(light.position);
         }
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
-        medium_.build_displacement_maps();
-        cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_);
+        // The cache's layout per light and its spacing per puff follow what the camera sees;
+        // a light whose cache would cost more than marching its shadow rays is marched.
+        const double k = std::sqrt(double(scene.image.samples));
+        const CameraFootprint footprint{scene.camera.position,
+                                        2 * std::tan(scene.camera.fov * M_PI / 360) / (scene.image.height * k)};
+        double camera_samples = 0;
+        const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples);
+        plan_ = plan_light_cache(medium_, scene.puffs, positions, shadow_step_, kappa_, footprint, exact, camera_samples);
+        if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
+            medium_.build_displacement_maps(plan_.puff_coarsening);
+            cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_, &plan_);
+        }
+    }
+    if (cache_) {
         // The cache resolves nothing finer than its spacing, so the march between lookups need
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
         // camera sample then stays bounded as Δs shrinks (linear time overall).
@@ -81,7 +175,7 @@ RayMarcher::RayMarcher(const Scene &scene)
 
 double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,
                                        MarchStats &stats) const {
-    if (!cache_)
+    if (!cache_ || !cache_->cached(light))
         return light_transmittance(ws_x, lights_[light].position, stats);
     double Q, spread;
     const bool inside = cache_->transmittance(light, ws_x, Q, spread);
@@ -189,12 +283,19 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         // what each answer leaves to do.
         bool inside[kCameraBatch];
         double Q_cache[kCameraBatch], spread[kCameraBatch];
-        if (cache_)
+        size_t n_cached = n_knots;
+        if (cache_ && cache_->cached(l))
             cache_->transmittance_batch(l, ws_knot, n_knots, inside, Q_cache, spread);
         double Q[kCameraBatch];
         const double agree2 = cache_ ? agreement_[l] * agreement_[l] : 0.0;
         size_t prev = 0; // the last knot, an index into lit
-        for (size_t k = 0; k < n_knots; ++k) {
+        if (cache_ && !cache_->cached(l)) {
+            // Marched by the plan: every sample, as without a cache.
+            for (size_t a = 0; a < head; ++a)
+                Q[a] = light_transmittance(ws_x[lit[a]], lights_[l].position, stats);
+            n_cached = 0;
+        }
+        for (size_t k = 0; k < n_cached; ++k) {
             const size_t a = knots[k], i = lit[a];
             if (!cache_)
                 Q[a] = light_transmittance(ws_x[i], lights_[l].position, stats);

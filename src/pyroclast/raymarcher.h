@@ -93,8 +93,10 @@ class RayMarcher {
                                bool mapped = false) const;
 
     const Medium &medium() const { return medium_; }
-    /// The light cache, or nullptr (emissive, or shadows "exact").
+    /// The light cache, or nullptr (emissive, shadows "exact", or every light cheaper marched).
     const LightCache *light_cache() const { return cache_.get(); }
+    /// How the light cache was laid out per light, and its cost estimates (empty without one).
+    const LightCachePlan &light_cache_plan() const { return plan_; }
 
   private:
     // Q towards lights_[light] at ws_x, a camera sample behind transmittance T_cam that adds
@@ -128,6 +130,7 @@ class RayMarcher {
     };
     Medium medium_;
     std::vector<PointLight> lights_;
+    LightCachePlan plan_;               // the cache's layout per light (empty without a cache)
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
     double near_step_ = 0;              // the step of a march where the cache disagrees
     int64_t hop_steps_ = 1;             // its steps before the cache is asked again (kNearMarchSpacings)

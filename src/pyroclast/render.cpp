@@ -119,6 +119,12 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         stats_out->camera_rays = uint64_t(width) * uint64_t(height) * uint64_t(k * k);
         stats_out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         stats_out->cancelled = cancelled;
+        const LightCachePlan &plan = marcher.light_cache_plan();
+        for (CacheLayout layout : plan.layout)
+            stats_out->light_cache_layout.push_back(to_string(layout));
+        stats_out->light_cache_cost_per_puff = plan.cost_per_puff;
+        stats_out->light_cache_cost_shared = plan.cost_shared;
+        stats_out->light_cache_cost_exact = plan.cost_exact;
         if (const LightCache *cache = marcher.light_cache()) {
             stats_out->light_cache_samples = cache->samples();
             stats_out->light_cache_bytes = cache->memory_bytes();
@@ -132,7 +138,10 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
 
 namespace pyroclast {
 
-WorkEstimate estimate_work(const Scene &scene) { return estimate_work(scene, Medium(scene.puffs, scene.volumes)); }
+WorkEstimate estimate_work(const Scene &scene) {
+    // Bounding spheres alone: no puff needs its displacement bound.
+    return estimate_work(scene, Medium(scene.puffs, scene.volumes, std::vector<bool>(scene.puffs.size(), false)));
+}
 
 WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {
     const int width = scene.image.width, height = scene.image.height;

@@ -7,6 +7,8 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <string>
+#include <vector>
 
 namespace pyroclast {
 
@@ -32,6 +34,11 @@ struct RenderStats {
     uint64_t light_cache_samples = 0; ///< density samples taken to build the light cache
     size_t light_cache_bytes = 0;     ///< memory of the light cache
     double light_cache_seconds = 0;   ///< time to build it (part of seconds)
+    /// Per light, how its Q was found: "per_puff", "shared" or "exact" (LightCachePlan); empty
+    /// without lights or with shadows "exact".
+    std::vector<std::string> light_cache_layout;
+    /// Per light, what each layout was estimated to cost, in density samples (LightCachePlan).
+    std::vector<double> light_cache_cost_per_puff, light_cache_cost_shared, light_cache_cost_exact;
     double seconds = 0;
     bool cancelled = false; ///< stopped by RenderOptions::cancel: the image is incomplete
 };

@@ -1,0 +1,152 @@
+#include "pyroclast/sphere_bvh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace pyroclast {
+
+namespace {
+
+// Nodes deep enough for any tree of median splits over 2³² spheres.
+constexpr int kMaxDepth = 64;
+
+} // namespace
+
+SphereBvh::SphereBvh(const std::vector<Sphere> &spheres, double margin, double abs_margin)
+    : margin_(margin), abs_margin_(abs_margin), count_(spheres.size()) {
+    box_lo_.resize(3 * count_);
+    box_hi_.resize(3 * count_);
+    for (size_t i = 0; i < count_; ++i) {
+        const double R = spheres[i].radius * (1 + margin_) + abs_margin_;
+        for (int a = 0; a < 3; ++a) {
+            box_lo_[3 * i + size_t(a)] = spheres[i].center[a] - R;
+            box_hi_[3 * i + size_t(a)] = spheres[i].center[a] + R;
+        }
+    }
+    if (count_ == 0)
+        return;
+    order_.resize(count_);
+    for (uint32_t i = 0; i < uint32_t(count_); ++i)
+        order_[i] = i;
+    nodes_.reserve(2 * count_ / kLeafSize + 1);
+    build(order_, spheres, 0, uint32_t(count_));
+    // Within a leaf, keep the spheres' own order: queries sort less.
+    for (const Node &n : nodes_)
+        if (n.count > 0)
+            std::sort(order_.begin() + n.first, order_.begin() + n.first + n.count);
+}
+
+uint32_t SphereBvh::build(std::vector<uint32_t> &ids, const std::vector<Sphere> &spheres, uint32_t begin,
+                          uint32_t end) {
+    const uint32_t index = uint32_t(nodes_.size());
+    nodes_.push_back({});
+    Node node{};
+    double c_lo[3], c_hi[3];
+    for (int a = 0; a < 3; ++a) {
+        node.lo[a] = c_lo[a] = std::numeric_limits<double>::infinity();
+        node.hi[a] = c_hi[a] = -std::numeric_limits<double>::infinity();
+    }
+    for (uint32_t k = begin; k < end; ++k)
+        for (int a = 0; a < 3; ++a) {
+            const size_t i = 3 * size_t(ids[k]) + size_t(a);
+            node.lo[a] = std::min(node.lo[a], box_lo_[i]);
+            node.hi[a] = std::max(node.hi[a], box_hi_[i]);
+            c_lo[a] = std::min(c_lo[a], spheres[ids[k]].center[a]);
+            c_hi[a] = std::max(c_hi[a], spheres[ids[k]].center[a]);
+        }
+    if (end - begin <= kLeafSize) {
+        node.first = begin;
+        node.count = end - begin;
+        nodes_[index] = node;
+        return index;
+    }
+    int axis = 0;
+    for (int a = 1; a < 3; ++a)
+        if (c_hi[a] - c_lo[a] > c_hi[axis] - c_lo[axis])
+            axis = a;
+    const uint32_t mid = begin + (end - begin) / 2;
+    // Ties broken by index: the same tree whatever the standard library's nth_element does.
+    std::nth_element(ids.begin() + begin, ids.begin() + mid, ids.begin() + end, [&](uint32_t a, uint32_t b) {
+        const double ca = spheres[a].center[axis], cb = spheres[b].center[axis];
+        return ca < cb || (ca == cb && a < b);
+    });
+    build(ids, spheres, begin, mid);
+    node.first = build(ids, spheres, mid, end);
+    node.count = 0;
+    nodes_[index] = node;
+    return index;
+}
+
+void SphereBvh::overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const {
+    if (nodes_.empty())
+        return;
+    const size_t first = out.size();
+    auto meets = [&](const double *nlo, const double *nhi) {
+        return nlo[0] <= hi.x && nhi[0] >= lo.x && nlo[1] <= hi.y && nhi[1] >= lo.y && nlo[2] <= hi.z &&
+               nhi[2] >= lo.z;
+    };
+    uint32_t stack[kMaxDepth];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+        const Node &n = nodes_[stack[--top]];
+        if (!meets(n.lo, n.hi))
+            continue;
+        if (n.count == 0) {
+            stack[top++] = n.first;
+            stack[top++] = uint32_t(&n - nodes_.data()) + 1;
+            continue;
+        }
+        for (uint32_t k = n.first; k < n.first + n.count; ++k) {
+            const uint32_t i = order_[k];
+            if (meets(&box_lo_[3 * size_t(i)], &box_hi_[3 * size_t(i)]))
+                out.push_back(i);
+        }
+    }
+    std::sort(out.begin() + std::ptrdiff_t(first), out.end());
+}
+
+void SphereBvh::along(const Ray &ray, double t_min, double t_max, std::vector<uint32_t> &out) const {
+    if (nodes_.empty())
+        return;
+    const size_t first = out.size();
+    double inv[3];
+    for (int a = 0; a < 3; ++a)
+        inv[a] = 1.0 / ray.dir[a]; // ±∞ for an axis-parallel ray: the slab test still holds
+    // The slab test (Kay & Kajiya 1986), with NaN from 0·∞ (a ray in a box's face) counted as a hit.
+    auto meets = [&](const double *lo, const double *hi) {
+        double t0 = t_min, t1 = t_max;
+        for (int a = 0; a < 3; ++a) {
+            double ta = (lo[a] - ray.origin[a]) * inv[a], tb = (hi[a] - ray.origin[a]) * inv[a];
+            if (ta > tb)
+                std::swap(ta, tb);
+            if (ta > t0)
+                t0 = ta;
+            if (tb < t1)
+                t1 = tb;
+        }
+        return t0 <= t1;
+    };
+    uint32_t stack[kMaxDepth];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+        const Node &n = nodes_[stack[--top]];
+        if (!meets(n.lo, n.hi))
+            continue;
+        if (n.count == 0) {
+            stack[top++] = n.first;
+            stack[top++] = uint32_t(&n - nodes_.data()) + 1;
+            continue;
+        }
+        for (uint32_t k = n.first; k < n.first + n.count; ++k) {
+            const uint32_t i = order_[k];
+            if (count_ <= kLeafSize || meets(&box_lo_[3 * size_t(i)], &box_hi_[3 * size_t(i)]))
+                out.push_back(i);
+        }
+    }
+    std::sort(out.begin() + std::ptrdiff_t(first), out.end());
+}
+
+} // namespace pyroclast
