@@ -4,6 +4,7 @@
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/noise.h"
+#include "pyroclast/points.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 
@@ -17,6 +18,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <array>
+#include <cmath>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -66,6 +68,50 @@ NB_MAKE_OPAQUE(std::vector<Volume>)
 
 namespace {
 
+using Vec3Array = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using ValueArray = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using SeedArray = nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+// Scene.add_points: one puff per row, as a [[points]] entry makes them from a file's rows.
+void add_points(Scene &scene, Vec3Array positions, std::optional<ValueArray> radius, std::optional<Vec3Array> color,
+                std::optional<ValueArray> density, std::optional<SeedArray> seed, const std::optional<Puff> &puff,
+                uint32_t seed_offset, const Imath::V3d &translate, double scale) {
+    const size_t n = positions.shape(0);
+    auto check = [n](size_t rows, const char *name) {
+        if (rows != n)
+            throw SceneError("add_points", 0, 0,
+                             std::string(name) + ": expected " + std::to_string(n) + " rows, one per position, got " +
+                                 std::to_string(rows));
+    };
+    PointArrays a;
+    a.count = n;
+    a.xyz = positions.data();
+    if (radius) {
+        check(radius->shape(0), "radius");
+        a.radius = radius->data();
+    }
+    if (color) {
+        check(color->shape(0), "color");
+        a.rgb = color->data();
+    }
+    if (density) {
+        check(density->shape(0), "density");
+        a.density = density->data();
+    }
+    if (seed) {
+        check(seed->shape(0), "seed");
+        a.seed = seed->data();
+    }
+    if (!(scale > 0) || !std::isfinite(scale))
+        throw SceneError("add_points", 0, 0, "scale: must be > 0, got " + std::to_string(scale));
+    Points entry;
+    entry.puff = puff.value_or(Puff());
+    entry.seed_offset = seed_offset;
+    entry.translate = translate;
+    entry.scale = scale;
+    append_points(entry, a, "add_points", scene.puffs);
+}
+
 using RgbaArray = nb::ndarray<nb::numpy, float, nb::ndim<3>>;
 
 PyObject *g_scene_error = nullptr;
@@ -81,6 +127,16 @@ Scene validated(const Scene &scene) {
     }
     for (size_t i = 0; i < out.volumes.size(); ++i)
         out.volumes[i].path = scene.volumes[i].path;
+    // Files as they were found from the scene's folder, and errors about them where they are
+    // written in the scene file.
+    for (size_t i = 0; i < out.points.size(); ++i) {
+        Points &p = out.points[i];
+        const Points &q = scene.points[i];
+        p.path = q.path;
+        p.source = q.source;
+        p.line = q.line;
+        p.column = q.column;
+    }
     return out;
 }
 
@@ -446,6 +502,14 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("lights", &Scene::lights, "the [[light]] entries, indexed from 0")
         .def_rw("puffs", &Scene::puffs, "the [[puff]] entries, indexed from 0")
         .def_rw("volumes", &Scene::volumes, "the [[volume]] entries, indexed from 0")
+        .def("add_points", &add_points, "positions"_a, "radius"_a = nb::none(), "color"_a = nb::none(),
+             "density"_a = nb::none(), "seed"_a = nb::none(), "puff"_a = nb::none(), "seed_offset"_a = 0,
+             "translate"_a = Imath::V3d(0, 0, 0), "scale"_a = 1.0,
+             "Appends one puff per point, as a [[points]] entry does for a file's rows: positions (N, 3) "
+             "are x, y, z in world units (right-handed, y up) before scale and translate; radius (N,), "
+             "color (N, 3) linear RGB, density (N,) and seed (N,) integers are optional per point; "
+             "puff gives every other key (and the values of points without their own); a point "
+             "without a seed takes its index from 1 plus seed_offset")
         .def("render", &render_scene, "threads"_a = 0, "progress"_a = nb::none(), "frame"_a = nb::none(),
              "Renders `frame` (default: the scene's first) to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
              "without the background, row 0 at the top, alpha = 1 − T. The GIL is released; "

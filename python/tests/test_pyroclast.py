@@ -225,3 +225,80 @@ def test_layers_are_the_command_line_aovs(scene, tmp_path):
     assert (tmp_path / "py.exr").read_bytes() == (tmp_path / "cli.exr").read_bytes(), "the same file, layers and all"
     with pytest.raises(ValueError, match="need an .exr"):
         pyroclast.write_image(tmp_path / "py.png", rgba, depth=depth)
+
+
+POINTS_SCENE = """
+format = 4
+[image]
+width = 48
+height = 27
+[camera]
+position = [0, 0.6, 8]
+look_at = [0, 0.3, 0]
+fov = 40
+[march]
+step = 0.05
+[[light]]
+position = [6, 7, 5]
+[[points]]
+file = "burst.csv"
+density = 6
+seed = 10
+"""
+
+
+def _burst(n=40, seed=3):
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-1.5, 1.5, size=(n, 3))
+    radius = rng.uniform(0.2, 0.5, size=n)
+    color = rng.uniform(0.5, 1.0, size=(n, 3))
+    return positions, radius, color
+
+
+def test_add_points_is_the_points_file_bit_for_bit(tmp_path):
+    # The same particles as a CSV file of a [[points]] entry and as numpy arrays: the same puffs
+    # (seeds from the point's index plus the offset) and the same image bits.
+    positions, radius, color = _burst()
+    rows = ["x,y,z,radius,r,g,b"] + [
+        ",".join(repr(float(v)) for v in (*p, r, *c)) for p, r, c in zip(positions, radius, color)
+    ]
+    (tmp_path / "burst.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "burst.toml").write_text(POINTS_SCENE)
+    from_file = pyroclast.Scene.load(tmp_path / "burst.toml")
+
+    from_numpy = pyroclast.Scene.from_toml(POINTS_SCENE.split("[[points]]")[0])
+    template = pyroclast.Puff()
+    template.density = 6
+    from_numpy.add_points(positions, radius=radius, color=color, puff=template, seed_offset=10)
+    assert len(from_numpy.puffs) == len(positions)
+    assert from_numpy.puffs[0].seed == 11 and from_numpy.puffs[0].center == tuple(positions[0])
+
+    expanded = from_file.at_frame(1)
+    assert len(expanded.puffs) == len(positions)
+    a, b = from_file.render(), from_numpy.render()
+    assert a.max() > 0.1  # the burst is in view
+    assert np.array_equal(a, b)
+
+
+def test_add_points_checks_its_arrays(scene):
+    positions = np.zeros((3, 3))
+    with pytest.raises(pyroclast.SceneError, match=r"radius\[2\]: radius must be > 0"):
+        scene.add_points(positions, radius=np.array([1.0, 0.5, 0.0]))
+    with pytest.raises(pyroclast.SceneError, match="expected 3 rows"):
+        scene.add_points(positions, color=np.ones((2, 3)))
+    with pytest.raises(pyroclast.SceneError, match=r"positions\[1\]: expected a finite number"):
+        scene.add_points(np.array([[0, 0, 0], [np.nan, 0, 0], [0, 0, 0]]))
+    with pytest.raises(TypeError):
+        scene.add_points(np.zeros((3, 2)))  # not (N, 3)
+    before = len(scene.puffs)
+    scene.add_points(positions.astype(np.float32), seed=np.array([5, 6, 7]))
+    assert [p.seed for p in scene.puffs[before:]] == [5, 6, 7]
+
+
+def test_points_file_errors_name_file_line_and_column(tmp_path):
+    (tmp_path / "burst.csv").write_text("x,y,z\n0,0,0\n1,oops,0\n")
+    (tmp_path / "burst.toml").write_text(POINTS_SCENE)
+    scene = pyroclast.Scene.load(tmp_path / "burst.toml")
+    with pytest.raises(pyroclast.SceneError) as e:
+        scene.render()
+    assert "burst.csv:3:3" in str(e.value) and "expected a number, got 'oops'" in str(e.value)

@@ -364,6 +364,33 @@ void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
 
 } // namespace
 
+void append_points(const Points &entry, const PointArrays &a, const std::string &source, std::vector<Puff> &puffs) {
+    check_point_memory(source, double(a.count));
+    puffs.reserve(puffs.size() + a.count);
+    for (size_t i = 0; i < a.count; ++i) {
+        double v[kFieldCount];
+        std::fill(v, v + kFieldCount, kAbsent);
+        auto set = [&](Field f, double x, const char *array) {
+            if (const std::string why = invalid(kFields[f], x); !why.empty())
+                throw SceneError(source, 0, 0, std::string(array) + "[" + std::to_string(i) + "]: " + why + ", got " +
+                                                   std::to_string(x));
+            v[f] = x;
+        };
+        for (int c = 0; c < 3; ++c)
+            set(Field(kX + c), a.xyz[3 * i + size_t(c)], "positions");
+        if (a.radius)
+            set(kRadius, a.radius[i], "radius");
+        if (a.rgb)
+            for (int c = 0; c < 3; ++c)
+                set(Field(kR + c), a.rgb[3 * i + size_t(c)], "color");
+        if (a.density)
+            set(kDensity, a.density[i], "density");
+        if (a.seed)
+            set(kSeed, double(a.seed[i]), "seed");
+        puffs.push_back(make_puff(entry, v, i + 1));
+    }
+}
+
 size_t bytes_per_puff() { return sizeof(Puff) + sizeof(PuffDensity); }
 
 double memory_available() {

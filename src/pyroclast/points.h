@@ -35,6 +35,24 @@ double memory_available();
 /// missing, unreadable or malformed file.
 PointsFile read_points(const Points &entry, double frame);
 
+/// Per-point values held in arrays, as a particle system or numpy holds them: positions x, y, z
+/// interleaved (3 per point, in the points' own space, before translate and scale), and
+/// optional radius, colour (r, g, b interleaved), density and seed; nullptr for values the
+/// points do not carry.
+struct PointArrays {
+    size_t count = 0;
+    const double *xyz = nullptr;
+    const double *radius = nullptr;
+    const double *rgb = nullptr;
+    const double *density = nullptr;
+    const int64_t *seed = nullptr;
+};
+
+/// Appends one puff per point to `puffs`, exactly as a [[points]] entry makes them from a
+/// file's rows (the i-th point, from 1, is row i). Throws SceneError naming `source`, the
+/// point (from 0, as arrays count) and the value for a non-finite or out-of-range value.
+void append_points(const Points &entry, const PointArrays &points, const std::string &source, std::vector<Puff> &puffs);
+
 /// `scene` with every [[points]] entry read at `frame` and appended to its puffs, in order (and
 /// `points` emptied); a scene without points comes back unchanged. `files`, if given, receives
 /// what each entry's file held (its puffs moved into the scene, the rest kept).
