@@ -331,13 +331,19 @@ double length_in_medium(const Medium &medium, const Ray &ray, double t_far, doub
 
 } // namespace
 
-double estimated_opaque_length(double rho_max, double kappa) {
-    return rho_max > 0 ? 1.5 * -std::log(kMinTransmittance) / (kappa * rho_max) : std::numeric_limits<double>::infinity();
+double estimated_opaque_length(const std::vector<Puff> &puffs, double kappa) {
+    double volume = 0, mass = 0;
+    for (const Puff &p : puffs) {
+        const double v = p.radius * p.radius * p.radius;
+        volume += v;
+        mass += v * p.density;
+    }
+    return mass > 0 ? 1.5 * -std::log(kMinTransmittance) * volume / (kappa * mass) : std::numeric_limits<double>::infinity();
 }
 
 LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                                 double shadow_step, double kappa, const CameraFootprint &camera,
-                                const std::vector<double> &exact_samples, double camera_samples) {
+                                const std::vector<double> &exact_samples, double camera_samples, double overlap) {
     LightCachePlan plan;
     const std::vector<PuffDensity> &pd = medium.puffs();
     const double h_noise = light_cache_spacing(puffs); // what the puffs' maps resolve by default
@@ -351,7 +357,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
     for (const Puff &p : puffs)
         rho_max = std::max(rho_max, p.density);
     const double extinction_step = rho_max > 0 ? kExtinctionSteps / (kappa * rho_max) : std::numeric_limits<double>::infinity();
-    const double cap = estimated_opaque_length(rho_max, kappa); // the estimates' cap on a ray's length
+    const double cap = estimated_opaque_length(puffs, kappa); // the estimates' cap on a ray's length
 
     double map_cost = 0;
     V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
@@ -395,7 +401,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
             const double dist = to.length();
             const double length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
             per_puff += frustum_rays(x_l, pd[i].center(), R, h) *
-                        (length / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
+                        (overlap * length / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
         }
         // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
         double shared = common;
@@ -419,9 +425,11 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
             } else {
                 mean = std::min(radius, cap); // a cube map from inside: rays cross about a radius
             }
-            shared += frustum_rays(x_l, center, radius, h) * (mean / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
+            shared += frustum_rays(x_l, center, radius, h) *
+                      (overlap * mean / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
         }
-        const double exact = l < exact_samples.size() ? kFbmSampleCost * exact_samples[l] : std::numeric_limits<double>::infinity();
+        const double exact = l < exact_samples.size() ? overlap * kFbmSampleCost * exact_samples[l]
+                                                      : std::numeric_limits<double>::infinity();
         // The maps and the reads are the same for both cached layouts: their frustums decide.
         CacheLayout layout = shared - common < 0.5 * (per_puff - common) ? CacheLayout::Shared : CacheLayout::PerPuff;
         if (exact < std::min(per_puff, shared))

@@ -155,20 +155,22 @@ struct LightCachePlan {
 };
 
 /// How far a ray goes through bounding spheres before it turns opaque, as the cost estimates
-/// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the densest
-/// puff's density ρ_max (∞ without density). World units.
-double estimated_opaque_length(double rho_max, double kappa);
+/// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the puffs'
+/// density (their mean weighted by volume: a few dense puffs do not stop rays through many thin
+/// ones); ∞ without density. World units.
+double estimated_opaque_length(const std::vector<Puff> &puffs, double kappa);
 
 /// Chooses each light's layout: the footprint of camera rays at each puff's nearest depth (or
 /// the scene's, for the shared frustum) sets the spacing, no finer than light_cache_spacing;
 /// `exact_samples[l]` is what marching every shadow ray towards light l would take (see
 /// RayMarcher), `camera_samples` the camera samples with density that read the cache; the cache's
-/// costs are its build's samples, its displacement maps' and those reads. A layout must
+/// costs are its build's samples, its displacement maps' and those reads. `overlap`: how many
+/// puffs a sample lies in on average, what a sample costs in both (not the maps). A layout must
 /// cost less than half of the cheaper other to replace the per-puff one, so that scenes near the
 /// balance keep their images.
 LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                                 double shadow_step, double kappa, const CameraFootprint &camera,
-                                const std::vector<double> &exact_samples, double camera_samples);
+                                const std::vector<double> &exact_samples, double camera_samples, double overlap = 1);
 
 /// Q for every light at any point with density: the shadow frustums of every (light, puff)
 /// pair, one window towards the puff's bounding sphere, or a cube map of six around a light

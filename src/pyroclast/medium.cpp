@@ -253,6 +253,19 @@ size_t Medium::displacement_map_bytes() const {
     return bytes;
 }
 
+double Medium::puff_chords(const Ray &ray, double t_min, double t_max) const {
+    std::vector<uint32_t> &near = candidates();
+    bvh_.along(ray, t_min, t_max, near);
+    double sum = 0;
+    for (uint32_t p : near) {
+        const V3d oc = ray.origin - puffs_[p].center();
+        const double R = puffs_[p].bounding_radius(), b = oc.dot(ray.dir), disc = b * b - (oc.length2() - R * R);
+        if (disc > 0)
+            sum += std::max(0.0, std::min(t_max, -b + std::sqrt(disc)) - std::max(t_min, -b - std::sqrt(disc)));
+    }
+    return sum;
+}
+
 void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
     const size_t first = out.size();
     std::vector<uint32_t> &near = candidates();

@@ -74,6 +74,11 @@ class Medium {
     /// volume's active leaves: ρ = 0 everywhere else on the ray.
     void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const;
 
+    /// Σ over puffs of the length of [t_min, t_max] inside each one's bounding sphere, world
+    /// units: divided by the length of intersect()'s intervals, how many puffs a sample on the
+    /// ray lies in, on average (what a sample costs).
+    double puff_chords(const Ray &ray, double t_min, double t_max) const;
+
     const std::vector<PuffDensity> &puffs() const { return puffs_; }
     const std::vector<std::shared_ptr<const VolumeGrid>> &volumes() const { return volumes_; }
 

@@ -38,23 +38,22 @@ constexpr size_t kShadowBatch = 32;
 // the bounding sphere).
 constexpr double kSphereNudge = 1e-6;
 
-// Shadow samples that marching every shadow ray towards each light would take, and the camera
-// samples with density (returned in camera_samples), estimated from the bounding spheres on a
+// Shadow samples that marching every shadow ray towards each light would take, the camera
+// samples with density (returned in camera_samples) and how many puffs a sample lies in on
+// average (overlap), estimated from the bounding spheres on a
 // grid of at most 48×27 camera rays: a ray's samples up to estimated_opaque_length (as
 // plan_light_cache caps its rays), each sample's
 // shadow ray measured at four points along them.
 std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &medium, const std::vector<V3d> &lights,
-                                         double &camera_samples) {
+                                         double &camera_samples, double &overlap) {
     const int W = scene.image.width, H = scene.image.height;
     const Camera camera(scene.camera, W, H);
     const int nx = std::min(W, 48), ny = std::min(H, 27);
     const double rays_per_probe = double(W) * H * scene.image.samples / (double(nx) * ny);
-    double rho_max = 0;
-    for (const Puff &p : scene.puffs)
-        rho_max = std::max(rho_max, p.density);
-    const double cap = estimated_opaque_length(rho_max, scene.march.kappa);
+    const double cap = estimated_opaque_length(scene.puffs, scene.march.kappa);
     std::vector<double> out(lights.size(), 0.0);
     camera_samples = 0;
+    double chords = 0, lengths = 0; // Σ puffs' chords and Σ lengths in puffs, of the probes
     std::vector<Interval> intervals, shadow;
     for (int j = 0; j < ny; ++j)
         for (int i = 0; i < nx; ++i) {
@@ -64,9 +63,11 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
             double length = 0;
             for (const Interval &iv : intervals)
                 length += iv.t1 - iv.t0;
-            length = std::min(length, cap);
             if (length <= 0)
                 continue;
+            chords += medium.puff_chords(ray, 0.0, std::numeric_limits<double>::infinity());
+            lengths += length;
+            length = std::min(length, cap);
             const double n = length / scene.march.step * rays_per_probe;
             camera_samples += n;
             // Four points a quarter of the capped length apart, through the intervals.
@@ -93,6 +94,7 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
                 }
             }
         }
+    overlap = lengths > 0 ? std::max(1.0, chords / lengths) : 1.0;
     return out;
 }
 
@@ -138,9 +140,10 @@ RayMarcher::RayMarcher(const Scene &scene)
         const double k = std::sqrt(double(scene.image.samples));
         const CameraFootprint footprint{scene.camera.position,
                                         2 * std::tan(scene.camera.fov * M_PI / 360) / (scene.image.height * k)};
-        double camera_samples = 0;
-        const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples);
-        plan_ = plan_light_cache(medium_, scene.puffs, positions, shadow_step_, kappa_, footprint, exact, camera_samples);
+        double camera_samples = 0, overlap = 1;
+        const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples, overlap);
+        plan_ = plan_light_cache(medium_, scene.puffs, positions, shadow_step_, kappa_, footprint, exact, camera_samples,
+                                 overlap);
         if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
             medium_.build_displacement_maps(plan_.puff_coarsening);
             cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_, &plan_);
