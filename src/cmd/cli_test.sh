@@ -240,6 +240,54 @@ status=$?
 err_has "interrupted"
 no_file "$dir/big.exr"
 
+# Points (format 4): a particle file per frame, check's report, bad files, memory.
+mkdir -p "$dir/pts"
+printf 'x,y,z,radius,vx\n-0.6,0,0,0.5,1\n0.6,0.1,0,0.4,2\n' >"$dir/pts/p.0001.csv"
+printf 'x,y,z\n0,0,0\n' >"$dir/pts/p.0002.csv"
+cat >"$dir/pts/points.toml" <<'TOML'
+format = 4
+[animation]
+start = 1
+end = 3
+[image]
+width = 32
+height = 24
+[camera]
+position = [0, 0, 5]
+[march]
+step = 0.05
+[[light]]
+position = [3, 4, 3]
+[[points]]
+file = "p.####.csv"
+TOML
+expect 0 "check a points scene" -- "$bin" check "$dir/pts/points.toml"
+out_has "2 points (puffs 1-2)"
+out_has "ignored columns: vx"
+out_has "memory:"
+out_has "p.####.csv"
+expect 0 "render a points sequence" -- "$bin" render "$dir/pts/points.toml" -o "$dir/pts/o.####.png" --frames 1-2 -q
+[ -f "$dir/pts/o.0001.png" ] && [ -f "$dir/pts/o.0002.png" ] || fail "points sequence: frames missing"
+expect 0 "bake a points frame" -- "$bin" bake "$dir/pts/points.toml" -o "$dir/pts/p.vdb" --frame 2 -q
+expect 0 "preview a points scene" -- "$bin" preview "$dir/pts/points.toml" -o "$dir/pts/layout.png" -q
+expect 2 "points frame without a file" -- "$bin" render "$dir/pts/points.toml" -o "$dir/pts/o3.png" --frames 3
+no_file "$dir/pts/o3.png"
+printf 'x,y,z\n0,0,0\n1,2\n' >"$dir/pts/p.0001.csv"
+expect 2 "short row" -- "$bin" render "$dir/pts/points.toml" -o "$dir/pts/bad.png"
+err_has "p.0001.csv:3:4: expected 3 fields as in the header, got 2"
+no_file "$dir/pts/bad.png"
+sed -i 's/^format = 4/format = 3/' "$dir/pts/points.toml"
+expect 2 "points in format 3" -- "$bin" check "$dir/pts/points.toml"
+err_has "write format = 4"
+sed -i 's/^format = 3/format = 4/' "$dir/pts/points.toml"
+# A million rows would need about 5 GB rendered: under a 2 GB address-space limit the count is
+# refused with its estimate before any row is read.
+python3 -c "print('x,y,z'); print('0,0,0\n' * 1000000, end='')" >"$dir/pts/p.0001.csv"
+expect 2 "points that cannot fit" -- bash -c "ulimit -v 2000000; exec \"\$0\" render \"\$1\" -o \"\$2\"" \
+  "$bin" "$dir/pts/points.toml" "$dir/pts/big.png"
+err_has "points would need"
+no_file "$dir/pts/big.png"
+
 if [ $failures -gt 0 ]; then
   echo "$failures failures"
   exit 1
