@@ -15,6 +15,8 @@ from ._pyroclast import (
     Light,
     LightList,
     MarchSettings,
+    Points,
+    PointsList,
     Puff,
     PuffList,
     Scene,

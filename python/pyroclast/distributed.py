@@ -34,6 +34,7 @@ import pyroclast
 def _render_frame(
     scene_toml: str,
     volume_paths: Sequence[str],
+    points_paths: Sequence[str],
     frame: int,
     pattern: str,
     threads: int,
@@ -45,6 +46,8 @@ def _render_frame(
     scene = pyroclast.Scene.from_toml(scene_toml)
     for volume, path in zip(scene.volumes, volume_paths):
         volume.file = path
+    for points, path in zip(scene.points, points_paths):
+        points.path = path  # `file` stays as written: the image's metadata is the local render's
     path = pyroclast.frame_path(pattern, frame)
     if skip_existing and os.path.exists(path):
         return path
@@ -95,12 +98,14 @@ def render_frames(
     scene.validate()
     text = scene.to_toml()
     volumes = [v.path for v in scene.volumes]
+    points = [p.path for p in scene.points]
     batch = uuid.uuid4().hex[:8]
     futures = [
         client.submit(
             _render_frame,
             text,
             volumes,
+            points,
             f,
             str(pattern),
             threads,

@@ -65,6 +65,7 @@ template <> struct type_caster<Imath::V3d> {
 NB_MAKE_OPAQUE(std::vector<Light>)
 NB_MAKE_OPAQUE(std::vector<Puff>)
 NB_MAKE_OPAQUE(std::vector<Volume>)
+NB_MAKE_OPAQUE(std::vector<Points>)
 
 namespace {
 
@@ -468,7 +469,20 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("translate", &Volume::translate, "world units")
         .def_rw("scale", &Volume::scale, "uniform scale about the file's origin");
 
+    nb::class_<Points>(m, "Points", "A [[points]] entry: one puff per point of a CSV or OpenVDB points file")
+        .def_prop_rw(
+            "file", [](const Points &p) { return p.file; }, [](Points &p, const std::string &f) { p.file = p.path = f; },
+            "the points file (a run of # is the frame number); set from Python, a relative path is from the current folder")
+        .def_rw("path", &Points::path,
+                "the file as opened (relative paths resolved, # kept); set it to open another file while the scene "
+                "keeps `file` as written")
+        .def_rw("puff", &Points::puff, "the values of points that do not carry their own (center unused)")
+        .def_rw("seed_offset", &Points::seed_offset, "a point without a seed takes its index from 1 plus this")
+        .def_rw("translate", &Points::translate, "world units")
+        .def_rw("scale", &Points::scale, "uniform scale about the file's origin, of positions and radii");
+
     nb::bind_vector<std::vector<Light>, nb::rv_policy::reference_internal>(m, "LightList");
+    nb::bind_vector<std::vector<Points>, nb::rv_policy::reference_internal>(m, "PointsList");
     nb::bind_vector<std::vector<Puff>, nb::rv_policy::reference_internal>(m, "PuffList");
     nb::bind_vector<std::vector<Volume>, nb::rv_policy::reference_internal>(m, "VolumeList");
 
@@ -502,6 +516,7 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("lights", &Scene::lights, "the [[light]] entries, indexed from 0")
         .def_rw("puffs", &Scene::puffs, "the [[puff]] entries, indexed from 0")
         .def_rw("volumes", &Scene::volumes, "the [[volume]] entries, indexed from 0")
+        .def_rw("points", &Scene::points, "the [[points]] entries, indexed from 0 (read into puffs at render)")
         .def("add_points", &add_points, "positions"_a, "radius"_a = nb::none(), "color"_a = nb::none(),
              "density"_a = nb::none(), "seed"_a = nb::none(), "puff"_a = nb::none(), "seed_offset"_a = 0,
              "translate"_a = Imath::V3d(0, 0, 0), "scale"_a = 1.0,

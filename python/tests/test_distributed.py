@@ -79,3 +79,29 @@ def test_the_shell_command_renders_on_a_local_cluster(tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and "--frames" in bad.stderr
+
+
+def test_points_frames_find_their_files_on_the_workers(client, tmp_path, monkeypatch):
+    # A [[points]] entry's per-frame files, found from the scene's folder however the workers'
+    # current folders lie, to the bytes of the command line's frames.
+    folder = tmp_path / "shot"
+    folder.mkdir()
+    for f, n in ((1, 3), (2, 5)):
+        rows = "\n".join(f"{0.5 * (i - n / 2):.3f},{0.1 * i:.3f},0,0.4" for i in range(n))
+        (folder / f"burst.{f:04d}.csv").write_text("x,y,z,radius\n" + rows + "\n")
+    (folder / "burst.toml").write_text(
+        'format = 4\n[animation]\nstart = 1\nend = 2\n[image]\nwidth = 32\nheight = 24\n'
+        '[camera]\nposition = [0, 0, 5]\n[march]\nstep = 0.05\n[[light]]\nposition = [3, 4, 3]\n'
+        '[[points]]\nfile = "burst.####.csv"\n'
+    )
+    monkeypatch.chdir(tmp_path)
+    scene = pyroclast.Scene.load(folder / "burst.toml")
+    assert scene.points[0].path.endswith("shot/burst.####.csv")
+    paths = pyroclast.distributed.render_frames(scene, [1, 2], str(tmp_path / "farm.####.exr"), client)
+    assert len(paths) == 2
+    if not CLI.exists():
+        pytest.skip("build/pyroclast not built")
+    subprocess.run([CLI, "render", folder / "burst.toml", "-o", tmp_path / "local.####.exr", "--frames", "1-2", "-q"],
+                   check=True)
+    for f in (1, 2):
+        assert (tmp_path / f"farm.{f:04d}.exr").read_bytes() == (tmp_path / f"local.{f:04d}.exr").read_bytes()

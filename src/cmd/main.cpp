@@ -169,13 +169,16 @@ std::string frame_label(int frame, size_t n, size_t count) {
     return "frame " + std::to_string(frame) + " (" + std::to_string(n + 1) + "/" + std::to_string(count) + ")";
 }
 
-FrameResult render_frame(const Scene &scene, const std::string &output, int threads, const ImageAovs &aovs,
-                         bool alpha, bool quiet, const std::string &label, int frame) {
+// Renders the frame's scene `scene` to `output`; the image's metadata describes `loaded`, the
+// scene as read (keyframes as keys, [[points]] entries as written, not a [[puff]] per point:
+// a particle cache would fill the header), as Python's write_image(scene=...) does.
+FrameResult render_frame(const Scene &scene, const Scene &loaded, const std::string &output, int threads,
+                         const ImageAovs &aovs, bool alpha, bool quiet, const std::string &label, int frame) {
     FrameResult result;
     const std::optional<Image> image = render_with_bar(scene, threads, quiet, label, result.stats);
     if (!image)
         return result;
-    ImageWriteOptions write = write_options(scene);
+    ImageWriteOptions write = write_options(loaded);
     if (scene.format >= kAnimationFormat)
         write.metadata.emplace_back("pyroclast:frame", std::to_string(frame));
     write.straight_alpha = alpha;
@@ -305,7 +308,8 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         const std::string label = sequence ? frame_label(frame, n, frames.size()) : "render";
         FrameResult r;
         try {
-            r = render_frame(scene_at_frame(scene, frame), path, threads, aovs, flags.alpha, common.quiet, label, frame);
+            r = render_frame(scene_at_frame(scene, frame), scene, path, threads, aovs, flags.alpha, common.quiet, label,
+                             frame);
         } catch (const SceneError &) {
             throw; // the scene is wrong for every frame
         } catch (const std::exception &e) {

@@ -519,18 +519,30 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
 
 const ShadowFrustum *LightCache::frustum(size_t light, const V3d &ws_x) const {
     const PerLight &pl = per_light_[light];
+    // The first occluder (in order) whose sphere holds ws_x answers: its view, or none.
+    auto holds = [&](uint32_t p) {
+        const double R = pl.occluders[p].radius;
+        return (ws_x - pl.occluders[p].center).length2() < R * R;
+    };
+    auto view = [&](uint32_t p) -> const ShadowFrustum * {
+        const std::vector<ShadowFrustum> &views = pl.frustums[p];
+        if (views.empty())
+            return nullptr;
+        return &views[views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0];
+    };
+    const uint32_t n = uint32_t(pl.occluders.size());
+    if (n <= SphereBvh::kLeafSize) { // few occluders: the loop over all of them is the search
+        for (uint32_t p = 0; p < n; ++p)
+            if (holds(p))
+                return view(p);
+        return nullptr;
+    }
     thread_local std::vector<uint32_t> near;
     near.clear();
     pl.bvh.overlapping(ws_x, ws_x, near);
-    for (uint32_t p : near) {
-        const double R = pl.occluders[p].radius;
-        if ((ws_x - pl.occluders[p].center).length2() < R * R) {
-            const std::vector<ShadowFrustum> &views = pl.frustums[p];
-            if (views.empty())
-                return nullptr;
-            return &views[views.size() == 6 ? size_t(cube_face(ws_x - views[0].light())) : 0];
-        }
-    }
+    for (uint32_t p : near)
+        if (holds(p))
+            return view(p);
     return nullptr;
 }
 

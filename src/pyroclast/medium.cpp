@@ -49,7 +49,10 @@ bool misses(const PuffDensity &puff, const Box &b) {
 
 } // namespace
 
-void Medium::puffs_near(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const {
+const std::vector<uint32_t> &Medium::puffs_near(const V3d &lo, const V3d &hi) const {
+    if (puffs_.size() <= SphereBvh::kLeafSize)
+        return all_; // one leaf: every puff, with no search
+    std::vector<uint32_t> &out = candidates();
     // Points found in float from puff-local offsets lie within about 10⁻⁷ world units of their
     // double positions: a margin far above that, so that no puff they are inside is left out.
     double scale = 1;
@@ -57,6 +60,7 @@ void Medium::puffs_near(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out
         scale = std::max({scale, std::abs(lo[a]), std::abs(hi[a])});
     const V3d margin(1e-6 * scale, 1e-6 * scale, 1e-6 * scale);
     bvh_.overlapping(lo - margin, hi + margin, out);
+    return out;
 }
 
 namespace {
@@ -126,14 +130,15 @@ Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volume
     for (const PuffDensity &p : puffs_)
         spheres.push_back({p.center(), p.bounding_radius()});
     bvh_ = SphereBvh(spheres);
+    for (uint32_t i = 0; i < uint32_t(puffs_.size()); ++i)
+        all_.push_back(i);
     for (const Volume &v : volumes)
         volumes_.push_back(std::make_shared<const VolumeGrid>(v));
 }
 
 MediumSample Medium::sample(const V3d &ws_p) const {
     MediumSample s;
-    std::vector<uint32_t> &near = candidates();
-    puffs_near(ws_p, ws_p, near);
+    const std::vector<uint32_t> &near = puffs_near(ws_p, ws_p);
     for (uint32_t p : near) {
         const float rho = puffs_[p].density(ws_p);
         if (rho > 0) {
@@ -150,8 +155,7 @@ void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
     if (n == 0)
         return;
     const Box box = box_around(ws_p, n);
-    std::vector<uint32_t> &near = candidates();
-    puffs_near(box.lo, box.hi, near);
+    const std::vector<uint32_t> &near = puffs_near(box.lo, box.hi);
     sample_in_box(puffs_, near, volumes_, ws_p, n, box, out);
 }
 
@@ -159,8 +163,7 @@ void Medium::sample_along(const V3d *ws_p, size_t n, MediumSample *out) const {
     if (n == 0)
         return;
     const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
-    std::vector<uint32_t> &near = candidates();
-    puffs_near(box.lo, box.hi, near);
+    const std::vector<uint32_t> &near = puffs_near(box.lo, box.hi);
     sample_in_box(puffs_, near, volumes_, ws_p, n, box, out);
 }
 
@@ -170,8 +173,7 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         return;
     float one[PuffDensity::kMaxBatch];
     const Box box = box_around(ws_p, n);
-    std::vector<uint32_t> &near = candidates();
-    puffs_near(box.lo, box.hi, near);
+    const std::vector<uint32_t> &near = puffs_near(box.lo, box.hi);
     for (uint32_t p : near) {
         const PuffDensity &puff = puffs_[p];
         if (misses(puff, box))
@@ -196,8 +198,7 @@ void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {
     if (n == 0)
         return;
     const Box box = box_around(ws_p, n);
-    std::vector<uint32_t> &near = candidates();
-    puffs_near(box.lo, box.hi, near);
+    const std::vector<uint32_t> &near = puffs_near(box.lo, box.hi);
     mapped_density(puffs_, near, volumes_, ws_p, n, box, rho);
 }
 
@@ -212,8 +213,7 @@ void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t 
     const double half = 0.5 * double(n - 1) * ds;
     const V3d mid = first + half * ray.dir;
     const Box box = box_around(std::array<V3d, 2>{first, first + (2 * half) * ray.dir}.data(), 2);
-    std::vector<uint32_t> &near = candidates();
-    puffs_near(box.lo, box.hi, near);
+    const std::vector<uint32_t> &near = puffs_near(box.lo, box.hi);
     const double rounding = 1e-6 * std::max({1.0, std::abs(first.x), std::abs(first.y), std::abs(first.z)});
     for (uint32_t p : near) {
         const PuffDensity &puff = puffs_[p];
@@ -253,9 +253,16 @@ size_t Medium::displacement_map_bytes() const {
     return bytes;
 }
 
+const std::vector<uint32_t> &Medium::puffs_along(const Ray &ray, double t_min, double t_max) const {
+    if (puffs_.size() <= SphereBvh::kLeafSize)
+        return all_;
+    std::vector<uint32_t> &out = candidates();
+    bvh_.along(ray, t_min, t_max, out);
+    return out;
+}
+
 double Medium::puff_chords(const Ray &ray, double t_min, double t_max) const {
-    std::vector<uint32_t> &near = candidates();
-    bvh_.along(ray, t_min, t_max, near);
+    const std::vector<uint32_t> &near = puffs_along(ray, t_min, t_max);
     double sum = 0;
     for (uint32_t p : near) {
         const V3d oc = ray.origin - puffs_[p].center();
@@ -268,8 +275,7 @@ double Medium::puff_chords(const Ray &ray, double t_min, double t_max) const {
 
 void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
     const size_t first = out.size();
-    std::vector<uint32_t> &near = candidates();
-    bvh_.along(ray, t_min, t_max, near);
+    const std::vector<uint32_t> &near = puffs_along(ray, t_min, t_max);
     for (uint32_t p : near) {
         const PuffDensity &puff = puffs_[p];
         // |o + t·dir − c|² = R² with |dir| = 1: t² + 2bt + cc = 0.

@@ -83,11 +83,15 @@ class Medium {
     const std::vector<std::shared_ptr<const VolumeGrid>> &volumes() const { return volumes_; }
 
   private:
-    // Appends to `out` the puffs whose bounding spheres may meet the box [lo, hi], in order.
-    void puffs_near(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const;
+    // The puffs whose bounding spheres may meet the box [lo, hi], in order (this thread's
+    // scratch list, valid until its next query).
+    const std::vector<uint32_t> &puffs_near(const V3d &lo, const V3d &hi) const;
+    // The puffs whose bounding spheres the ray may meet within [t_min, t_max], likewise.
+    const std::vector<uint32_t> &puffs_along(const Ray &ray, double t_min, double t_max) const;
 
     std::vector<PuffDensity> puffs_;
     SphereBvh bvh_; // over the puffs' bounding spheres
+    std::vector<uint32_t> all_; // 0, 1, … n − 1: the answer for a scene of one leaf
     std::vector<std::shared_ptr<const VolumeGrid>> volumes_; // shared: read-only once loaded
 };
 

@@ -78,14 +78,13 @@ uint32_t SphereBvh::build(std::vector<uint32_t> &ids, const std::vector<Sphere> 
     return index;
 }
 
-void SphereBvh::overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const {
-    if (nodes_.empty())
+template <class Meets> void SphereBvh::collect(const Meets &meets, std::vector<uint32_t> &out) const {
+    if (count_ <= kLeafSize) {
+        // One leaf: every sphere, as the loop over all of them had it (its caller tests each).
+        out.insert(out.end(), order_.begin(), order_.end());
         return;
+    }
     const size_t first = out.size();
-    auto meets = [&](const double *nlo, const double *nhi) {
-        return nlo[0] <= hi.x && nhi[0] >= lo.x && nlo[1] <= hi.y && nhi[1] >= lo.y && nlo[2] <= hi.z &&
-               nhi[2] >= lo.z;
-    };
     uint32_t stack[kMaxDepth];
     int top = 0;
     stack[top++] = 0;
@@ -107,46 +106,35 @@ void SphereBvh::overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> 
     std::sort(out.begin() + std::ptrdiff_t(first), out.end());
 }
 
+void SphereBvh::overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const {
+    collect(
+        [&](const double *nlo, const double *nhi) {
+            return nlo[0] <= hi.x && nhi[0] >= lo.x && nlo[1] <= hi.y && nhi[1] >= lo.y && nlo[2] <= hi.z &&
+                   nhi[2] >= lo.z;
+        },
+        out);
+}
+
 void SphereBvh::along(const Ray &ray, double t_min, double t_max, std::vector<uint32_t> &out) const {
-    if (nodes_.empty())
-        return;
-    const size_t first = out.size();
     double inv[3];
     for (int a = 0; a < 3; ++a)
         inv[a] = 1.0 / ray.dir[a]; // ±∞ for an axis-parallel ray: the slab test still holds
     // The slab test (Kay & Kajiya 1986), with NaN from 0·∞ (a ray in a box's face) counted as a hit.
-    auto meets = [&](const double *lo, const double *hi) {
-        double t0 = t_min, t1 = t_max;
-        for (int a = 0; a < 3; ++a) {
-            double ta = (lo[a] - ray.origin[a]) * inv[a], tb = (hi[a] - ray.origin[a]) * inv[a];
-            if (ta > tb)
-                std::swap(ta, tb);
-            if (ta > t0)
-                t0 = ta;
-            if (tb < t1)
-                t1 = tb;
-        }
-        return t0 <= t1;
-    };
-    uint32_t stack[kMaxDepth];
-    int top = 0;
-    stack[top++] = 0;
-    while (top > 0) {
-        const Node &n = nodes_[stack[--top]];
-        if (!meets(n.lo, n.hi))
-            continue;
-        if (n.count == 0) {
-            stack[top++] = n.first;
-            stack[top++] = uint32_t(&n - nodes_.data()) + 1;
-            continue;
-        }
-        for (uint32_t k = n.first; k < n.first + n.count; ++k) {
-            const uint32_t i = order_[k];
-            if (count_ <= kLeafSize || meets(&box_lo_[3 * size_t(i)], &box_hi_[3 * size_t(i)]))
-                out.push_back(i);
-        }
-    }
-    std::sort(out.begin() + std::ptrdiff_t(first), out.end());
+    collect(
+        [&](const double *lo, const double *hi) {
+            double t0 = t_min, t1 = t_max;
+            for (int a = 0; a < 3; ++a) {
+                double ta = (lo[a] - ray.origin[a]) * inv[a], tb = (hi[a] - ray.origin[a]) * inv[a];
+                if (ta > tb)
+                    std::swap(ta, tb);
+                if (ta > t0)
+                    t0 = ta;
+                if (tb < t1)
+                    t1 = tb;
+            }
+            return t0 <= t1;
+        },
+        out);
 }
 
 } // namespace pyroclast

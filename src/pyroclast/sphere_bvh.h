@@ -49,6 +49,9 @@ class SphereBvh {
         uint32_t count; // spheres in a leaf; 0 for an inner node, whose first child follows it
     };
     uint32_t build(std::vector<uint32_t> &ids, const std::vector<Sphere> &spheres, uint32_t begin, uint32_t end);
+    // Appends, in increasing order, the spheres whose boxes `meets(lo, hi)` accepts, visiting
+    // only the nodes whose boxes it accepts.
+    template <class Meets> void collect(const Meets &meets, std::vector<uint32_t> &out) const;
 
     double margin_ = 0, abs_margin_ = 0;
     std::vector<Node> nodes_;

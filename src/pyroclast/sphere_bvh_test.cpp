@@ -63,8 +63,9 @@ TEST(SphereBvh, BoxQueriesFindEverySphereTheBoxMeetsInOrder) {
             // Candidates are boxes around the spheres: never more than those boxes meet.
             EXPECT_LE(got.size(), n);
         }
-        if (n == 1000)
+        if (n == 1000) {
             EXPECT_GT(found, 300u); // the queries do meet spheres
+        }
     }
 }
 
