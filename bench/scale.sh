@@ -44,6 +44,6 @@ for n in "${counts[@]}"; do
   else
     te=-; me=-; ratio=-; pct=-
   fi
-  printf '| %s | %sx%s | %s | %.2f | %s | %s | %s | %s | %s | %s |\n' "$n" "$width" "$height" "$step" "$tc" "$mc" \
+  printf '| %s | %sx%s | %s | %.2f | %s | %s | %.5s | %s | %s | %s |\n' "$n" "$width" "$height" "$step" "$tc" "$mc" \
     "$layout" "$te" "$me" "$ratio" "$pct"
 done

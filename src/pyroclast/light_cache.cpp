@@ -284,6 +284,9 @@ constexpr double kFbmSampleCost = 4.0;
 // and its share of the hops, in cache-build samples.
 constexpr double kLookupCost = 2.0;
 
+// Bytes a cache ray takes besides its Q: its span (offset, first step, count).
+constexpr double kSpanBytes = 12;
+
 // What finding a cache ray's intervals costs, in cache-build samples.
 constexpr double kRayCost = 4.0;
 
@@ -343,7 +346,8 @@ double estimated_opaque_length(const std::vector<Puff> &puffs, double kappa) {
 
 LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                                 double shadow_step, double kappa, const CameraFootprint &camera,
-                                const std::vector<double> &exact_samples, double camera_samples, double overlap) {
+                                const std::vector<double> &exact_samples, double camera_samples, double overlap,
+                                double memory_budget) {
     LightCachePlan plan;
     const std::vector<PuffDensity> &pd = medium.puffs();
     const double h_noise = light_cache_spacing(puffs); // what the puffs' maps resolve by default
@@ -359,7 +363,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
     const double extinction_step = rho_max > 0 ? kExtinctionSteps / (kappa * rho_max) : std::numeric_limits<double>::infinity();
     const double cap = estimated_opaque_length(puffs, kappa); // the estimates' cap on a ray's length
 
-    double map_cost = 0;
+    double map_cost = 0, map_bytes = 0;
     V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
     for (size_t i = 0; i < pd.size(); ++i) {
         const double R = pd[i].bounding_radius();
@@ -368,6 +372,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
         if (puffs[i].octaves > 0) {
             const double n = std::max(16.0, std::ceil(pd[i].displacement_map_resolution() / plan.puff_coarsening[i]));
             map_cost += 6 * (n + 2) * (n + 2) * kFbmSampleCost;
+            map_bytes += 6 * (n + 2) * (n + 2) * sizeof(uint16_t);
         }
         for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], pd[i].center()[a] - R);
@@ -394,17 +399,19 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
         // Per puff: each frustum's rays march from the light through whatever lies before its
         // sphere, about as far as its central ray does.
         const double common = map_cost + kLookupCost * camera_samples;
-        double per_puff = common;
+        double per_puff = common, per_puff_bytes = 0;
         for (size_t i = 0; i < pd.size(); ++i) {
             const double R = pd[i].bounding_radius(), h = plan.puff_spacing[i];
             const V3d to = pd[i].center() - x_l;
             const double dist = to.length();
             const double length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
-            per_puff += frustum_rays(x_l, pd[i].center(), R, h) *
-                        (overlap * length / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
+            const double rays = frustum_rays(x_l, pd[i].center(), R, h), step = cache_step_for(h, shadow_step, extinction_step);
+            per_puff += rays * (overlap * length / step + kRayCost);
+            // A ray stores Q from its first density in the sphere until it is opaque.
+            per_puff_bytes += rays * (std::min(2 * R, cap) / step * sizeof(uint16_t) + kSpanBytes);
         }
         // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
-        double shared = common;
+        double shared = common, shared_bytes = 0;
         {
             const double h = plan.shared_spacing;
             const V3d to = center - x_l;
@@ -425,8 +432,9 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
             } else {
                 mean = std::min(radius, cap); // a cube map from inside: rays cross about a radius
             }
-            shared += frustum_rays(x_l, center, radius, h) *
-                      (overlap * mean / cache_step_for(h, shadow_step, extinction_step) + kRayCost);
+            const double rays = frustum_rays(x_l, center, radius, h), step = cache_step_for(h, shadow_step, extinction_step);
+            shared += rays * (overlap * mean / step + kRayCost);
+            shared_bytes += rays * (mean / step * sizeof(uint16_t) + kSpanBytes);
         }
         const double exact = l < exact_samples.size() ? overlap * kFbmSampleCost * exact_samples[l]
                                                       : std::numeric_limits<double>::infinity();
@@ -434,6 +442,19 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
         CacheLayout layout = shared - common < 0.5 * (per_puff - common) ? CacheLayout::Shared : CacheLayout::PerPuff;
         if (exact < std::min(per_puff, shared))
             layout = CacheLayout::Exact;
+        // Within the memory budget (the maps counted with the first cached light), or the other
+        // cached layout, or none.
+        auto fits = [&](CacheLayout l) {
+            const double extra = l == CacheLayout::Shared ? shared_bytes : per_puff_bytes;
+            return plan.memory_bytes + (plan.memory_bytes == 0 ? map_bytes : 0) + extra <= memory_budget;
+        };
+        if (layout != CacheLayout::Exact && !fits(layout)) {
+            const CacheLayout other = layout == CacheLayout::Shared ? CacheLayout::PerPuff : CacheLayout::Shared;
+            layout = fits(other) && (other == CacheLayout::Shared ? shared : per_puff) <= exact ? other : CacheLayout::Exact;
+        }
+        if (layout != CacheLayout::Exact)
+            plan.memory_bytes += (plan.memory_bytes == 0 ? map_bytes : 0) +
+                                 (layout == CacheLayout::Shared ? shared_bytes : per_puff_bytes);
         plan.layout.push_back(layout);
         plan.cost_per_puff.push_back(per_puff);
         plan.cost_shared.push_back(shared);

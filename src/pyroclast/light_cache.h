@@ -152,7 +152,12 @@ struct LightCachePlan {
     std::vector<double> puff_coarsening; ///< per puff: puff_spacing over the noise's, ≥ 1 (for its map)
     double shared_spacing = 0;         ///< the shared frustum's spacing, world units
     std::vector<double> cost_per_puff, cost_shared, cost_exact; ///< per light, the estimates
+    double memory_bytes = 0; ///< the chosen layouts' estimated memory, maps included
 };
+
+/// Most memory the light cache may take, bytes (its maps and frustums, estimated before they are
+/// built): a cloud bank of 3000 puffs at 1280×720 had taken 5.8 GB.
+inline constexpr double kLightCacheMemoryBudget = 1e9;
 
 /// How far a ray goes through bounding spheres before it turns opaque, as the cost estimates
 /// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the puffs'
@@ -165,12 +170,15 @@ double estimated_opaque_length(const std::vector<Puff> &puffs, double kappa);
 /// `exact_samples[l]` is what marching every shadow ray towards light l would take (see
 /// RayMarcher), `camera_samples` the camera samples with density that read the cache; the cache's
 /// costs are its build's samples, its displacement maps' and those reads. `overlap`: how many
-/// puffs a sample lies in on average, what a sample costs in both (not the maps). A layout must
+/// puffs a sample lies in on average, what a sample costs in both (not the maps). A cached
+/// layout whose estimated memory, with the others', would pass `memory_budget` bytes gives way
+/// to the other, or to marching. A layout must
 /// cost less than half of the cheaper other to replace the per-puff one, so that scenes near the
 /// balance keep their images.
 LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
                                 double shadow_step, double kappa, const CameraFootprint &camera,
-                                const std::vector<double> &exact_samples, double camera_samples, double overlap = 1);
+                                const std::vector<double> &exact_samples, double camera_samples, double overlap = 1,
+                                double memory_budget = kLightCacheMemoryBudget);
 
 /// Q for every light at any point with density: the shadow frustums of every (light, puff)
 /// pair, one window towards the puff's bounding sphere, or a cube map of six around a light

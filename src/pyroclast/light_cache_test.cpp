@@ -253,9 +253,11 @@ std::vector<Puff> cloud_bank(size_t n) {
     return puffs;
 }
 
-LightCachePlan plan_for(const std::vector<Puff> &puffs, double pixel, const std::vector<double> &exact) {
+LightCachePlan plan_for(const std::vector<Puff> &puffs, double pixel, const std::vector<double> &exact,
+                        double budget = 1e15) {
     const Medium medium(puffs, {}, std::vector<bool>(puffs.size(), false));
-    return plan_light_cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, 1e6);
+    return plan_light_cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, 1e6, 1.0,
+                            budget);
 }
 
 TEST(LightCachePlan, FewLargePuffsKeepAFrustumEach) {
@@ -286,6 +288,12 @@ TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
     // And where marching costs less than either cache, nothing is built.
     const LightCachePlan marched = plan_for(puffs, pixel, {1e3});
     EXPECT_EQ(marched.layout[0], CacheLayout::Exact);
+    // Nor where the cache would pass its memory budget: the shared frustum and the 3000 maps
+    // are estimated at more than a quarter of it here.
+    ASSERT_GT(cached.memory_bytes, 0.25 * kLightCacheMemoryBudget);
+    const LightCachePlan bounded = plan_for(puffs, pixel, {1e12}, 0.25 * kLightCacheMemoryBudget);
+    EXPECT_EQ(bounded.layout[0], CacheLayout::Exact);
+    EXPECT_EQ(bounded.memory_bytes, 0);
 }
 
 } // namespace
