@@ -47,24 +47,6 @@ bool misses(const PuffDensity &puff, const Box &b) {
     return d2 > R * R;
 }
 
-} // namespace
-
-const std::vector<uint32_t> &Medium::puffs_near(const V3d &lo, const V3d &hi) const {
-    if (puffs_.size() <= SphereBvh::kLeafSize)
-        return all_; // one leaf: every puff, with no search
-    std::vector<uint32_t> &out = candidates();
-    // Points found in float from puff-local offsets lie within about 10⁻⁷ world units of their
-    // double positions: a margin far above that, so that no puff they are inside is left out.
-    double scale = 1;
-    for (int a = 0; a < 3; ++a)
-        scale = std::max({scale, std::abs(lo[a]), std::abs(hi[a])});
-    const V3d margin(1e-6 * scale, 1e-6 * scale, 1e-6 * scale);
-    bvh_.overlapping(lo - margin, hi + margin, out);
-    return out;
-}
-
-namespace {
-
 // ρ at ws_p[i], 0 < n ≤ PuffDensity::kMaxBatch, from the puffs' displacement maps (the puffs
 // `near` the box, less those whose spheres miss it, which holds every point) and the volumes.
 void mapped_density(const std::vector<PuffDensity> &puffs, const std::vector<uint32_t> &near,
@@ -109,6 +91,20 @@ void sample_in_box(const std::vector<PuffDensity> &puffs, const std::vector<uint
 }
 
 } // namespace
+
+const std::vector<uint32_t> &Medium::puffs_near(const V3d &lo, const V3d &hi) const {
+    if (puffs_.size() <= SphereBvh::kLeafSize)
+        return all_; // one leaf: every puff, with no search
+    std::vector<uint32_t> &out = candidates();
+    // Points found in float from puff-local offsets lie within about 10⁻⁷ world units of their
+    // double positions: a margin far above that, so that no puff they are inside is left out.
+    double scale = 1;
+    for (int a = 0; a < 3; ++a)
+        scale = std::max({scale, std::abs(lo[a]), std::abs(hi[a])});
+    const V3d margin(1e-6 * scale, 1e-6 * scale, 1e-6 * scale);
+    bvh_.overlapping(lo - margin, hi + margin, out);
+    return out;
+}
 
 Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes, const std::vector<bool> &bounded) {
     // In parallel, in chunks that each build their puffs in order: the same puffs whatever the
