@@ -107,20 +107,15 @@ const std::vector<uint32_t> &Medium::puffs_near(const V3d &lo, const V3d &hi) co
 }
 
 Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volumes, const std::vector<bool> &bounded) {
-    // In parallel, in chunks that each build their puffs in order: the same puffs whatever the
-    // thread count (each depends on its own Puff alone).
-    constexpr size_t kChunk = 16;
-    std::vector<std::vector<PuffDensity>> chunks((puffs.size() + kChunk - 1) / kChunk);
-    tbb::parallel_for(size_t(0), chunks.size(), [&](size_t c) {
-        const size_t end = std::min(puffs.size(), (c + 1) * kChunk);
-        chunks[c].reserve(end - c * kChunk);
-        for (size_t i = c * kChunk; i < end; ++i)
-            chunks[c].emplace_back(puffs[i], bounded.empty() || bounded[i]);
-    });
+    // The puffs in place (a few microseconds each), then their bounds (most of the set-up) in
+    // parallel: each depends on its own Puff alone, so they are the same whatever the threads.
     puffs_.reserve(puffs.size());
-    for (std::vector<PuffDensity> &chunk : chunks)
-        for (PuffDensity &p : chunk)
-            puffs_.push_back(std::move(p));
+    for (const Puff &p : puffs)
+        puffs_.emplace_back(p, false);
+    tbb::parallel_for(size_t(0), puffs.size(), [&](size_t i) {
+        if (bounded.empty() || bounded[i])
+            puffs_[i].build_bound(puffs[i]);
+    });
     std::vector<Sphere> spheres;
     spheres.reserve(puffs_.size());
     for (const PuffDensity &p : puffs_)

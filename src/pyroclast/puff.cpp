@@ -14,7 +14,12 @@ PuffDensity::PuffDensity(const Puff &puff, bool bounds)
       inv_r2_(static_cast<float>(1.0 / (puff.radius * puff.radius))), thickness_(static_cast<float>(puff.thickness)),
       density_(static_cast<float>(puff.density)), inv_softness_(static_cast<float>(1.0 / puff.softness)),
       core2_(static_cast<float>(puff.thickness - puff.softness)) {
-    if (!bounds || fbm_.octaves == 0)
+    if (bounds)
+        build_bound(puff);
+}
+
+void PuffDensity::build_bound(const Puff &puff) {
+    if (fbm_.octaves == 0 || bound_.built())
         return;
     bound_ = DisplacementBound(
         [this](const float *x, const float *y, const float *z, size_t n, float *out) { fbm_of_directions(x, y, z, n, out); },

@@ -21,6 +21,10 @@ class PuffDensity {
     /// shrinks its bounding radius to the bound's: the same densities, bit for bit, for less work.
     explicit PuffDensity(const Puff &puff, bool bounds = true);
 
+    /// Tabulates the displacement bound of `puff` (the one this was made from), as the
+    /// constructor does with `bounds`; nothing if it is built or the puff has no noise.
+    void build_bound(const Puff &puff);
+
     /// ρ_puff at ws_p (world space): density · clamp(f / softness, 0, 1) with
     /// f = |fBm(u)| + a − d²/r², d = |ws_p − x_s|, u = (ws_p − x_s)/d (u = (0,0,1) at d = 0).
     float density(const V3d &ws_p) const;
