@@ -98,6 +98,12 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
     return out;
 }
 
+// The spacing of pixels at unit distance from the camera, world units (the vertical field of
+// view over the image's height).
+double pixel_at_unit_depth(const Scene &scene) {
+    return 2 * std::tan(scene.camera.fov * M_PI / 360) / scene.image.height;
+}
+
 // Which puffs pay for their displacement bounds (bound_pays_off): the camera samples a puff
 // takes, about its bounding sphere's area on screen in pixels times its rays per pixel times
 // the mean chord 4R/3 of the sphere in steps. A puff the camera is near or inside counts as
@@ -105,7 +111,7 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
 std::vector<bool> bounded_for_camera(const Scene &scene) {
     const Camera camera(scene.camera, scene.image.width, scene.image.height);
     const double W = scene.image.width, H = scene.image.height;
-    const double pixel = 2 * std::tan(scene.camera.fov * M_PI / 360) / H; // world units per pixel at depth 1
+    const double pixel = pixel_at_unit_depth(scene);
     std::vector<bool> bounded;
     for (const Puff &p : scene.puffs) {
         const double R = bounding_radius(p);
@@ -137,9 +143,9 @@ RayMarcher::RayMarcher(const Scene &scene)
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         // The cache's layout per light and its spacing per puff follow what the camera sees;
         // a light whose cache would cost more than marching its shadow rays is marched.
-        const double k = std::sqrt(double(scene.image.samples));
+        // Camera rays lie a pixel over k apart with k×k rays per pixel.
         const CameraFootprint footprint{scene.camera.position,
-                                        2 * std::tan(scene.camera.fov * M_PI / 360) / (scene.image.height * k)};
+                                        pixel_at_unit_depth(scene) / std::sqrt(double(scene.image.samples))};
         double camera_samples = 0, overlap = 1;
         const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples, overlap);
         plan_ = plan_light_cache(medium_, scene.puffs, positions, shadow_step_, kappa_, footprint, exact, camera_samples,
