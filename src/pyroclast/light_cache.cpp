@@ -309,10 +309,15 @@ double cache_step_for(double h, double shadow_step, double extinction_step) {
 
 // Rays of a frustum over the sphere (center, radius) from the light, as ShadowFrustum lays them
 // out: one window, or a cube map of six around a light near or inside the sphere.
-double frustum_rays(const V3d &light, const V3d &center, double radius, double h) {
+// `fits` is cleared where a side would need more than kMaxResolution rays: the frustum's rays
+// would lie farther apart than h.
+double frustum_rays(const V3d &light, const V3d &center, double radius, double h, bool &fits) {
     const double dist = (center - light).length();
     auto side = [&](double tan_half, double t_far) {
-        return double(std::clamp(int(std::ceil(std::min(2 * tan_half * t_far / h, 1e6))) + 1, 2, kMaxResolution));
+        const double n = std::ceil(std::min(2 * tan_half * t_far / h, 1e6)) + 1;
+        if (n > kMaxResolution)
+            fits = false;
+        return std::clamp(n, 2.0, double(kMaxResolution));
     };
     if (dist >= kOmniDistance * radius) {
         const double n = side(radius / std::sqrt(dist * dist - radius * radius), dist + radius);
@@ -400,12 +405,14 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
         // sphere, about as far as its central ray does.
         const double common = map_cost + kLookupCost * camera_samples;
         double per_puff = common, per_puff_bytes = 0;
+        bool per_puff_fits = true, shared_fits = true; // every window within kMaxResolution rays a side
         for (size_t i = 0; i < pd.size(); ++i) {
             const double R = pd[i].bounding_radius(), h = plan.puff_spacing[i];
             const V3d to = pd[i].center() - x_l;
             const double dist = to.length();
             const double length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
-            const double rays = frustum_rays(x_l, pd[i].center(), R, h), step = cache_step_for(h, shadow_step, extinction_step);
+            const double rays = frustum_rays(x_l, pd[i].center(), R, h, per_puff_fits);
+            const double step = cache_step_for(h, shadow_step, extinction_step);
             per_puff += rays * (overlap * length / step + kRayCost);
             // A ray stores Q from its first density in the sphere until it is opaque.
             per_puff_bytes += rays * (std::min(2 * R, cap) / step * sizeof(uint16_t) + kSpanBytes);
@@ -432,7 +439,8 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
             } else {
                 mean = std::min(radius, cap); // a cube map from inside: rays cross about a radius
             }
-            const double rays = frustum_rays(x_l, center, radius, h), step = cache_step_for(h, shadow_step, extinction_step);
+            const double rays = frustum_rays(x_l, center, radius, h, shared_fits);
+            const double step = cache_step_for(h, shadow_step, extinction_step);
             shared += rays * (overlap * mean / step + kRayCost);
             shared_bytes += rays * (mean / step * sizeof(uint16_t) + kSpanBytes);
         }
@@ -444,9 +452,13 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
             layout = CacheLayout::Exact;
         // Within the memory budget (the maps counted with the first cached light), or the other
         // cached layout, or none.
+        // A layout whose windows would need more rays a side than a frustum holds would space
+        // them wider than planned, and leave the 1% contract (3.1% on a bank of 30 puffs of the
+        // fine noise at 160×90, whose shared window wanted more): it is not taken.
         auto fits = [&](CacheLayout l) {
             const double extra = l == CacheLayout::Shared ? shared_bytes : per_puff_bytes;
-            return plan.memory_bytes + (plan.memory_bytes == 0 ? map_bytes : 0) + extra <= memory_budget;
+            return (l == CacheLayout::Shared ? shared_fits : per_puff_fits) &&
+                   plan.memory_bytes + (plan.memory_bytes == 0 ? map_bytes : 0) + extra <= memory_budget;
         };
         if (layout != CacheLayout::Exact && !fits(layout)) {
             const CacheLayout other = layout == CacheLayout::Shared ? CacheLayout::PerPuff : CacheLayout::Shared;

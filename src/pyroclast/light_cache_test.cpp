@@ -273,9 +273,11 @@ TEST(LightCachePlan, FewLargePuffsKeepAFrustumEach) {
 }
 
 TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
-    // 3000 particles: a frustum per puff would march each one's rays through the whole bank.
-    const std::vector<Puff> puffs = cloud_bank(3000);
-    const double pixel = 2 * std::tan(20 * M_PI / 180) / 720;
+    // 300 particles: a frustum per puff would march each one's rays through the whole bank.
+    // (With 3000 the shared window would need more than kMaxResolution rays a side at twice the
+    // noise's spacing, and is not taken.)
+    const std::vector<Puff> puffs = cloud_bank(300);
+    const double pixel = 2 * std::tan(20 * M_PI / 180) / 90; // a 160×90 thumbnail
     const LightCachePlan cached = plan_for(puffs, pixel, {1e12});
     EXPECT_EQ(cached.layout[0], CacheLayout::Shared);
     EXPECT_LT(cached.cost_shared[0], cached.cost_per_puff[0]);
@@ -288,12 +290,15 @@ TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
     // And where marching costs less than either cache, nothing is built.
     const LightCachePlan marched = plan_for(puffs, pixel, {1e3});
     EXPECT_EQ(marched.layout[0], CacheLayout::Exact);
-    // Nor where the cache would pass its memory budget: the shared frustum and the 3000 maps
-    // are estimated at more than a quarter of it here.
-    ASSERT_GT(cached.memory_bytes, 0.25 * kLightCacheMemoryBudget);
-    const LightCachePlan bounded = plan_for(puffs, pixel, {1e12}, 0.25 * kLightCacheMemoryBudget);
+    // Nor where the cache would pass its memory budget.
+    ASSERT_GT(cached.memory_bytes, 0);
+    EXPECT_LE(cached.memory_bytes, kLightCacheMemoryBudget);
+    const LightCachePlan bounded = plan_for(puffs, pixel, {1e12}, 0.5 * cached.memory_bytes);
     EXPECT_EQ(bounded.layout[0], CacheLayout::Exact);
     EXPECT_EQ(bounded.memory_bytes, 0);
+    // And the 3000-puff bank, whose shared window would be too coarse, keeps a frustum per puff
+    // or marches; it never takes a window wider than planned.
+    EXPECT_NE(plan_for(cloud_bank(3000), pixel, {1e12}).layout[0], CacheLayout::Shared);
 }
 
 } // namespace
