@@ -164,7 +164,13 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {
                 est.camera_samples += n * rays_per_probe;
                 if (!lit)
                     continue;
-                for (double s = iv.t0 + 0.5 * step; s < iv.t1; s += step) {
+                // The shadow rays of at most kShadowProbes points of the interval, each standing
+                // for its share of the interval's samples: a fine step or a long interval does
+                // not make the estimate dear.
+                constexpr double kShadowProbes = 8;
+                const double m = std::min(n, kShadowProbes), weight = n / m;
+                for (double q = 0; q < m; ++q) {
+                    const double s = iv.t0 + (q + 0.5) * (iv.t1 - iv.t0) / m;
                     const V3d ws_x = ray.origin + s * ray.dir;
                     for (const Light &light : scene.lights) {
                         const V3d to_light = light.position - ws_x;
@@ -174,7 +180,7 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {
                         shadow_intervals.clear();
                         medium.intersect({ws_x, to_light / D}, 0.0, D, shadow_intervals);
                         for (const Interval &sv : shadow_intervals)
-                            est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * rays_per_probe;
+                            est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
                     }
                 }
             }
