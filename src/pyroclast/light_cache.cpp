@@ -31,6 +31,18 @@ constexpr double kAgreementOpticalSpacing = 0.25;
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
 
+// The first axis across a window looking along `axis` (unit): any vector not parallel to the
+// axis gives the window's basis (e1, axis × e1).
+V3d window_axis(const V3d &axis) {
+    return axis.cross(std::abs(axis.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0)).normalized();
+}
+
+// Half-width, in tangent units, of the cone from a light `dist` away tangent to a sphere of
+// `radius`: sin θ = R/dist.
+double window_tan_half(double dist, double radius) {
+    return radius / std::sqrt(std::max(dist * dist - radius * radius, 1e-12));
+}
+
 } // namespace
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
@@ -39,13 +51,9 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     const V3d axis = to_center / dist;
-    // Any vector not parallel to the axis gives the window's basis.
-    const V3d helper = std::abs(axis.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
-    const V3d e1 = axis.cross(helper).normalized();
-    // The cone from the light tangent to the sphere: sin θ = R/dist.
-    const double tan_half = radius / std::sqrt(std::max(dist * dist - radius * radius, 1e-12));
-    build(medium, axis, e1, axis.cross(e1), tan_half, dist, std::max(0.0, dist - radius), dist + radius, h,
-          shadow_step, kappa);
+    const V3d e1 = window_axis(axis);
+    build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
+          dist + radius, h, shadow_step, kappa);
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
@@ -320,7 +328,7 @@ double frustum_rays(const V3d &light, const V3d &center, double radius, double h
         return std::clamp(n, 2.0, double(kMaxResolution));
     };
     if (dist >= kOmniDistance * radius) {
-        const double n = side(radius / std::sqrt(dist * dist - radius * radius), dist + radius);
+        const double n = side(window_tan_half(dist, radius), dist + radius);
         return n * n;
     }
     const double n = side(1.0, dist + radius);
@@ -396,6 +404,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
     for (const auto &volume : medium.volumes())
         radius = std::max(radius, 0.5 * (volume->ws_max() - volume->ws_min()).length() +
                                       (0.5 * (volume->ws_max() + volume->ws_min()) - center).length());
+    plan.shared_sphere = {center, radius};
     plan.shared_spacing = std::max(h_feature, std::min(kFootprintSpacing * footprint(center, radius), kMaxCoarsening * h_feature));
 
     std::vector<Interval> scratch;
@@ -425,10 +434,8 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
             const double dist = to.length();
             double mean = 0;
             if (dist >= kOmniDistance * radius) {
-                const V3d axis = to / dist;
-                const V3d e1 = axis.cross(std::abs(axis.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0)).normalized();
-                const V3d e2 = axis.cross(e1);
-                const double tan_half = radius / std::sqrt(dist * dist - radius * radius);
+                const V3d axis = to / dist, e1 = window_axis(axis), e2 = axis.cross(e1);
+                const double tan_half = window_tan_half(dist, radius);
                 constexpr int kGrid = 12;
                 for (int j = 0; j < kGrid; ++j)
                     for (int i = 0; i < kGrid; ++i) {
@@ -450,11 +457,10 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
         CacheLayout layout = shared - common < 0.5 * (per_puff - common) ? CacheLayout::Shared : CacheLayout::PerPuff;
         if (exact < std::min(per_puff, shared))
             layout = CacheLayout::Exact;
-        // Within the memory budget (the maps counted with the first cached light), or the other
-        // cached layout, or none.
-        // A layout whose windows would need more rays a side than a frustum holds would space
-        // them wider than planned, and leave the 1% contract (3.1% on a bank of 30 puffs of the
-        // fine noise at 160×90, whose shared window wanted more): it is not taken.
+        // A layout is taken within the memory budget (the maps counted with the first cached
+        // light) and where its windows fit: one that would need more rays a side than a frustum
+        // holds would space them wider than planned and leave the 1% contract (3.1% on a bank of
+        // 30 puffs of the fine noise at 160×90). Else the other cached layout, or none.
         auto fits = [&](CacheLayout l) {
             const double extra = l == CacheLayout::Shared ? shared_bytes : per_puff_bytes;
             return (l == CacheLayout::Shared ? shared_fits : per_puff_fits) &&
@@ -495,19 +501,6 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
         rho_max = std::max(rho_max, p.density);
     if (rho_max > 0)
         extinction_step_ = kExtinctionSteps / (kappa * rho_max);
-    // The shared frustum's sphere: around every occluder.
-    Occluder all{V3d(0, 0, 0), 0, plan ? plan->shared_spacing : h_};
-    if (!per_puff.empty()) {
-        V3d lo = per_puff[0].center, hi = lo;
-        for (const Occluder &o : per_puff)
-            for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], o.center[a] - o.radius);
-                hi[a] = std::max(hi[a], o.center[a] + o.radius);
-            }
-        all.center = 0.5 * (lo + hi);
-        for (const Occluder &o : per_puff)
-            all.radius = std::max(all.radius, (o.center - all.center).length() + o.radius);
-    }
     // The finest spacing in use (what the marcher's hops and knots follow) and the coarsest
     // (what the agreement must allow for).
     double finest = std::numeric_limits<double>::infinity(), coarsest = 0;
@@ -517,7 +510,11 @@ LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, con
         PerLight &pl = per_light_[l];
         if (layout == CacheLayout::Exact)
             continue;
-        pl.occluders = layout == CacheLayout::Shared ? std::vector<Occluder>{all} : per_puff;
+        // The shared frustum covers the sphere the plan estimated it over (only a plan shares).
+        pl.occluders = layout == CacheLayout::Shared
+                           ? std::vector<Occluder>{{plan->shared_sphere.center, plan->shared_sphere.radius,
+                                                    plan->shared_spacing}}
+                           : per_puff;
         std::vector<Sphere> spheres;
         for (const Occluder &o : pl.occluders) {
             spheres.push_back({o.center, o.radius});

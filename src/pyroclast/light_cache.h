@@ -150,6 +150,7 @@ struct LightCachePlan {
     std::vector<CacheLayout> layout;   ///< per light
     std::vector<double> puff_spacing;  ///< per puff: its rays' spacing, world units
     std::vector<double> puff_coarsening; ///< per puff: puff_spacing over the noise's, ≥ 1 (for its map)
+    Sphere shared_sphere{V3d(0, 0, 0), 0}; ///< around every puff and volume: the shared frustum's, world space
     double shared_spacing = 0;         ///< the shared frustum's spacing, world units
     std::vector<double> cost_per_puff, cost_shared, cost_exact; ///< per light, the estimates
     double memory_bytes = 0; ///< the chosen layouts' estimated memory, maps included
