@@ -33,9 +33,13 @@ std::vector<uint32_t> &candidates() {
     return scratch;
 }
 
-// Whether the puff's bounding sphere misses the box by more than the float rounding of the
-// puff's own test (relative 10⁻⁵ ≫ 2⁻²³): then its density is exactly 0 at every point of the
-// batch and the puff can be left out without changing a bit.
+// The puff's bounding sphere widened past the float rounding of the puff's own test (relative
+// 10⁻⁵ ≫ 2⁻²³): where a point lies outside it the density is exactly 0.
+constexpr double kRadiusMargin = 1e-5, kRadiusSlack = 1e-9; // relative, world units
+double safe_radius(const PuffDensity &puff) { return puff.bounding_radius() * (1 + kRadiusMargin) + kRadiusSlack; }
+
+// Whether the puff's bounding sphere misses the box (safe_radius): then its density is exactly
+// 0 at every point of the batch and the puff can be left out without changing a bit.
 bool misses(const PuffDensity &puff, const Box &b) {
     double d2 = 0;
     for (int a = 0; a < 3; ++a) {
@@ -43,7 +47,7 @@ bool misses(const PuffDensity &puff, const Box &b) {
         const double gap = c < b.lo[a] ? b.lo[a] - c : (c > b.hi[a] ? c - b.hi[a] : 0.0);
         d2 += gap * gap;
     }
-    const double R = puff.bounding_radius() * (1 + 1e-5) + 1e-9;
+    const double R = safe_radius(puff);
     return d2 > R * R;
 }
 
@@ -120,7 +124,7 @@ Medium::Medium(const std::vector<Puff> &puffs, const std::vector<Volume> &volume
     spheres.reserve(puffs_.size());
     for (const PuffDensity &p : puffs_)
         spheres.push_back({p.center(), p.bounding_radius()});
-    bvh_ = SphereBvh(spheres);
+    bvh_ = SphereBvh(spheres, kRadiusMargin, kRadiusSlack); // its boxes hold every safe_radius
     for (uint32_t i = 0; i < uint32_t(puffs_.size()); ++i)
         all_.push_back(i);
     for (const Volume &v : volumes)
@@ -208,7 +212,7 @@ void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t 
     const double rounding = 1e-6 * std::max({1.0, std::abs(first.x), std::abs(first.y), std::abs(first.z)});
     for (uint32_t p : near) {
         const PuffDensity &puff = puffs_[p];
-        const double R = puff.bounding_radius() * (1 + 1e-5) + 1e-9;
+        const double R = safe_radius(puff);
         const double reach = R + half;
         if ((mid - puff.center()).length2() > reach * reach)
             continue;
