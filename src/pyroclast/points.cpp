@@ -294,16 +294,16 @@ void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
     uint64_t index = 0;
     for (const PointDataGrid::Ptr &grid : point_grids) {
         const openvdb::math::Transform &xform = grid->transform();
+        // A grid's leaves share one descriptor of its attributes.
+        if (auto first = grid->tree().cbeginLeaf())
+            for (const auto &[name, pos] : first->attributeSet().descriptor().map())
+                if (std::find(read.begin(), read.end(), name) == read.end() &&
+                    std::find(out.ignored.begin(), out.ignored.end(), name) == out.ignored.end())
+                    out.ignored.push_back(name);
         for (auto leaf = grid->tree().cbeginLeaf(); leaf; ++leaf) {
             const AttributeSet::Descriptor &desc = leaf->attributeSet().descriptor();
-            if (index == 0 && leaf)
-                for (const auto &[name, pos] : desc.map())
-                    if (std::find(read.begin(), read.end(), name) == read.end() &&
-                        std::find(out.ignored.begin(), out.ignored.end(), name) == out.ignored.end())
-                        out.ignored.push_back(name);
-            auto handle = [&](const char *name) { return desc.find(name); };
-            const size_t P_i = handle("P"), r_i = handle("pscale"), c_i = handle("Cd"), d_i = handle("density"),
-                         id_i = handle("id");
+            const size_t P_i = desc.find("P"), r_i = desc.find("pscale"), c_i = desc.find("Cd"),
+                         d_i = desc.find("density"), id_i = desc.find("id");
             const AttributeHandle<openvdb::Vec3f> P(leaf->constAttributeArray(P_i));
             std::unique_ptr<AttributeHandle<float>> radius, density;
             std::unique_ptr<AttributeHandle<openvdb::Vec3f>> color;
