@@ -42,6 +42,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/displacement_map.cpp
   src/pyroclast/displacement_map_simd.cpp
   src/pyroclast/puff.cpp
+  src/pyroclast/density_source.cpp
   src/pyroclast/medium.cpp
   src/pyroclast/scene.cpp
   src/pyroclast/scene_file.cpp

@@ -21,22 +21,23 @@ int main(int argc, char **argv) {
     try {
         const Scene scene = load_scene(argv[1]);
         const double h = std::stod(argv[2]);
-        const Medium medium(scene.puffs, scene.volumes);
+        const Medium medium(scene);
         V3d lo(1e30, 1e30, 1e30), hi(-1e30, -1e30, -1e30);
-        for (const PuffDensity &p : medium.puffs())
-            for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], p.center()[a] - p.bounding_radius());
-                hi[a] = std::max(hi[a], p.center()[a] + p.bounding_radius());
-            }
+        for (const auto &s : medium.sources())
+            if (const Box b = s->bounds(); !b.empty())
+                for (int a = 0; a < 3; ++a) {
+                    lo[a] = std::min(lo[a], b.lo[a]);
+                    hi[a] = std::max(hi[a], b.hi[a]);
+                }
         const int nx = int(std::ceil((hi.x - lo.x) / h)), ny = int(std::ceil((hi.y - lo.y) / h)),
                   nz = int(std::ceil((hi.z - lo.z) / h));
         std::vector<float> voxels(size_t(nx) * size_t(ny) * size_t(nz));
         tbb::parallel_for(0, nz * ny, [&](int row) {
             const int z = row / ny, y = row % ny;
             float *dst = &voxels[size_t(row) * size_t(nx)];
-            for (int x0 = 0; x0 < nx; x0 += int(PuffDensity::kMaxBatch)) {
-                const size_t n = size_t(std::min(int(PuffDensity::kMaxBatch), nx - x0));
-                V3d p[PuffDensity::kMaxBatch];
+            for (int x0 = 0; x0 < nx; x0 += int(Medium::kMaxBatch)) {
+                const size_t n = size_t(std::min(int(Medium::kMaxBatch), nx - x0));
+                V3d p[Medium::kMaxBatch];
                 for (size_t i = 0; i < n; ++i)
                     p[i] = lo + V3d((x0 + int(i) + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
                 medium.density_batch(p, n, dst + x0);

@@ -102,11 +102,12 @@ BENCHMARK(BM_DensityDefaultPuff);
 // puff's displacement map (shadows "cached"), the whole medium call as a hop makes it.
 void BM_MappedDensityHop(benchmark::State &state) {
     const size_t n = size_t(state.range(0));
-    Puff puff;
-    puff.center = {0, 0, 0};
-    Medium medium({puff});
-    medium.build_displacement_maps();
-    const double R = medium.puffs()[0].bounding_radius();
+    Scene scene;
+    scene.puffs.resize(1);
+    scene.puffs[0].center = {0, 0, 0};
+    Medium medium(scene);
+    medium.build_cache_tables();
+    const double R = medium.spheres()[0].radius;
     std::mt19937 rng(3);
     std::uniform_real_distribution<double> c(-R, R);
     const V3d to_light = V3d(6, 7, 5).normalized();
@@ -139,15 +140,17 @@ std::vector<Puff> puff_at_origin() {
 }
 
 Medium mapped_medium(const std::vector<Puff> &puffs) {
-    Medium medium(puffs);
-    medium.build_displacement_maps();
+    Scene scene;
+    scene.puffs = puffs;
+    Medium medium(scene);
+    medium.build_cache_tables();
     return medium;
 }
 
 struct LitDefaultPuff {
     explicit LitDefaultPuff(size_t per_run, double spacing)
-        : puffs(puff_at_origin()), medium(mapped_medium(puffs)), cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0) {
-        const double R = medium.puffs()[0].bounding_radius();
+        : puffs(puff_at_origin()), medium(mapped_medium(puffs)), cache(medium, {V3d(6, 7, 5)}, 0.01, 1.0) {
+        const double R = medium.spheres()[0].radius;
         std::mt19937 rng(4);
         std::uniform_real_distribution<double> c(-0.7 * R, 0.7 * R);
         const double z0 = per_run > 1 ? 0.7 * R : 0.0;

@@ -23,6 +23,7 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <string_view>
 #include <optional>
 #include <thread>
 #include <tuple>
@@ -510,7 +511,7 @@ int run_check(const CommonOptions &common) {
     std::vector<PointsFile> files;
     const Scene scene = scene_at_frame(with_points(loaded, loaded.animation.start, &files), loaded.animation.start);
     // Reads each volume's file once; no puff needs its displacement bound for an estimate.
-    const Medium medium(scene.puffs, scene.volumes, std::vector<bool>(scene.puffs.size(), false));
+    const Medium medium(scene, Medium::no_samples);
     const WorkEstimate est = estimate_work(scene, medium);
     std::printf("# %s, resolved: every default filled in\n", common.scene.c_str());
     std::fputs(to_toml(loaded).c_str(), stdout);
@@ -539,14 +540,10 @@ int run_check(const CommonOptions &common) {
         }
         first += count;
     }
-    for (size_t i = 0; i < scene.volumes.size(); ++i) {
-        const VolumeGrid &grid = *medium.volumes()[i];
-        const V3d lo = grid.ws_min(), hi = grid.ws_max();
-        std::printf("#   volume %zu: %s grid '%s', %s active voxels of %g, box [%g, %g, %g] to [%g, %g, %g]\n", i + 1,
-                    scene.volumes[i].path.c_str(), scene.volumes[i].grid.c_str(),
-                    cmd::si(double(grid.active_voxels())).c_str(), grid.voxel_size(), lo.x, lo.y, lo.z, hi.x, hi.y,
-                    hi.z);
-    }
+    // Every other kind of source speaks for itself (the puffs, thousands of them, are above).
+    for (size_t i = 0, n = 0; i < medium.sources().size(); ++i)
+        if (const DensitySource &s = *medium.sources()[i]; std::string_view(s.kind()) != "puff")
+            std::printf("#   %s %zu: %s\n", s.kind(), ++n, s.summary().c_str());
     std::printf("# estimated work (upper bounds: no early ray termination, no zero-density skipping)\n");
     std::printf("#   camera samples: %s\n#   shadow samples: %s%s\n", cmd::si(est.camera_samples).c_str(),
                 cmd::si(est.shadow_samples).c_str(),

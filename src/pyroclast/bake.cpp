@@ -45,14 +45,9 @@ std::vector<Extent> extents_of(const Medium &medium, double h) {
         if (e.lo.x() <= e.hi.x() && e.lo.y() <= e.hi.y() && e.lo.z() <= e.hi.z())
             out.push_back(e);
     };
-    for (const PuffDensity &p : medium.puffs()) {
-        const double R = p.bounding_radius();
-        if (R > 0)
-            add(p.center() - V3d(R), p.center() + V3d(R));
-    }
-    for (const auto &v : medium.volumes())
-        if (v->active_voxels() > 0)
-            add(v->ws_min(), v->ws_max());
+    for (const auto &s : medium.sources())
+        if (const Box b = s->bounds(); !b.empty())
+            add(b.lo, b.hi);
     return out;
 }
 
@@ -100,20 +95,17 @@ bool parallel_items(size_t n, uint64_t voxels, const BakeOptions &options, Body 
 }
 
 // ρ and ρc at the voxel centres ws_p[i] = (ijk[i])·h, batch by batch.
-// Which puffs pay for their displacement bounds in a bake of voxel h: those whose bounding
-// spheres hold more voxels than a bound costs.
-std::vector<bool> bounded_for_bake(const Scene &scene, double h) {
-    std::vector<bool> bounded;
-    for (const Puff &p : scene.puffs) {
-        const double cells = bounding_radius(p) / h;
-        bounded.push_back(bound_pays_off(4.18879 * cells * cells * cells)); // (4π/3)·(R/h)³
-    }
-    return bounded;
+// The samples a source takes in a bake of voxel h: the voxels its bounding sphere holds.
+Medium::SampleEstimate voxels_of(double h) {
+    return [h](const Sphere &s) {
+        const double cells = s.radius / h;
+        return 4.18879 * cells * cells * cells; // (4π/3)·(R/h)³
+    };
 }
 
 void sample_voxels(const Medium &medium, const V3d *ws_p, size_t n, MediumSample *out) {
-    for (size_t b = 0; b < n; b += PuffDensity::kMaxBatch)
-        medium.sample_batch(ws_p + b, std::min(PuffDensity::kMaxBatch, n - b), out + b);
+    for (size_t b = 0; b < n; b += Medium::kMaxBatch)
+        medium.sample_batch(ws_p + b, std::min(Medium::kMaxBatch, n - b), out + b);
 }
 
 } // namespace
@@ -123,7 +115,7 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
     initialize_openvdb();
     const auto start = std::chrono::steady_clock::now();
     const double h = voxel_size_of(scene, options);
-    const Medium medium(scene.puffs, scene.volumes, bounded_for_bake(scene, h));
+    const Medium medium(scene, voxels_of(h));
 
     // The leaves (8³ blocks of voxels, origins multiples of 8) that some extent touches.
     std::vector<Coord> blocks;
@@ -224,7 +216,7 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
 DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *stats) {
     const auto start = std::chrono::steady_clock::now();
     const double h = voxel_size_of(scene, options);
-    const Medium medium(scene.puffs, scene.volumes, bounded_for_bake(scene, h));
+    const Medium medium(scene, voxels_of(h));
     DenseGrid grid;
     grid.voxel_size = h;
     const std::vector<Extent> extents = extents_of(medium, h);
@@ -250,10 +242,10 @@ DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *
     const bool complete = parallel_items(ny * nz, nx, options, [&](size_t row) {
         const size_t j = row % ny, k = row / ny;
         const int32_t x0 = grid.index[0], y = grid.index[1] + int32_t(j), z = grid.index[2] + int32_t(k);
-        V3d ws_p[PuffDensity::kMaxBatch];
-        MediumSample m[PuffDensity::kMaxBatch];
-        for (size_t i0 = 0; i0 < nx; i0 += PuffDensity::kMaxBatch) {
-            const size_t n = std::min(PuffDensity::kMaxBatch, nx - i0);
+        V3d ws_p[Medium::kMaxBatch];
+        MediumSample m[Medium::kMaxBatch];
+        for (size_t i0 = 0; i0 < nx; i0 += Medium::kMaxBatch) {
+            const size_t n = std::min(Medium::kMaxBatch, nx - i0);
             // The same centres as bake_vdb: integer indices times h.
             for (size_t i = 0; i < n; ++i)
                 ws_p[i] = V3d(double(x0 + int32_t(i0 + i)), y, z) * h;

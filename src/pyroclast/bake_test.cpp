@@ -64,7 +64,7 @@ TEST(Bake, DenseGridHoldsTheDensityAtVoxelCentres) {
     o.voxel_size = 0.05;
     const DenseGrid g = bake_dense(s, o);
     ASSERT_GT(g.nx * g.ny * g.nz, 0);
-    const Medium medium(s.puffs);
+    const Medium medium(s);
     double max_rho = 0;
     for (int k = 0; k < g.nz; k += 3)
         for (int j = 0; j < g.ny; j += 3)
@@ -165,9 +165,9 @@ TEST(Bake, VolumePlacementTranslatesAndScales) {
     BakeOptions o;
     o.voxel_size = 0.04;
     bake_vdb(s, to_toml(s), vdb, o);
-    const Medium plain(volume_scene(vdb).puffs, volume_scene(vdb).volumes);
+    const Medium plain(volume_scene(vdb));
     const Scene moved = volume_scene(vdb, "translate = [1, 2, 3]\nscale = 2\n");
-    const Medium placed(moved.puffs, moved.volumes);
+    const Medium placed(moved);
     for (const V3d &p : {V3d(0.1, -0.05, 0.02), V3d(0.5, 0.2, -0.3), V3d(-0.9, 0.4, 0.1)})
         EXPECT_FLOAT_EQ(placed.sample(2.0 * p + V3d(1, 2, 3)).rho, plain.sample(p).rho);
 }
@@ -180,7 +180,7 @@ TEST(Bake, BadVolumeFilesAreSceneErrorsAtTheFileKey) {
     bake_vdb(s, to_toml(s), vdb, o);
     auto message = [](const Scene &scene) {
         try {
-            const Medium m(scene.puffs, scene.volumes);
+            const Medium m(scene);
         } catch (const SceneError &e) {
             EXPECT_EQ(e.source(), "volume.toml");
             EXPECT_EQ(e.line(), 13u) << "the line of `file = ...`";

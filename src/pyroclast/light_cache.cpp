@@ -254,21 +254,7 @@ size_t ShadowFrustum::memory_bytes() const {
     return spans_.size() * sizeof(Span) + Q_.size() * sizeof(uint16_t);
 }
 
-double light_cache_spacing(const std::vector<Puff> &puffs) {
-    double h = std::numeric_limits<double>::infinity();
-    for (const Puff &p : puffs) {
-        // Where the boundary sits: d²/r² ≈ a (the noise pushes it out from there).
-        const double d = p.radius * std::sqrt(std::max(p.thickness, 0.1));
-        // f = |fBm| + a − d²/r² crosses the ramp of width `softness` over Δd = softness·r²/(2d).
-        double feature = p.softness * p.radius * p.radius / (2 * d);
-        // The finest octave that matters has frequency F on the unit sphere: a period of d/F
-        // world units.
-        if (const double F = finest_noise_frequency(p); F > 0)
-            feature = std::min(feature, d / F);
-        h = std::min(h, feature);
-    }
-    return kRaysPerFeature * h;
-}
+double light_cache_spacing(const Medium &medium) { return kRaysPerFeature * medium.finest_feature(); }
 
 const char *to_string(CacheLayout v) {
     switch (v) {
@@ -347,80 +333,69 @@ double length_in_medium(const Medium &medium, const Ray &ray, double t_far, doub
 
 } // namespace
 
-double estimated_opaque_length(const std::vector<Puff> &puffs, double kappa) {
+double estimated_opaque_length(const Medium &medium, double kappa) {
     double volume = 0, mass = 0;
-    for (const Puff &p : puffs) {
-        const double v = p.radius * p.radius * p.radius;
-        volume += v;
-        mass += v * p.density;
+    for (const auto &s : medium.sources()) {
+        volume += s->support_volume();
+        mass += s->mass();
     }
     return mass > 0 ? 1.5 * -std::log(kMinTransmittance) * volume / (kappa * mass) : std::numeric_limits<double>::infinity();
 }
 
-LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
-                                double shadow_step, double kappa, const CameraFootprint &camera,
-                                const std::vector<double> &exact_samples, double camera_samples, double overlap,
-                                double memory_budget) {
+LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+                                const CameraFootprint &camera, const std::vector<double> &exact_samples,
+                                double camera_samples, double overlap, double memory_budget) {
     LightCachePlan plan;
-    const std::vector<PuffDensity> &pd = medium.puffs();
-    const double h_noise = light_cache_spacing(puffs); // what the puffs' maps resolve by default
-    double h_feature = h_noise;
-    for (const auto &volume : medium.volumes())
-        if (volume->active_voxels() > 0)
-            h_feature = std::min(h_feature, volume->voxel_size());
+    const std::vector<Sphere> &spheres = medium.spheres();
+    const double h_feature = light_cache_spacing(medium); // what the sources resolve by default
     // The camera rays' spacing where a sphere comes nearest to the camera.
     auto footprint = [&](const V3d &c, double R) { return camera.pixel * std::max(0.0, (c - camera.position).length() - R); };
-    double rho_max = 0;
-    for (const Puff &p : puffs)
-        rho_max = std::max(rho_max, p.density);
+    const double rho_max = medium.max_density();
     const double extinction_step = rho_max > 0 ? kExtinctionSteps / (kappa * rho_max) : std::numeric_limits<double>::infinity();
-    const double cap = estimated_opaque_length(puffs, kappa); // the estimates' cap on a ray's length
+    const double cap = estimated_opaque_length(medium, kappa); // the estimates' cap on a ray's length
 
     double map_cost = 0, map_bytes = 0;
     V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
-    for (size_t i = 0; i < pd.size(); ++i) {
-        const double R = pd[i].bounding_radius();
-        plan.puff_spacing.push_back(std::max(h_feature, std::min(kFootprintSpacing * footprint(pd[i].center(), R), kMaxCoarsening * h_feature)));
-        plan.puff_coarsening.push_back(std::max(1.0, plan.puff_spacing[i] / h_noise));
-        if (puffs[i].octaves > 0) {
-            const double n = std::max(16.0, std::ceil(pd[i].displacement_map_resolution() / plan.puff_coarsening[i]));
-            map_cost += 6 * (n + 2) * (n + 2) * kFbmSampleCost;
-            map_bytes += 6 * (n + 2) * (n + 2) * sizeof(uint16_t);
-        }
+    for (size_t i = 0; i < spheres.size(); ++i) {
+        const double R = spheres[i].radius;
+        plan.source_spacing.push_back(
+            std::max(h_feature, std::min(kFootprintSpacing * footprint(spheres[i].center, R), kMaxCoarsening * h_feature)));
+        plan.source_coarsening.push_back(std::max(1.0, plan.source_spacing[i] / h_feature));
+        const CacheTablesCost tables = medium.sources()[i]->cache_tables_cost(plan.source_coarsening[i]);
+        map_cost += tables.fbm_samples * kFbmSampleCost;
+        map_bytes += tables.bytes;
+        const Box box = medium.sources()[i]->bounds();
+        if (box.empty())
+            continue;
         for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], pd[i].center()[a] - R);
-            hi[a] = std::max(hi[a], pd[i].center()[a] + R);
+            lo[a] = std::min(lo[a], box.lo[a]);
+            hi[a] = std::max(hi[a], box.hi[a]);
         }
     }
-    for (const auto &volume : medium.volumes())
-        for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], volume->ws_min()[a]);
-            hi[a] = std::max(hi[a], volume->ws_max()[a]);
-        }
-    const V3d center = pd.empty() && medium.volumes().empty() ? V3d(0, 0, 0) : 0.5 * (lo + hi);
+    const V3d center = std::isfinite(lo.x) ? 0.5 * (lo + hi) : V3d(0, 0, 0);
     double radius = 0;
-    for (const PuffDensity &p : pd)
-        radius = std::max(radius, (p.center() - center).length() + p.bounding_radius());
-    for (const auto &volume : medium.volumes())
-        radius = std::max(radius, 0.5 * (volume->ws_max() - volume->ws_min()).length() +
-                                      (0.5 * (volume->ws_max() + volume->ws_min()) - center).length());
+    for (const Sphere &s : spheres)
+        if (s.radius > 0)
+            radius = std::max(radius, (s.center - center).length() + s.radius);
     plan.shared_sphere = {center, radius};
     plan.shared_spacing = std::max(h_feature, std::min(kFootprintSpacing * footprint(center, radius), kMaxCoarsening * h_feature));
 
     std::vector<Interval> scratch;
     for (size_t l = 0; l < lights.size(); ++l) {
         const V3d &x_l = lights[l];
-        // Per puff: each frustum's rays march from the light through whatever lies before its
+        // Per source: each frustum's rays march from the light through whatever lies before its
         // sphere, about as far as its central ray does.
         const double common = map_cost + kLookupCost * camera_samples;
         double per_puff = common, per_puff_bytes = 0;
         bool per_puff_fits = true, shared_fits = true; // every window within kMaxResolution rays a side
-        for (size_t i = 0; i < pd.size(); ++i) {
-            const double R = pd[i].bounding_radius(), h = plan.puff_spacing[i];
-            const V3d to = pd[i].center() - x_l;
+        for (size_t i = 0; i < spheres.size(); ++i) {
+            const double R = spheres[i].radius, h = plan.source_spacing[i];
+            if (!(R > 0))
+                continue; // no density, no frustum
+            const V3d to = spheres[i].center - x_l;
             const double dist = to.length();
             const double length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
-            const double rays = frustum_rays(x_l, pd[i].center(), R, h, per_puff_fits);
+            const double rays = frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
             const double step = cache_step_for(h, shadow_step, extinction_step);
             per_puff += rays * (overlap * length / step + kRayCost);
             // A ray stores Q from its first density in the sphere until it is opaque.
@@ -481,24 +456,15 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &p
     return plan;
 }
 
-LightCache::LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
-                       double shadow_step, double kappa, const LightCachePlan *plan)
-    : medium_(medium), h_(light_cache_spacing(puffs)) {
+LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+                       const LightCachePlan *plan)
+    : medium_(medium), h_(light_cache_spacing(medium)) {
     std::vector<Occluder> per_puff;
-    for (size_t i = 0; i < medium.puffs().size(); ++i) {
-        const PuffDensity &puff = medium.puffs()[i];
-        per_puff.push_back({puff.center(), puff.bounding_radius(), plan ? plan->puff_spacing[i] : h_});
+    for (size_t i = 0; i < medium.spheres().size(); ++i) {
+        const Sphere &s = medium.spheres()[i];
+        per_puff.push_back({s.center, s.radius, plan ? plan->source_spacing[i] : h_});
     }
-    // A grid has no detail finer than its voxels.
-    for (const auto &volume : medium.volumes())
-        if (volume->active_voxels() > 0) {
-            const V3d lo = volume->ws_min(), hi = volume->ws_max();
-            per_puff.push_back({0.5 * (lo + hi), 0.5 * (hi - lo).length(), volume->voxel_size()});
-            h_ = std::min(h_, volume->voxel_size());
-        }
-    double rho_max = 0;
-    for (const Puff &p : puffs)
-        rho_max = std::max(rho_max, p.density);
+    const double rho_max = medium.max_density();
     if (rho_max > 0)
         extinction_step_ = kExtinctionSteps / (kappa * rho_max);
     // The finest spacing in use (what the marcher's hops and knots follow) and the coarsest
@@ -618,7 +584,7 @@ void LightCache::transmittance_batch(size_t light, const V3d *ws_x, size_t count
 }
 
 size_t LightCache::memory_bytes() const {
-    size_t bytes = medium_.displacement_map_bytes();
+    size_t bytes = medium_.cache_tables_bytes();
     for (const PerLight &pl : per_light_)
         for (const auto &views : pl.frustums)
             for (const ShadowFrustum &f : views)

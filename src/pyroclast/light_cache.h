@@ -129,8 +129,8 @@ inline constexpr double kOmniDistance = 1.25;
 
 /// How a light's Q is found (LightCachePlan).
 enum class CacheLayout {
-    PerPuff, ///< a frustum per puff (and volume): few puffs, each large
-    Shared,  ///< one frustum over the sphere around every puff: many puffs, each small
+    PerPuff, ///< a frustum per density source (puff, volume): few of them, each large
+    Shared,  ///< one frustum over the sphere around every source: many puffs, each small
     Exact,   ///< none: every shadow ray is marched, where that costs less than any cache
 };
 
@@ -144,13 +144,13 @@ struct CameraFootprint {
     double pixel = 0; ///< spacing of camera rays at unit distance, world units (tan-space pixel / k)
 };
 
-/// The light cache's layout per light and its ray spacing per puff, chosen before anything is
-/// built from estimates of what each layout costs, in density samples.
+/// The light cache's layout per light and its ray spacing per density source, chosen before
+/// anything is built from estimates of what each layout costs, in density samples.
 struct LightCachePlan {
     std::vector<CacheLayout> layout;   ///< per light
-    std::vector<double> puff_spacing;  ///< per puff: its rays' spacing, world units
-    std::vector<double> puff_coarsening; ///< per puff: puff_spacing over the noise's, ≥ 1 (for its map)
-    Sphere shared_sphere{V3d(0, 0, 0), 0}; ///< around every puff and volume: the shared frustum's, world space
+    std::vector<double> source_spacing;  ///< per source (Medium::sources): its rays' spacing, world units
+    std::vector<double> source_coarsening; ///< per source: source_spacing over light_cache_spacing, ≥ 1 (for its tables)
+    Sphere shared_sphere{V3d(0, 0, 0), 0}; ///< around every source: the shared frustum's, world space
     double shared_spacing = 0;         ///< the shared frustum's spacing, world units
     std::vector<double> cost_per_puff, cost_shared, cost_exact; ///< per light, the estimates
     double memory_bytes = 0; ///< the chosen layouts' estimated memory, maps included
@@ -161,44 +161,44 @@ struct LightCachePlan {
 inline constexpr double kLightCacheMemoryBudget = 1e9;
 
 /// How far a ray goes through bounding spheres before it turns opaque, as the cost estimates
-/// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the puffs'
+/// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the sources'
 /// density (their mean weighted by volume: a few dense puffs do not stop rays through many thin
 /// ones); ∞ without density. World units.
-double estimated_opaque_length(const std::vector<Puff> &puffs, double kappa);
+double estimated_opaque_length(const Medium &medium, double kappa);
 
-/// Chooses each light's layout: the footprint of camera rays at each puff's nearest depth (or
+/// Chooses each light's layout: the footprint of camera rays at each source's nearest depth (or
 /// the scene's, for the shared frustum) sets the spacing, no finer than light_cache_spacing;
 /// `exact_samples[l]` is what marching every shadow ray towards light l would take (see
 /// RayMarcher), `camera_samples` the camera samples with density that read the cache; the cache's
-/// costs are its build's samples, its displacement maps' and those reads. `overlap`: how many
-/// puffs a sample lies in on average, what a sample costs in both (not the maps). A cached
+/// costs are its build's samples, its sources' tables' and those reads. `overlap`: how many
+/// sources a sample lies in on average, what a sample costs in both (not the maps). A cached
 /// layout whose estimated memory, with the others', would pass `memory_budget` bytes gives way
 /// to the other, or to marching. A layout must
 /// cost less than half of the cheaper other to replace the per-puff one, so that scenes near the
 /// balance keep their images.
-LightCachePlan plan_light_cache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
-                                double shadow_step, double kappa, const CameraFootprint &camera,
-                                const std::vector<double> &exact_samples, double camera_samples, double overlap = 1,
+LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+                                const CameraFootprint &camera, const std::vector<double> &exact_samples,
+                                double camera_samples, double overlap = 1,
                                 double memory_budget = kLightCacheMemoryBudget);
 
-/// Q for every light at any point with density: the shadow frustums of every (light, puff)
-/// pair, one window towards the puff's bounding sphere, or a cube map of six around a light
-/// that is near or inside it; or, by the plan, one frustum per light over every puff, or none.
+/// Q for every light at any point with density: the shadow frustums of every (light, source)
+/// pair, one window towards the source's bounding sphere, or a cube map of six around a light
+/// that is near or inside it; or, by the plan, one frustum per light over every source, or none.
 class LightCache {
   public:
-    /// The frustums of the lights at `lights` (world space) over `medium`'s puffs, which were
-    /// built from `puffs`, and over its volumes (the sphere around each one's box, rays a voxel
-    /// apart), marched with `shadow_step` and extinction `kappa`; laid out by `plan` (its
-    /// displacement maps built for its spacing), or per puff at light_cache_spacing without one.
-    LightCache(const Medium &medium, const std::vector<Puff> &puffs, const std::vector<V3d> &lights,
-               double shadow_step, double kappa, const LightCachePlan *plan = nullptr);
+    /// The frustums of the lights at `lights` (world space) over `medium`'s sources (each one's
+    /// bounding sphere), marched with `shadow_step` and extinction `kappa`; laid out by `plan`
+    /// (the medium's cache tables built for its coarsening), or per source at
+    /// light_cache_spacing without one.
+    LightCache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+               const LightCachePlan *plan = nullptr);
 
     /// Whether light `light` is cached (else its Q is to be marched, by the plan).
     bool cached(size_t light) const { return !per_light_[light].frustums.empty(); }
 
     /// Q(ws_x, light) and the spread of the four cached rays around ws_x (see
-    /// ShadowFrustum::transmittance), at a point inside some puff's bounding sphere or volume's
-    /// sphere; false outside every one (or in one of radius 0), where nothing is cached.
+    /// ShadowFrustum::transmittance), at a point inside some source's bounding sphere; false
+    /// outside every one (or in one of radius 0), where nothing is cached.
     bool transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const;
 
     /// The same at `count` points: inside[k] says whether ws_x[k] has an answer, Q[k] and
@@ -206,7 +206,7 @@ class LightCache {
     void transmittance_batch(size_t light, const V3d *ws_x, size_t count, bool *inside, double *Q,
                              double *spread) const;
 
-    /// Bytes held by every frustum and the puffs' displacement maps.
+    /// Bytes held by every frustum and the sources' cache tables.
     size_t memory_bytes() const;
     /// Density samples its construction took.
     uint64_t samples() const { return samples_; }
@@ -247,10 +247,10 @@ class LightCache {
     uint64_t samples_ = 0;
 };
 
-/// The light cache's ray spacing for these puffs, world units: kRaysPerFeature of their finest
-/// feature, the smaller of the edge ramp's width and the period of the finest noise octave that
-/// still moves the boundary by a tenth of the ramp (finest_noise_frequency). It does not depend
-/// on the step.
-double light_cache_spacing(const std::vector<Puff> &puffs);
+/// The light cache's ray spacing for the medium, world units: kRaysPerFeature of its sources'
+/// finest feature (a puff: the smaller of the edge ramp's width and the period of the finest
+/// noise octave that still moves the boundary by a tenth of the ramp, finest_noise_frequency;
+/// a grid: a voxel). It does not depend on the step.
+double light_cache_spacing(const Medium &medium);
 
 } // namespace pyroclast

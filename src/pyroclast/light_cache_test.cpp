@@ -120,24 +120,24 @@ TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // (its rays keep their spacing, and their steps are at least half of it).
     // (The cache itself, without a plan: a tiny image's plan would march every shadow ray.)
     const Scene s = three_puffs(0.01);
-    Medium medium(s.puffs);
-    medium.build_displacement_maps();
+    Medium medium(s);
+    medium.build_cache_tables();
     std::vector<V3d> lights;
     for (const Light &l : s.lights)
         lights.push_back(l.position);
-    const LightCache coarse(medium, s.puffs, lights, 0.01, s.march.kappa);
-    const LightCache fine(medium, s.puffs, lights, 0.005, s.march.kappa);
+    const LightCache coarse(medium, lights, 0.01, s.march.kappa);
+    const LightCache fine(medium, lights, 0.005, s.march.kappa);
     ASSERT_GT(coarse.memory_bytes(), 0u);
     EXPECT_LT(double(fine.memory_bytes()), 1.5 * double(coarse.memory_bytes()));
-    EXPECT_EQ(light_cache_spacing(three_puffs(0.01).puffs), light_cache_spacing(three_puffs(0.005).puffs));
+    EXPECT_EQ(light_cache_spacing(Medium(three_puffs(0.01))), light_cache_spacing(Medium(three_puffs(0.005))));
 }
 
 TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     // A light looking at a smooth dense ball: the near side of the ball sees Q = 1 just outside,
     // the far side Q ≈ 0.
     const std::vector<Puff> puffs = {smooth_ball(50)};
-    Medium medium(puffs);
-    medium.build_displacement_maps();
+    Medium medium(scene_of(puffs));
+    medium.build_cache_tables();
     const ShadowFrustum f(medium, {0, 0, 5}, puffs[0].center, 1.0, 0.02, 0.01, 1.0);
     double spread = -1;
     EXPECT_NEAR(f.transmittance({0.1, 0.1, 0.999}, spread), 1.0, 0.01) << "in front of the ball";
@@ -157,9 +157,9 @@ TEST(LightCache, CubeMapAroundALightInsideABall) {
     // A smooth ball of ρ = D·(1 − d²/r²) with the light at its centre: along any direction
     // Q(t) = exp(−κ·D·(t − t³/3)), on every face of the cube map and across its edges.
     const std::vector<Puff> puffs = {smooth_ball(3)};
-    Medium medium(puffs);
-    medium.build_displacement_maps();
-    const LightCache cache(medium, puffs, {V3d(0, 0, 0)}, 0.01, 1.0);
+    Medium medium(scene_of(puffs));
+    medium.build_cache_tables();
+    const LightCache cache(medium, {V3d(0, 0, 0)}, 0.01, 1.0);
     EXPECT_GT(cache.memory_bytes(), 0u);
     const V3d dirs[] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1},
                         {1, 1, 0}, {1, 1, 1}, {-1, 0.3, 0.99}, {0.2, -0.7, 0.5}};
@@ -198,9 +198,9 @@ TEST(LightCache, BatchLookupHasTheBitsOfOneByOneOnEveryTarget) {
     // map): a camera batch's knots looked up a SIMD vector at a time must give each point's
     // bits, on every target and for every batch length (full vectors, tails, one point).
     const Scene s = three_puffs(0.01);
-    Medium medium(s.puffs);
-    medium.build_displacement_maps();
-    const LightCache cache(medium, s.puffs, {V3d(5, 6, 4), s.puffs[0].center}, 0.01, 1.0);
+    Medium medium(s);
+    medium.build_cache_tables();
+    const LightCache cache(medium, {V3d(5, 6, 4), s.puffs[0].center}, 0.01, 1.0);
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> c(-2.5, 2.5);
     std::vector<V3d> points;
@@ -255,8 +255,8 @@ std::vector<Puff> cloud_bank(size_t n) {
 
 LightCachePlan plan_for(const std::vector<Puff> &puffs, double pixel, const std::vector<double> &exact,
                         double budget = 1e15) {
-    const Medium medium(puffs, {}, std::vector<bool>(puffs.size(), false));
-    return plan_light_cache(medium, puffs, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, 1e6, 1.0,
+    const Medium medium(scene_of(puffs), Medium::no_samples);
+    return plan_light_cache(medium, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, 1e6, 1.0,
                             budget);
 }
 
@@ -269,7 +269,8 @@ TEST(LightCachePlan, FewLargePuffsKeepAFrustumEach) {
     ASSERT_EQ(plan.layout.size(), 1u);
     EXPECT_EQ(plan.layout[0], CacheLayout::PerPuff);
     for (size_t i = 0; i < puffs.size(); ++i)
-        EXPECT_EQ(plan.puff_spacing[i], light_cache_spacing(puffs)) << "the footprint is finer than the noise here";
+        EXPECT_EQ(plan.source_spacing[i], light_cache_spacing(Medium(scene_of(puffs), Medium::no_samples)))
+            << "the footprint is finer than the noise here";
 }
 
 TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
@@ -282,8 +283,8 @@ TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
     EXPECT_EQ(cached.layout[0], CacheLayout::Shared);
     EXPECT_LT(cached.cost_shared[0], cached.cost_per_puff[0]);
     // The rays follow the camera's footprint, within twice the noise's spacing.
-    const double h = light_cache_spacing(puffs);
-    for (double s : cached.puff_spacing) {
+    const double h = light_cache_spacing(Medium(scene_of(puffs), Medium::no_samples));
+    for (double s : cached.source_spacing) {
         EXPECT_GE(s, h);
         EXPECT_LE(s, 2 * h * (1 + 1e-12));
     }

@@ -1,7 +1,11 @@
 #include "pyroclast/medium.h"
 
+#include "pyroclast/light_cache.h"
+#include "pyroclast/test_images.h"
+
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <random>
 #include <vector>
@@ -25,8 +29,8 @@ std::vector<Puff> demo_puffs() {
 TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     // The segment's two ends must bound every point for the puffs it leaves out, whatever the
     // direction's signs.
-    Medium medium(demo_puffs());
-    medium.build_displacement_maps();
+    Medium medium(scene_of(demo_puffs()));
+    medium.build_cache_tables();
     // The along-ray points are found in float from the first, puff-local: they lie within
     // δ ≈ 3·10⁻⁷ world units of the double ones the batch takes (float rounding of coordinates
     // below 4). ρ changes at most density/softness·(|∇q| + |∇|fBm||)·δ there: 80·(4 + 49)·δ ≈
@@ -41,11 +45,11 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
         const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
         const double ds = 0.013;
         const int64_t k0 = int64_t(r % 40) - 20;
-        const size_t n = 1 + size_t(r) % PuffDensity::kMaxBatch;
-        V3d ws_p[PuffDensity::kMaxBatch];
+        const size_t n = 1 + size_t(r) % Medium::kMaxBatch;
+        V3d ws_p[Medium::kMaxBatch];
         for (size_t k = 0; k < n; ++k)
             ws_p[k] = ray.origin + ((double(k0 + int64_t(k)) + 0.5) * ds) * ray.dir;
-        float expected[PuffDensity::kMaxBatch], along[PuffDensity::kMaxBatch];
+        float expected[Medium::kMaxBatch], along[Medium::kMaxBatch];
         medium.density_mapped_batch(ws_p, n, expected);
         medium.density_mapped_along(ray, k0, ds, n, along);
         for (size_t k = 0; k < n; ++k) {
@@ -59,18 +63,18 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
 TEST(Medium, SampleAlongARayIsTheBatch) {
     // Camera-ray samples with the box from their ends: the same floats as the batch's search,
     // rays in every direction through the demo's three overlapping puffs.
-    const Medium medium(demo_puffs());
+    const Medium medium(scene_of(demo_puffs()));
     std::mt19937 rng(37);
     std::normal_distribution<double> g;
     std::uniform_real_distribution<double> u(-2.5, 2.5);
     size_t nonzero = 0;
     for (int r = 0; r < 1000; ++r) {
         const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
-        const size_t n = 1 + size_t(r) % PuffDensity::kMaxBatch;
-        V3d ws_p[PuffDensity::kMaxBatch];
+        const size_t n = 1 + size_t(r) % Medium::kMaxBatch;
+        V3d ws_p[Medium::kMaxBatch];
         for (size_t k = 0; k < n; ++k)
             ws_p[k] = ray.origin + ((double(k) + 0.37) * 0.02) * ray.dir;
-        MediumSample batch[PuffDensity::kMaxBatch], along[PuffDensity::kMaxBatch];
+        MediumSample batch[Medium::kMaxBatch], along[Medium::kMaxBatch];
         medium.sample_batch(ws_p, n, batch);
         medium.sample_along(ws_p, n, along);
         for (size_t k = 0; k < n; ++k) {
@@ -79,6 +83,75 @@ TEST(Medium, SampleAlongARayIsTheBatch) {
         }
     }
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
+}
+
+// A kind of source that only this test knows: a homogeneous ball, ρ = D inside radius R.
+class UniformBall final : public DensitySource {
+  public:
+    UniformBall(const V3d &c, double R, double D) : c_(c), R_(R), D_(D) {}
+    const char *kind() const override { return "ball"; }
+    std::string summary() const override { return "a uniform ball"; }
+    Sphere bounding_sphere() const override { return {c_, R_}; }
+    Box bounds() const override { return {c_ - V3d(R_, R_, R_), c_ + V3d(R_, R_, R_)}; }
+    double max_density() const override { return D_; }
+    double support_volume() const override { return 4.0 / 3.0 * M_PI * R_ * R_ * R_; }
+    double mass() const override { return D_ * support_volume(); }
+    double finest_feature() const override { return 0.05; }
+    void add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const override {
+        for (size_t i = 0; i < n; ++i)
+            if ((ws_p[i] - c_).length2() < R_ * R_) {
+                out[i].rho += float(D_);
+                out[i].rho_c += float(D_) * Color(0.2f, 0.4f, 0.8f);
+            }
+    }
+    void add_density_batch(const V3d *ws_p, size_t n, float *rho) const override {
+        for (size_t i = 0; i < n; ++i)
+            if ((ws_p[i] - c_).length2() < R_ * R_)
+                rho[i] += float(D_);
+    }
+    void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const override {
+        const V3d oc = ray.origin - c_;
+        const double b = oc.dot(ray.dir), disc = b * b - (oc.length2() - R_ * R_);
+        if (disc <= 0)
+            return;
+        const double t0 = std::max(t_min, -b - std::sqrt(disc)), t1 = std::min(t_max, -b + std::sqrt(disc));
+        if (t0 < t1)
+            out.push_back({t0, t1});
+    }
+
+  private:
+    V3d c_;
+    double R_, D_;
+};
+
+TEST(DensitySource, ANewKindWorksThroughTheMediumAndTheLightCache) {
+    // The medium and the light cache know sources only through the interface: a kind defined
+    // here, beside a puff, is sampled, intersected and shadowed with no other change.
+    DensitySources sources = make_density_sources(scene_of(demo_puffs()));
+    sources.push_back(std::make_unique<UniformBall>(V3d(0, -3, 0), 0.5, 2.0));
+    Medium medium(std::move(sources));
+    const MediumSample inside = medium.sample(V3d(0.1, -3, 0.2));
+    EXPECT_FLOAT_EQ(inside.rho, 2.0f) << "no puff reaches y = −3";
+    EXPECT_FLOAT_EQ(inside.color().z, 0.8f);
+    // A ray down the y axis from below crosses the ball's chord of 1 first.
+    std::vector<Interval> iv;
+    medium.intersect({V3d(0, -5, 0), V3d(0, 1, 0)}, 0, 1.9, iv);
+    ASSERT_EQ(iv.size(), 1u);
+    EXPECT_DOUBLE_EQ(iv[0].t0, 1.5);
+    EXPECT_DOUBLE_EQ(iv[0].t1, 1.9);
+    // The cache's frustum over it from a light below: Beer–Lambert through a uniform medium,
+    // Q = exp(−κ·D·(depth below the entry)), at two depths. The ball's hard edge falls anywhere
+    // in a step of the cache's midpoint march (Δs = max(Δs′, h/2) = 0.02 for h = 0.8·0.05):
+    // optical depth off by up to κ·D·Δs/2 = 0.02, so Q by up to 2%, plus its 16 bits.
+    medium.build_cache_tables();
+    const double kappa = 1.0;
+    const LightCache cache(medium, {V3d(0, -6, 0)}, 0.01, kappa);
+    for (double depth : {0.3, 0.8}) {
+        double Q = -1, spread = -1;
+        ASSERT_TRUE(cache.transmittance(0, V3d(0.01, -3.5 + depth, 0.01), Q, spread));
+        const double expected = std::exp(-kappa * 2.0 * depth);
+        EXPECT_NEAR(Q, expected, 0.02 * expected + 1e-4) << "depth " << depth;
+    }
 }
 
 } // namespace

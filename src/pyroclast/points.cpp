@@ -391,7 +391,12 @@ void append_points(const Points &entry, const PointArrays &a, const std::string 
     }
 }
 
-size_t bytes_per_puff() { return sizeof(Puff) + sizeof(PuffDensity); }
+size_t bytes_per_puff() {
+    // The scene's Puff, its PuffDensity on the heap (with the allocator's 16-byte header) and
+    // the medium's pointer, bounding sphere and safe radius of it.
+    return sizeof(Puff) + sizeof(PuffDensity) + 16 + sizeof(std::unique_ptr<DensitySource>) + sizeof(Sphere) +
+           sizeof(double);
+}
 
 double memory_available() {
     double bytes = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGESIZE));

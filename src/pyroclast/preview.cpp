@@ -1,6 +1,7 @@
 #include "pyroclast/preview.h"
 
 #include "pyroclast/camera.h"
+#include "pyroclast/medium.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -35,6 +36,9 @@ Image render_preview(const Scene &scene) {
     const int width = scene.image.width, height = scene.image.height;
     const Camera camera(scene.camera, width, height);
     const Color background = to_color(scene.image.background);
+    // Every kind of source draws as its layout sphere and its bounding sphere, found through
+    // the medium's hierarchy (a thousand puffs cost a ray what a few do).
+    const Medium medium(scene, Medium::no_samples);
     Image image(width, height);
 
     tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const tbb::blocked_range<int> &rows) {
@@ -47,19 +51,25 @@ Image render_preview(const Scene &scene) {
                         // The nearest solid sphere, Lambert-shaded from the camera.
                         double t_solid = std::numeric_limits<double>::infinity();
                         Color c = background;
-                        for (const Puff &p : scene.puffs) {
+                        const std::vector<uint32_t> &near =
+                            medium.sources_along(ray, 0.0, std::numeric_limits<double>::infinity());
+                        for (uint32_t i : near) {
+                            const DensitySource &s = *medium.sources()[i];
+                            const Sphere solid = s.layout_sphere();
                             double t0, t1;
-                            if (hit_sphere(ray, p.center, p.radius, t0, t1) && t0 > 0 && t0 < t_solid) {
+                            if (solid.radius > 0 && hit_sphere(ray, solid.center, solid.radius, t0, t1) && t0 > 0 &&
+                                t0 < t_solid) {
                                 t_solid = t0;
-                                const V3d n = (ray.origin + t0 * ray.dir - p.center).normalized();
-                                c = to_color(p.color) * float(0.25 + 0.75 * std::abs(n.dot(ray.dir)));
+                                const V3d n = (ray.origin + t0 * ray.dir - solid.center).normalized();
+                                c = s.layout_color() * float(0.25 + 0.75 * std::abs(n.dot(ray.dir)));
                             }
                         }
                         // Veils of the bounding spheres in front of it, each a faint tint.
-                        for (const Puff &p : scene.puffs) {
+                        for (uint32_t i : near) {
+                            const Sphere &bound = medium.spheres()[i];
                             double t0, t1;
-                            if (hit_sphere(ray, p.center, bounding_radius(p), t0, t1) && t0 < t_solid)
-                                c = c * (1.0f - kVeil) + to_color(p.color) * kVeil;
+                            if (bound.radius > 0 && hit_sphere(ray, bound.center, bound.radius, t0, t1) && t0 < t_solid)
+                                c = c * (1.0f - kVeil) + medium.sources()[i]->layout_color() * kVeil;
                         }
                         sum += c;
                     }

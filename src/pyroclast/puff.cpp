@@ -1,24 +1,51 @@
 #include "pyroclast/puff.h"
 
+#include "pyroclast/scene.h"
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 namespace pyroclast {
 
+namespace {
+
+// The finest length over which ρ_puff changes, world units.
+double finest_feature_of(const Puff &p) {
+    // Where the boundary sits: d²/r² ≈ a (the noise pushes it out from there).
+    const double d = p.radius * std::sqrt(std::max(p.thickness, 0.1));
+    // f = |fBm| + a − d²/r² crosses the ramp of width `softness` over Δd = softness·r²/(2d).
+    double feature = p.softness * p.radius * p.radius / (2 * d);
+    // The finest octave that matters has frequency F on the unit sphere: a period of d/F
+    // world units.
+    if (const double F = finest_noise_frequency(p); F > 0)
+        feature = std::min(feature, d / F);
+    return feature;
+}
+
+} // namespace
+
+void append_puff_sources(const Scene &scene, DensitySources &out) {
+    for (const Puff &p : scene.puffs)
+        out.push_back(std::make_unique<PuffDensity>(p, false));
+}
+
 PuffDensity::PuffDensity(const Puff &puff, bool bounds)
-    : perm_(make_permutation(puff.seed)), fbm_{puff.amplitude, puff.frequency, puff.octaves},
+    : perm_(make_permutation(puff.seed)), fbm_{puff.amplitude, puff.frequency, puff.octaves}, puff_(puff),
       evolving_(puff.evolve != 0), w_(static_cast<float>(puff.noise_w)), w_period_(puff.noise_period),
       batch_tables_(perm_, fbm_), map_resolution_(DisplacementMap::resolution_for(puff)),
       center_(puff.center), color_(float(puff.color.x), float(puff.color.y), float(puff.color.z)), bound_radius_(pyroclast::bounding_radius(puff)),
+      radius_(puff.radius), max_density_(puff.density), finest_feature_(finest_feature_of(puff)),
       bound_radius2_(static_cast<float>(bound_radius_ * bound_radius_)),
       inv_r2_(static_cast<float>(1.0 / (puff.radius * puff.radius))), thickness_(static_cast<float>(puff.thickness)),
       density_(static_cast<float>(puff.density)), inv_softness_(static_cast<float>(1.0 / puff.softness)),
       core2_(static_cast<float>(puff.thickness - puff.softness)) {
     if (bounds)
-        build_bound(puff);
+        build_bound();
 }
 
-void PuffDensity::build_bound(const Puff &puff) {
+void PuffDensity::build_bound() {
+    const Puff &puff = puff_;
     if (fbm_.octaves == 0 || bound_.built())
         return;
     bound_ = DisplacementBound(
@@ -30,6 +57,97 @@ void PuffDensity::build_bound(const Puff &puff) {
         bound_radius_ = tight;
         bound_radius2_ = static_cast<float>(tight * tight);
     }
+}
+
+std::string PuffDensity::summary() const {
+    char line[200];
+    std::snprintf(line, sizeof line, "center [%g, %g, %g], radius %g, bounding radius %g", center_.x, center_.y,
+                  center_.z, radius_, bound_radius_);
+    return line;
+}
+
+Box PuffDensity::bounds() const {
+    if (!(bound_radius_ > 0))
+        return {V3d(1, 1, 1), V3d(0, 0, 0)};
+    const V3d R(bound_radius_, bound_radius_, bound_radius_);
+    return {center_ - R, center_ + R};
+}
+
+double PuffDensity::support_volume() const { return 4.0 / 3.0 * M_PI * radius_ * radius_ * radius_; }
+
+void PuffDensity::set_up(double samples) {
+    if (bound_pays_off(samples))
+        build_bound();
+}
+
+void PuffDensity::add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
+    float rho[kMaxBatch];
+    density_batch(ws_p, n, rho);
+    for (size_t i = 0; i < n; ++i)
+        if (rho[i] > 0) {
+            out[i].rho += rho[i];
+            out[i].rho_c += rho[i] * color_;
+        }
+}
+
+void PuffDensity::add_density_batch(const V3d *ws_p, size_t n, float *rho) const {
+    float one[kMaxBatch];
+    density_batch(ws_p, n, one);
+    for (size_t i = 0; i < n; ++i)
+        if (one[i] > 0)
+            rho[i] += one[i];
+}
+
+void PuffDensity::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
+    // |o + t·dir − c|² = R² with |dir| = 1: t² + 2bt + cc = 0.
+    const V3d oc = ray.origin - center_;
+    const double R = bound_radius_;
+    const double b = oc.dot(ray.dir);
+    const double cc = oc.length2() - R * R;
+    const double disc = b * b - cc;
+    if (disc <= 0)
+        return;
+    const double root = std::sqrt(disc);
+    const double t0 = std::max(t_min, -b - root), t1 = std::min(t_max, -b + root);
+    if (t0 < t1)
+        out.push_back({t0, t1});
+}
+
+void PuffDensity::build_cache_tables(double coarsening) {
+    build_displacement_map(int(std::ceil(map_resolution_ / coarsening)));
+}
+
+CacheTablesCost PuffDensity::cache_tables_cost(double coarsening) const {
+    if (fbm_.octaves == 0)
+        return {};
+    // 6 faces of (n + 2)² texels (a border for the bilinear reads), one fBm each, 16 bits each.
+    const double n = std::max(16.0, std::ceil(map_resolution_ / coarsening));
+    return {6 * (n + 2) * (n + 2), 6 * (n + 2) * (n + 2) * sizeof(uint16_t)};
+}
+
+void PuffDensity::add_cache_density(const PointBatch &p, float *rho) const {
+    add_density_mapped(p.x, p.y, p.z, p.n, rho);
+}
+
+void PuffDensity::add_cache_density_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const {
+    const V3d first = ray.origin + ((double(k0) + 0.5) * ds) * ray.dir;
+    const double R = safe_radius(bounding_sphere()), half = 0.5 * double(n - 1) * ds;
+    if (4 * R >= half) {
+        add_density_mapped_along(first, ray.dir, ds, n, rho);
+        return;
+    }
+    // A puff far smaller than the segment (a particle's) reads only the steps its sphere holds
+    // (widened by the points' float rounding, about 10⁻⁷ world units): the others would add 0.
+    const double rounding = 1e-6 * std::max({1.0, std::abs(first.x), std::abs(first.y), std::abs(first.z)});
+    const V3d oc = first - center_;
+    const double Rr = R + rounding, b = oc.dot(ray.dir), disc = b * b - (oc.length2() - Rr * Rr);
+    if (disc <= 0)
+        return;
+    const double root = std::sqrt(disc);
+    const int64_t lo = std::max<int64_t>(0, int64_t(std::floor((-b - root) / ds)));
+    const int64_t hi = std::min<int64_t>(int64_t(n) - 1, int64_t(std::ceil((-b + root) / ds)));
+    if (lo <= hi)
+        add_density_mapped_along(first + (double(lo) * ds) * ray.dir, ray.dir, ds, size_t(hi - lo + 1), rho + lo);
 }
 
 float PuffDensity::density(const V3d &ws_p) const {

@@ -2,11 +2,15 @@
 // DisplaceBoundary), as a density field.
 #pragma once
 
+#include "pyroclast/density_source.h"
 #include "pyroclast/displacement_map.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/scene.h"
 
 namespace pyroclast {
+
+/// Appends a PuffDensity (without its bound: set_up decides) for each of the scene's puffs.
+void append_puff_sources(const Scene &scene, DensitySources &out);
 
 /// Whether a puff whose density will be sampled about `samples` times pays for its displacement
 /// bound: the bound costs DisplacementBound::build_samples() evaluations of fBm and saves at
@@ -14,16 +18,16 @@ namespace pyroclast {
 inline bool bound_pays_off(double samples) { return samples >= DisplacementBound::build_samples(); }
 
 /// A puff ready for sampling: its permutation table and the constants of its density.
-class PuffDensity {
+class PuffDensity final : public DensitySource {
   public:
     /// With `bounds`, the puff tabulates an upper bound of its |fBm| over directions
     /// (DisplacementBound) and skips the noise wherever that bound proves the density zero, and
     /// shrinks its bounding radius to the bound's: the same densities, bit for bit, for less work.
     explicit PuffDensity(const Puff &puff, bool bounds = true);
 
-    /// Tabulates the displacement bound of `puff` (the one this was made from), as the
-    /// constructor does with `bounds`; nothing if it is built or the puff has no noise.
-    void build_bound(const Puff &puff);
+    /// Tabulates the displacement bound, as the constructor does with `bounds`; nothing if it
+    /// is built or the puff has no noise.
+    void build_bound();
 
     /// ρ_puff at ws_p (world space): density · clamp(f / softness, 0, 1) with
     /// f = |fBm(u)| + a − d²/r², d = |ws_p − x_s|, u = (ws_p − x_s)/d (u = (0,0,1) at d = 0).
@@ -42,9 +46,6 @@ class PuffDensity {
     /// float rounding of a + |fBm| − q (~10⁻⁷), so that the skipped points are exactly those the
     /// noise would have zeroed.
     static constexpr float kEmptyMargin = 1e-4f;
-
-    /// Most points density_batch takes at once.
-    static constexpr size_t kMaxBatch = 64;
 
     /// rho[i] = density(ws_p[i]) for i < n ≤ kMaxBatch, bit for bit, with the fBm of all points
     /// that need it evaluated together on the SIMD unit (fbm_batch).
@@ -78,6 +79,32 @@ class PuffDensity {
     /// c, the puff's colour.
     const Color &color() const { return color_; }
 
+    const char *kind() const override { return "puff"; }
+    std::string summary() const override;
+    Sphere bounding_sphere() const override { return {center_, bound_radius_}; }
+    Box bounds() const override;
+    double max_density() const override { return max_density_; }
+    /// (4π/3)·r³: the sphere of the puff's radius, about where its density lies.
+    double support_volume() const override;
+    double mass() const override { return max_density_ * support_volume(); }
+    double finest_feature() const override { return finest_feature_; }
+    /// Builds the displacement bound where it pays off for `samples` (bound_pays_off).
+    void set_up(double samples) override;
+    void add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const override;
+    void add_density_batch(const V3d *ws_p, size_t n, float *rho) const override;
+    /// The bounding sphere's chord (the assignment's SphereIntersect).
+    void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const override;
+    /// The displacement map at 1/coarsening of its resolution (at least 16 texels a side).
+    void build_cache_tables(double coarsening) override;
+    CacheTablesCost cache_tables_cost(double coarsening) const override;
+    size_t cache_tables_bytes() const override { return map_.memory_bytes(); }
+    /// add_density_mapped at the batch's floats.
+    void add_cache_density(const PointBatch &p, float *rho) const override;
+    /// add_density_mapped_along over the steps the bounding sphere holds.
+    void add_cache_density_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const override;
+    Sphere layout_sphere() const override { return {center_, radius_}; }
+    Color layout_color() const override { return color_; }
+
   private:
     // fBm of n unit directions on the SIMD unit: fbm for still noise, fbm4 at this frame's w
     // for evolving noise (the same bits as the scalar code on every unit).
@@ -85,6 +112,7 @@ class PuffDensity {
 
     PermutationTable perm_;
     FbmParams fbm_;
+    Puff puff_;         // the description, for the bound (built later) and messages
     bool evolving_;     // evolve ≠ 0: fbm4 at (u, w_)
     float w_;           // the evolving noise's fourth coordinate at this frame
     int w_period_;      // its period in lattice cells, 0 for none
@@ -95,6 +123,9 @@ class PuffDensity {
     V3d center_;
     Color color_;
     double bound_radius_;
+    double radius_;         // r, world units
+    double max_density_;    // the scene's density, in double as the plans read it
+    double finest_feature_; // world units (light_cache_spacing's feature of this puff)
     float bound_radius2_; // bounding radius², world units²
     float inv_r2_;        // 1/r²
     float thickness_;     // a

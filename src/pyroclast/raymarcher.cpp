@@ -50,7 +50,7 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
     const Camera camera(scene.camera, W, H);
     const int nx = std::min(W, 48), ny = std::min(H, 27);
     const double rays_per_probe = double(W) * H * scene.image.samples / (double(nx) * ny);
-    const double cap = estimated_opaque_length(scene.puffs, scene.march.kappa);
+    const double cap = estimated_opaque_length(medium, scene.march.kappa);
     std::vector<double> out(lights.size(), 0.0);
     camera_samples = 0;
     double chords = 0, lengths = 0; // Σ puffs' chords and Σ lengths in puffs, of the probes
@@ -65,7 +65,7 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
                 length += iv.t1 - iv.t0;
             if (length <= 0)
                 continue;
-            chords += medium.puff_chords(ray, 0.0, std::numeric_limits<double>::infinity());
+            chords += medium.source_chords(ray, 0.0, std::numeric_limits<double>::infinity());
             lengths += length;
             length = std::min(length, cap);
             const double n = length / scene.march.step * rays_per_probe;
@@ -104,34 +104,31 @@ double pixel_at_unit_depth(const Scene &scene) {
     return 2 * std::tan(scene.camera.fov * M_PI / 360) / scene.image.height;
 }
 
-// Which puffs pay for their displacement bounds (bound_pays_off): the camera samples a puff
-// takes, about its bounding sphere's area on screen in pixels times its rays per pixel times
-// the mean chord 4R/3 of the sphere in steps. A puff the camera is near or inside counts as
-// large; one wholly outside the view as taking none.
-std::vector<bool> bounded_for_camera(const Scene &scene) {
+// The camera samples a source takes (for its set-up, DensitySource::set_up): about its bounding
+// sphere's area on screen in pixels times its rays per pixel times the mean chord 4R/3 of the
+// sphere in steps. A source the camera is near or inside counts as large; one wholly outside
+// the view as taking none.
+Medium::SampleEstimate camera_samples_of(const Scene &scene) {
     const Camera camera(scene.camera, scene.image.width, scene.image.height);
-    const double W = scene.image.width, H = scene.image.height;
-    const double pixel = pixel_at_unit_depth(scene);
-    std::vector<bool> bounded;
-    for (const Puff &p : scene.puffs) {
-        const double R = bounding_radius(p);
-        const double z = (p.center - camera.position()).dot(camera.forward());
-        double x, y, samples = std::numeric_limits<double>::infinity();
-        if (z > 2 * R && camera.project(p.center, x, y)) {
-            const double r_px = R / (z * pixel);
-            const bool off_screen = x + r_px < 0 || x - r_px > W || y + r_px < 0 || y - r_px > H;
-            const double area = std::min(M_PI * r_px * r_px, W * H);
-            samples = off_screen ? 0.0 : area * scene.image.samples * (4.0 / 3.0) * R / scene.march.step;
-        }
-        bounded.push_back(bound_pays_off(samples));
-    }
-    return bounded;
+    const double W = scene.image.width, H = scene.image.height, pixel = pixel_at_unit_depth(scene);
+    const double rays = scene.image.samples, step = scene.march.step;
+    return [=](const Sphere &s) {
+        const double R = s.radius;
+        const double z = (s.center - camera.position()).dot(camera.forward());
+        double x, y;
+        if (!(z > 2 * R && camera.project(s.center, x, y)))
+            return std::numeric_limits<double>::infinity();
+        const double r_px = R / (z * pixel);
+        const bool off_screen = x + r_px < 0 || x - r_px > W || y + r_px < 0 || y - r_px > H;
+        const double area = std::min(M_PI * r_px * r_px, W * H);
+        return off_screen ? 0.0 : area * rays * (4.0 / 3.0) * R / step;
+    };
 }
 
 } // namespace
 
 RayMarcher::RayMarcher(const Scene &scene)
-    : medium_(scene.puffs, scene.volumes, bounded_for_camera(scene)), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
+    : medium_(scene, camera_samples_of(scene)), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
     std::vector<V3d> positions;
@@ -148,11 +145,10 @@ RayMarcher::RayMarcher(const Scene &scene)
                                         pixel_at_unit_depth(scene) / std::sqrt(double(scene.image.samples))};
         double camera_samples = 0, overlap = 1;
         const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples, overlap);
-        plan_ = plan_light_cache(medium_, scene.puffs, positions, shadow_step_, kappa_, footprint, exact, camera_samples,
-                                 overlap);
+        plan_ = plan_light_cache(medium_, positions, shadow_step_, kappa_, footprint, exact, camera_samples, overlap);
         if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
-            medium_.build_displacement_maps(plan_.puff_coarsening);
-            cache_ = std::make_unique<LightCache>(medium_, scene.puffs, positions, shadow_step_, kappa_, &plan_);
+            medium_.build_cache_tables(plan_.source_coarsening);
+            cache_ = std::make_unique<LightCache>(medium_, positions, shadow_step_, kappa_, &plan_);
         }
     }
     if (cache_) {

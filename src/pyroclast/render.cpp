@@ -140,7 +140,7 @@ namespace pyroclast {
 
 WorkEstimate estimate_work(const Scene &scene) {
     // Bounding spheres alone: no puff needs its displacement bound.
-    return estimate_work(scene, Medium(scene.puffs, scene.volumes, std::vector<bool>(scene.puffs.size(), false)));
+    return estimate_work(scene, Medium(scene, Medium::no_samples));
 }
 
 WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {

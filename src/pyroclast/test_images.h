@@ -3,11 +3,19 @@
 #pragma once
 
 #include "pyroclast/image.h"
+#include "pyroclast/scene.h"
 
 #include <algorithm>
 #include <cmath>
 
 namespace pyroclast {
+
+/// A scene of these puffs and the defaults of everything else.
+inline Scene scene_of(std::vector<Puff> puffs) {
+    Scene s;
+    s.puffs = std::move(puffs);
+    return s;
+}
 
 struct ImageDifference {
     double brightest = 0; ///< largest R, G or B of the reference

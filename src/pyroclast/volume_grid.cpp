@@ -1,15 +1,17 @@
 #include "pyroclast/volume_grid.h"
 
 #include "pyroclast/error.h"
-#include "pyroclast/medium.h"
 #include "pyroclast/openvdb_init.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tools/RayIntersector.h>
+#include <openvdb/tree/LeafManager.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <mutex>
 #include <optional>
@@ -36,6 +38,11 @@ std::string grid_names(openvdb::io::File &file) {
 
 } // namespace
 
+void append_volume_sources(const Scene &scene, DensitySources &out) {
+    for (const Volume &v : scene.volumes)
+        out.push_back(std::make_unique<VolumeGrid>(v));
+}
+
 struct VolumeGrid::Impl {
     openvdb::FloatGrid::Ptr density;
     openvdb::Vec3SGrid::Ptr color; // null: constant colour
@@ -59,7 +66,7 @@ struct VolumeGrid::Impl {
     }
 };
 
-VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()) {
+VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()), path_(volume.path), grid_(volume.grid) {
     initialize_openvdb();
     auto fail = [&](const std::string &message) {
         throw SceneError(volume.source, uint32_t(volume.line), uint32_t(volume.column), message);
@@ -109,6 +116,30 @@ VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()) {
 
     if (m.density->activeVoxelCount() == 0)
         return;
+    // The largest active value and their sum, for the light cache's plan: leaf by leaf in
+    // parallel, summed in leaf order (the same bits whatever the threads), then the tiles.
+    const openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(m.density->tree());
+    std::vector<double> leaf_max(leaves.leafCount(), 0.0), leaf_sum(leaves.leafCount(), 0.0);
+    tbb::parallel_for(size_t(0), leaves.leafCount(), [&](size_t i) {
+        for (auto v = leaves.leaf(i).cbeginValueOn(); v; ++v) {
+            leaf_max[i] = std::max(leaf_max[i], double(*v));
+            leaf_sum[i] += *v;
+        }
+    });
+    double max_value = 0, sum = 0;
+    for (size_t i = 0; i < leaf_sum.size(); ++i) {
+        max_value = std::max(max_value, leaf_max[i]);
+        sum += leaf_sum[i];
+    }
+    auto tile = m.density->tree().cbeginValueOn();
+    tile.setMaxDepth(openvdb::FloatTree::ValueOnCIter::LEAF_DEPTH - 1);
+    for (; tile; ++tile) {
+        max_value = std::max(max_value, double(*tile));
+        sum += double(*tile) * double(tile.getVoxelCount());
+    }
+    const double h = voxel_size();
+    max_density_ = max_value * volume.density;
+    mass_ = std::max(0.0, sum) * volume.density * h * h * h;
     // A sample has a non-zero trilinear value where one of its 8 surrounding voxels is active:
     // within one voxel of the active set in every axis (the 26-neighbourhood).
     m.mask = openvdb::BoolGrid::create(false);
@@ -129,7 +160,7 @@ VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()) {
 
 VolumeGrid::~VolumeGrid() = default;
 
-void VolumeGrid::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
+void VolumeGrid::add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
     const Impl &m = *impl_;
     if (!m.intersector)
         return;
@@ -181,6 +212,27 @@ void VolumeGrid::intersect(const Ray &ray, double t_min, double t_max, std::vect
         if (a < b)
             out.push_back({a, b});
     }
+}
+
+std::string VolumeGrid::summary() const {
+    char line[400];
+    const V3d lo = ws_min(), hi = ws_max();
+    std::snprintf(line, sizeof line,
+                  "%s grid '%s', %llu active voxels of %g, box [%g, %g, %g] to [%g, %g, %g]", path_.c_str(),
+                  grid_.c_str(), static_cast<unsigned long long>(active_voxels()), voxel_size(), lo.x, lo.y, lo.z,
+                  hi.x, hi.y, hi.z);
+    return line;
+}
+
+Sphere VolumeGrid::bounding_sphere() const {
+    if (active_voxels() == 0)
+        return {V3d(0, 0, 0), 0.0};
+    return {0.5 * (ws_min() + ws_max()), 0.5 * (ws_max() - ws_min()).length()};
+}
+
+double VolumeGrid::support_volume() const {
+    const double h = voxel_size();
+    return double(active_voxels()) * h * h * h;
 }
 
 V3d VolumeGrid::ws_min() const { return impl_->ws_min; }
