@@ -5,6 +5,7 @@ import pathlib
 import signal
 import subprocess
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -121,6 +122,34 @@ def test_ctrl_c_stops_a_render(scene):
     with pytest.raises(KeyboardInterrupt):
         scene.render()
     timer.join()
+
+
+@pytest.mark.parametrize("keys", [
+    {"step": 1e-9},  # one pixel's march would take hours: stopped inside it
+    {"shadows": "exact", "samples": 1024},  # every shadow ray marched
+])
+def test_ctrl_c_stops_within_a_second(scene, keys):
+    # Python's KeyboardInterrupt within a second of the signal, however long a tile takes.
+    scene.image.width = 64
+    scene.image.height = 36
+    if "step" in keys:
+        scene.march.step = keys["step"]
+    else:
+        scene.march.shadows = keys["shadows"]
+        scene.image.samples = keys["samples"]
+    sent = []
+
+    def interrupt():
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(1.0, interrupt)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        scene.render()
+    stopped = time.monotonic()
+    timer.join()
+    assert stopped - sent[0] < 1.0
 
 
 def test_scene_error_carries_file_line_column(tmp_path):

@@ -228,17 +228,40 @@ expect 2 "flipbook grid too small" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/
 err_has "has 3 cells for 4 frames"
 no_file "$dir/s2.png"
 
-# Ctrl-C: exit 130 and no file, not even a temporary one.
-"$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q --set image.width=4000 --set image.height=4000 \
-  --set march.step=0.005 2>"$dir/err" &
-pid=$!
-sleep 1
-kill -INT $pid
-wait $pid
-status=$?
-[ $status -eq 130 ] || fail "interrupted render: exit $status, expected 130"
-err_has "interrupted"
-no_file "$dir/big.exr"
+# Signals: SIGINT and SIGTERM stop any work within 1 s (the loops poll every batch of samples,
+# not every tile), exit 128 + the signal (130, 143) and leave no file, not even a temporary.
+# stopped SIGNAL STATUS OUTPUT -- COMMAND...: starts the command (work for minutes), signals
+# it after a second, and checks the status, the time it took to stop and the file.
+stopped() {
+  local sig=$1 want=$2 out=$3; shift 4
+  "$@" >/dev/null 2>"$dir/err" &
+  local pid=$! t0 t1
+  sleep 1
+  t0=$(date +%s%N)
+  kill -"$sig" $pid
+  # Wait up to 3 s, then kill it: a test that hung would say nothing.
+  for _ in $(seq 30); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
+  kill -0 $pid 2>/dev/null && kill -KILL $pid
+  wait $pid
+  local got=$?
+  t1=$(date +%s%N)
+  [ "$got" -eq "$want" ] || fail "$* after SIG$sig: exit $got, expected $want; stderr: $(head -c 300 "$dir/err")"
+  [ $(((t1 - t0) / 1000000)) -lt 1000 ] || fail "$* took $(((t1 - t0) / 1000000)) ms to stop after SIG$sig"
+  err_has "interrupted"
+  [ -z "$out" ] || no_file "$out"
+}
+forever=(--set march.step=1e-9 -q)
+stopped INT 130 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" "${forever[@]}"
+stopped TERM 143 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" "${forever[@]}"
+stopped TERM 143 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q \
+  --set image.samples=1024 --set march.shadows=exact --set image.width=400 --set image.height=400
+# The light cache's set-up: a 16-octave puff's maps and a window of fine rays over it.
+stopped TERM 143 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q --set puff.1.octaves=16 \
+  --set puff.1.amplitude=3 --set puff.1.frequency=40 --set image.width=1600 --set image.height=1600
+stopped INT 130 "$dir/big.vdb" -- "$bin" bake "$dir/scene.toml" -o "$dir/big.vdb" --voxel-size 0.002
+stopped TERM 143 "$dir/book.png" -- "$bin" flipbook "$dir/scene.toml" -o "$dir/book.png" --frames 1-4 "${forever[@]}"
+stopped TERM 143 "$dir/pre.png" -- "$bin" preview "$dir/scene.toml" -o "$dir/pre.png" --set image.width=6000 \
+  --set image.height=6000
 
 # Points (format 4): a particle file per frame, check's report, bad files, memory.
 mkdir -p "$dir/pts"

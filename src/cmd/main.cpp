@@ -40,16 +40,22 @@ namespace {
 constexpr int kExitOk = 0;
 constexpr int kExitFailure = 1;
 constexpr int kExitUsage = 2; // bad option, bad scene, unknown output extension
-constexpr int kExitInterrupted = 130;
 
 std::atomic<bool> g_interrupted{false};
+std::atomic<int> g_signal{0}; // the first SIGINT or SIGTERM
 
-extern "C" void on_interrupt(int) {
+extern "C" void on_interrupt(int sig) {
+    int none = 0;
+    g_signal.compare_exchange_strong(none, sig);
     g_interrupted = true;
     // A second Ctrl-C stops at once (no file is open for writing while rendering).
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
 }
+
+// The exit status after a signal, as a shell reports a process it ended: 128 + its number
+// (130 for SIGINT, 143 for SIGTERM).
+int interrupted_exit() { return 128 + (g_signal ? g_signal.load() : SIGINT); }
 
 struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
@@ -322,7 +328,7 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         }
         if (!r.written) {
             std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", path.c_str());
-            return kExitInterrupted;
+            return interrupted_exit();
         }
         ++done;
         total.seconds += r.stats.seconds;
@@ -428,7 +434,7 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
                             frame_label(frames[size_t(n)], size_t(n), size_t(count)), stats);
         if (!tile) {
             std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
-            return kExitInterrupted;
+            return interrupted_exit();
         }
         // Row-major from the top left.
         const int x0 = (n % columns) * tw, y0 = (n / columns) * th;
@@ -493,7 +499,7 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
     bar.finish();
     if (stats.cancelled || g_interrupted) {
         std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
-        return kExitInterrupted;
+        return interrupted_exit();
     }
     if (!common.quiet)
         std::fprintf(stderr,
@@ -511,8 +517,8 @@ int run_check(const CommonOptions &common) {
     std::vector<PointsFile> files;
     const Scene scene = scene_at_frame(with_points(loaded, loaded.animation.start, &files), loaded.animation.start);
     // Reads each volume's file once; no puff needs its displacement bound for an estimate.
-    const Medium medium(scene, Medium::no_samples);
-    const WorkEstimate est = estimate_work(scene, medium);
+    const Medium medium(scene, Medium::no_samples, Cancel(&g_interrupted));
+    const WorkEstimate est = estimate_work(scene, medium, Cancel(&g_interrupted));
     std::printf("# %s, resolved: every default filled in\n", common.scene.c_str());
     std::fputs(to_toml(loaded).c_str(), stdout);
     const size_t explicit_puffs = loaded.puffs.size();
@@ -563,7 +569,7 @@ int run_preview(const CommonOptions &common, const std::string &output) {
     check_output(output, true);
     const Scene loaded = load_scene(common.scene, common.overrides);
     const Scene scene = scene_at_frame(loaded, loaded.animation.start);
-    const Image image = render_preview(scene);
+    const Image image = render_preview(scene, Cancel(&g_interrupted));
     ImageWriteOptions options = write_options(scene);
     options.background_blend = BackgroundBlend::Over;
     write_image(output, image, options);
@@ -661,6 +667,9 @@ int main(int argc, char **argv) {
         if (*check_cmd)
             return run_check(check_common);
         return run_preview(preview_common, preview_output);
+    } catch (const Cancelled &) {
+        std::fprintf(stderr, "pyroclast: interrupted; nothing written\n");
+        return interrupted_exit();
     } catch (const SceneError &e) {
         std::fprintf(stderr, "pyroclast: error: %s\n", e.what());
         return kExitUsage;

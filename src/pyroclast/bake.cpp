@@ -15,6 +15,7 @@
 #include <cmath>
 #include <memory>
 #include <mutex>
+#include <optional>
 
 namespace pyroclast {
 
@@ -103,6 +104,15 @@ Medium::SampleEstimate voxels_of(double h) {
     };
 }
 
+// The scene's medium set up for a bake of voxel h; none when cancelled during the set-up.
+std::optional<Medium> medium_for_bake(const Scene &scene, double h, const BakeOptions &options) {
+    try {
+        return std::optional<Medium>(std::in_place, scene, voxels_of(h), Cancel(options.cancel));
+    } catch (const Cancelled &) {
+        return std::nullopt;
+    }
+}
+
 void sample_voxels(const Medium &medium, const V3d *ws_p, size_t n, MediumSample *out) {
     for (size_t b = 0; b < n; b += Medium::kMaxBatch)
         medium.sample_batch(ws_p + b, std::min(Medium::kMaxBatch, n - b), out + b);
@@ -115,7 +125,14 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
     initialize_openvdb();
     const auto start = std::chrono::steady_clock::now();
     const double h = voxel_size_of(scene, options);
-    const Medium medium(scene, voxels_of(h));
+    const std::optional<Medium> set_up = medium_for_bake(scene, h, options);
+    BakeStats stats;
+    stats.voxel_size = h;
+    if (!set_up) {
+        stats.cancelled = true;
+        return stats;
+    }
+    const Medium &medium = *set_up;
 
     // The leaves (8³ blocks of voxels, origins multiples of 8) that some extent touches.
     std::vector<Coord> blocks;
@@ -155,8 +172,6 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
         density_leaves[b] = std::move(rho);
         color_leaves[b] = std::move(color);
     });
-    BakeStats stats;
-    stats.voxel_size = h;
     stats.voxels_sampled = uint64_t(blocks.size()) * FloatLeaf::NUM_VOXELS;
     if (!complete) {
         stats.cancelled = true;
@@ -216,9 +231,18 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
 DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *stats) {
     const auto start = std::chrono::steady_clock::now();
     const double h = voxel_size_of(scene, options);
-    const Medium medium(scene, voxels_of(h));
+    const std::optional<Medium> set_up = medium_for_bake(scene, h, options);
     DenseGrid grid;
     grid.voxel_size = h;
+    if (!set_up) {
+        if (stats) {
+            *stats = BakeStats{};
+            stats->voxel_size = h;
+            stats->cancelled = true;
+        }
+        return grid;
+    }
+    const Medium &medium = *set_up;
     const std::vector<Extent> extents = extents_of(medium, h);
     if (!extents.empty()) {
         Extent all = extents[0];

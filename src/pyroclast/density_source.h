@@ -4,6 +4,7 @@
 #pragma once
 
 #include "pyroclast/camera.h"
+#include "pyroclast/cancel.h"
 #include "pyroclast/sphere_bvh.h"
 
 #include <cstdint>
@@ -85,8 +86,9 @@ class DensitySource {
     virtual double finest_feature() const = 0;
 
     /// Builds what pays off for about `samples` density samples (a puff's displacement bound);
-    /// the densities are the same bits with or without it. Thread-safe across sources.
-    virtual void set_up(double samples) { (void)samples; }
+    /// the densities are the same bits with or without it. Thread-safe across sources. Throws
+    /// Cancelled when `cancel` is raised.
+    virtual void set_up(double samples, const Cancel &cancel) { (void)samples, (void)cancel; }
 
     /// out[i].rho += ρ and out[i].rho_c += ρ·c at ws_p[i] wherever ρ > 0, i < n ≤ kMaxBatch.
     virtual void add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const = 0;
@@ -97,8 +99,9 @@ class DensitySource {
     virtual void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const = 0;
 
     /// Tabulates the light cache's density for rays `coarsening` (≥ 1) times farther apart than
-    /// light_cache_spacing: nothing for a source whose cache density is its density.
-    virtual void build_cache_tables(double coarsening) { (void)coarsening; }
+    /// light_cache_spacing: nothing for a source whose cache density is its density. Throws
+    /// Cancelled when `cancel` is raised.
+    virtual void build_cache_tables(double coarsening, const Cancel &cancel) { (void)coarsening, (void)cancel; }
     /// What build_cache_tables(coarsening) would take.
     virtual CacheTablesCost cache_tables_cost(double coarsening) const {
         (void)coarsening;

@@ -46,28 +46,29 @@ double window_tan_half(double dist, double radius) {
 } // namespace
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
-                             double h, double shadow_step, double kappa)
+                             double h, double shadow_step, double kappa, const Cancel &cancel)
     : light_(ws_light), origin_(ws_center) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     const V3d axis = to_center / dist;
     const V3d e1 = window_axis(axis);
     build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
-          dist + radius, h, shadow_step, kappa);
+          dist + radius, h, shadow_step, kappa, cancel);
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
-                             double shadow_step, double kappa)
+                             double shadow_step, double kappa, const Cancel &cancel)
     : light_(ws_light), origin_(ws_light) {
     // Face k looks along axis k/2, positive for even k (cube_face): the six 90° windows.
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
-    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa);
+    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, cancel);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
-                          double dist, double t_near, double t_far, double h, double ds, double kappa) {
+                          double dist, double t_near, double t_far, double h, double ds, double kappa,
+                          const Cancel &cancel) {
     const int n = std::clamp(int(std::ceil(2 * tan_half * t_far / h)) + 1, 2, kMaxResolution);
     // Spans count their steps from k_base = ⌊t_near/Δs'⌋, so that lookups subtract small numbers.
     const int64_t k_base = int64_t(std::floor(t_near / ds));
@@ -80,6 +81,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
     tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int> &range) {
         std::vector<Interval> intervals;
         for (int j = range.begin(); j != range.end(); ++j) {
+            cancel.check();
             std::vector<uint16_t> &Qs = row_Q[size_t(j)];
             const double v = -tan_half + 2 * tan_half * j / (n - 1);
             for (int i = 0; i < n; ++i) {
@@ -457,7 +459,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
 }
 
 LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
-                       const LightCachePlan *plan)
+                       const LightCachePlan *plan, const Cancel &cancel)
     : medium_(medium), h_(light_cache_spacing(medium)) {
     std::vector<Occluder> per_puff;
     for (size_t i = 0; i < medium.spheres().size(); ++i) {
@@ -495,11 +497,11 @@ LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, dou
             const double step = cache_step_for(o.h, shadow_step, extinction_step_);
             const double dist = (o.center - lights[l]).length();
             if (dist >= kOmniDistance * o.radius) {
-                views.emplace_back(medium, lights[l], o.center, o.radius, o.h, step, kappa);
+                views.emplace_back(medium, lights[l], o.center, o.radius, o.h, step, kappa, cancel);
             } else {
                 // Too close for one window (or inside): a cube map around the light.
                 for (int face = 0; face < 6; ++face)
-                    views.emplace_back(medium, lights[l], face, dist + o.radius, o.h, step, kappa);
+                    views.emplace_back(medium, lights[l], face, dist + o.radius, o.h, step, kappa, cancel);
             }
             for (const ShadowFrustum &f : views)
                 samples_ += f.samples();

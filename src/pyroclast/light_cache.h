@@ -45,15 +45,15 @@ class ShadowFrustum {
     /// midpoint samples of `shadow_step` from the light (the
     /// scene format's shadow-ray samples, counted from the light). `h` is the spacing of rays at
     /// the sphere's far side, world units. Runs in parallel (oneTBB) and gives the same table
-    /// whatever the thread count.
+    /// whatever the thread count. Throws Cancelled when `cancel` is raised (polled every row).
     ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
-                  double shadow_step, double kappa);
+                  double shadow_step, double kappa, const Cancel &cancel = {});
 
     /// Face `face` (0…5: +x, −x, +y, −y, +z, −z) of a cube map around the light at ws_light: a
     /// 90° window along that axis, its rays from the light out to t_far (world units), for a
     /// sphere the light is near or inside. Otherwise as above.
     ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h, double shadow_step,
-                  double kappa);
+                  double kappa, const Cancel &cancel = {});
 
     /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
     /// step ends (an O(1) lookup, in float from ws_x − origin(), as transmittance_batch does).
@@ -88,7 +88,7 @@ class ShadowFrustum {
     // other axes), from t_near to t_far in steps of ds; the origin lies `dist` from the light
     // along the axis. light_ and origin_ are set.
     void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double dist,
-               double t_near, double t_far, double h, double ds, double kappa);
+               double t_near, double t_far, double h, double ds, double kappa, const Cancel &cancel);
 
     // Ray r's Q at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m] / 65535,
     // m < count, k_base = ⌊t_near/Δs'⌋. Three int32 in a row, as the SIMD lookup gathers them.
@@ -189,9 +189,9 @@ class LightCache {
     /// The frustums of the lights at `lights` (world space) over `medium`'s sources (each one's
     /// bounding sphere), marched with `shadow_step` and extinction `kappa`; laid out by `plan`
     /// (the medium's cache tables built for its coarsening), or per source at
-    /// light_cache_spacing without one.
+    /// light_cache_spacing without one. Throws Cancelled when `cancel` is raised.
     LightCache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
-               const LightCachePlan *plan = nullptr);
+               const LightCachePlan *plan = nullptr, const Cancel &cancel = {});
 
     /// Whether light `light` is cached (else its Q is to be marched, by the plan).
     bool cached(size_t light) const { return !per_light_[light].frustums.empty(); }

@@ -41,14 +41,17 @@ bool misses(const V3d &c, double R, const Box &b) {
 
 } // namespace
 
-Medium::Medium(const Scene &scene, const SampleEstimate &samples) : Medium(make_density_sources(scene), samples) {}
+Medium::Medium(const Scene &scene, const SampleEstimate &samples, const Cancel &cancel)
+    : Medium(make_density_sources(scene), samples, cancel) {}
 
-Medium::Medium(DensitySources sources, const SampleEstimate &samples) : sources_(std::move(sources)) {
+Medium::Medium(DensitySources sources, const SampleEstimate &samples, const Cancel &cancel)
+    : sources_(std::move(sources)) {
     // The sources' set-up (most of it a puff's bound) in parallel: each depends on its own
     // source alone, so they are the same whatever the threads.
     tbb::parallel_for(size_t(0), sources_.size(), [&](size_t i) {
         DensitySource &s = *sources_[i];
-        s.set_up(samples ? samples(s.bounding_sphere()) : std::numeric_limits<double>::infinity());
+        cancel.check();
+        s.set_up(samples ? samples(s.bounding_sphere()) : std::numeric_limits<double>::infinity(), cancel);
     });
     spheres_.reserve(sources_.size());
     for (const auto &s : sources_) {
@@ -122,9 +125,11 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
             sources_[s]->add_density_batch(ws_p, n, rho);
 }
 
-void Medium::build_cache_tables(const std::vector<double> &coarsening) {
-    tbb::parallel_for(size_t(0), sources_.size(),
-                      [&](size_t i) { sources_[i]->build_cache_tables(coarsening.empty() ? 1.0 : coarsening[i]); });
+void Medium::build_cache_tables(const std::vector<double> &coarsening, const Cancel &cancel) {
+    tbb::parallel_for(size_t(0), sources_.size(), [&](size_t i) {
+        cancel.check();
+        sources_[i]->build_cache_tables(coarsening.empty() ? 1.0 : coarsening[i], cancel);
+    });
 }
 
 void Medium::density_mapped_batch(const V3d *ws_p, size_t n, float *rho) const {

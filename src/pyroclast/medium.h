@@ -22,11 +22,11 @@ class Medium {
     static double no_samples(const Sphere &) { return 0; }
 
     /// The medium of `sources`, each set up (in parallel, oneTBB) for samples(its sphere)
-    /// samples; with no estimate, for very many.
-    explicit Medium(DensitySources sources, const SampleEstimate &samples = {});
+    /// samples; with no estimate, for very many. Throws Cancelled when `cancel` is raised.
+    explicit Medium(DensitySources sources, const SampleEstimate &samples = {}, const Cancel &cancel = {});
     /// The medium of the scene's sources (make_density_sources; throws SceneError for a bad
     /// volume file).
-    explicit Medium(const Scene &scene, const SampleEstimate &samples = {});
+    explicit Medium(const Scene &scene, const SampleEstimate &samples = {}, const Cancel &cancel = {});
 
     /// ρ and ρc at ws_p (world space).
     MediumSample sample(const V3d &ws_p) const;
@@ -44,8 +44,9 @@ class Medium {
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 
     /// Builds every source's light-cache tables (DensitySource::build_cache_tables), in
-    /// parallel; `coarsening` per source (≥ 1), empty for 1 each.
-    void build_cache_tables(const std::vector<double> &coarsening = {});
+    /// parallel; `coarsening` per source (≥ 1), empty for 1 each. Throws Cancelled when
+    /// `cancel` is raised.
+    void build_cache_tables(const std::vector<double> &coarsening = {}, const Cancel &cancel = {});
 
     /// ρ at ws_p[i], i < n ≤ kMaxBatch, as the light cache reads it (a puff from its
     /// displacement map): within the tables' error of sample().

@@ -32,17 +32,18 @@ constexpr double kLightRadius = 5.0; // pixels
 
 } // namespace
 
-Image render_preview(const Scene &scene) {
+Image render_preview(const Scene &scene, const Cancel &cancel) {
     const int width = scene.image.width, height = scene.image.height;
     const Camera camera(scene.camera, width, height);
     const Color background = to_color(scene.image.background);
     // Every kind of source draws as its layout sphere and its bounding sphere, found through
     // the medium's hierarchy (a thousand puffs cost a ray what a few do).
-    const Medium medium(scene, Medium::no_samples);
+    const Medium medium(scene, Medium::no_samples, cancel);
     Image image(width, height);
 
     tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const tbb::blocked_range<int> &rows) {
-        for (int y = rows.begin(); y != rows.end(); ++y)
+        for (int y = rows.begin(); y != rows.end(); ++y) {
+            cancel.check();
             for (int x = 0; x < width; ++x) {
                 Color sum(0, 0, 0);
                 for (int b = 0; b < kSubsamples; ++b)
@@ -80,6 +81,7 @@ Image render_preview(const Scene &scene) {
                 px[2] = c.z;
                 px[3] = 1.0f;
             }
+        }
     });
 
     // Lights on top, wherever they are in depth: a disc of the light's colour in a dark ring.

@@ -2,14 +2,16 @@
 // the scene's camera sees them, in a fraction of a second.
 #pragma once
 
+#include "pyroclast/cancel.h"
 #include "pyroclast/image.h"
 #include "pyroclast/scene.h"
 
 namespace pyroclast {
 
-/// Draws each puff's sphere of radius r shaded in its colour, its bounding sphere as a faint
-/// veil, and each light as a small disc in its colour with a dark ring, over the scene's
-/// background, through the scene's camera at the scene's resolution. Opaque (A = 1).
-Image render_preview(const Scene &scene);
+/// Draws each density source's layout sphere (a puff's sphere of radius r) shaded in its colour,
+/// its bounding sphere as a faint veil, and each light as a small disc in its colour with a
+/// dark ring, over the scene's background, through the scene's camera at the scene's
+/// resolution. Opaque (A = 1). Throws Cancelled when `cancel` is raised (polled every row).
+Image render_preview(const Scene &scene, const Cancel &cancel = {});
 
 } // namespace pyroclast

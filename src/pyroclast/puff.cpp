@@ -44,12 +44,16 @@ PuffDensity::PuffDensity(const Puff &puff, bool bounds)
         build_bound();
 }
 
-void PuffDensity::build_bound() {
+void PuffDensity::build_bound(const Cancel &cancel) {
     const Puff &puff = puff_;
     if (fbm_.octaves == 0 || bound_.built())
         return;
+    // Polled at every batch of 64 directions: a 16-octave puff's tables take seconds.
     bound_ = DisplacementBound(
-        [this](const float *x, const float *y, const float *z, size_t n, float *out) { fbm_of_directions(x, y, z, n, out); },
+        [this, &cancel](const float *x, const float *y, const float *z, size_t n, float *out) {
+            cancel.check();
+            fbm_of_directions(x, y, z, n, out);
+        },
         fbm_lipschitz(puff));
     // Outside r·sqrt(a + max bound + margin) every direction is provably empty.
     const double tight = puff.radius * std::sqrt(std::max(0.0, puff.thickness + double(bound_.max_bound()) + 2 * kEmptyMargin));
@@ -75,9 +79,9 @@ Box PuffDensity::bounds() const {
 
 double PuffDensity::support_volume() const { return 4.0 / 3.0 * M_PI * radius_ * radius_ * radius_; }
 
-void PuffDensity::set_up(double samples) {
+void PuffDensity::set_up(double samples, const Cancel &cancel) {
     if (bound_pays_off(samples))
-        build_bound();
+        build_bound(cancel);
 }
 
 void PuffDensity::add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
@@ -113,8 +117,8 @@ void PuffDensity::intersect(const Ray &ray, double t_min, double t_max, std::vec
         out.push_back({t0, t1});
 }
 
-void PuffDensity::build_cache_tables(double coarsening) {
-    build_displacement_map(int(std::ceil(map_resolution_ / coarsening)));
+void PuffDensity::build_cache_tables(double coarsening, const Cancel &cancel) {
+    build_displacement_map(int(std::ceil(map_resolution_ / coarsening)), cancel);
 }
 
 CacheTablesCost PuffDensity::cache_tables_cost(double coarsening) const {
@@ -219,10 +223,11 @@ void PuffDensity::fbm_of_directions(const float *x, const float *y, const float 
     fbm4_batch(batch_tables_, w_, w_period_, x, y, z, n, out);
 }
 
-void PuffDensity::build_displacement_map(int max_resolution) {
+void PuffDensity::build_displacement_map(int max_resolution, const Cancel &cancel) {
     if (fbm_.octaves > 0 && map_.resolution() == 0)
         map_ = DisplacementMap(
-            [this](const float *x, const float *y, const float *z, size_t n, float *out) {
+            [this, &cancel](const float *x, const float *y, const float *z, size_t n, float *out) {
+                cancel.check();
                 fbm_of_directions(x, y, z, n, out);
             },
             std::min(map_resolution_, std::max(16, max_resolution)));

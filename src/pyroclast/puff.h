@@ -26,8 +26,8 @@ class PuffDensity final : public DensitySource {
     explicit PuffDensity(const Puff &puff, bool bounds = true);
 
     /// Tabulates the displacement bound, as the constructor does with `bounds`; nothing if it
-    /// is built or the puff has no noise.
-    void build_bound();
+    /// is built or the puff has no noise. Throws Cancelled when `cancel` is raised.
+    void build_bound(const Cancel &cancel = {});
 
     /// ρ_puff at ws_p (world space): density · clamp(f / softness, 0, 1) with
     /// f = |fBm(u)| + a − d²/r², d = |ws_p − x_s|, u = (ws_p − x_s)/d (u = (0,0,1) at d = 0).
@@ -52,8 +52,9 @@ class PuffDensity final : public DensitySource {
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 
     /// Tabulates |fBm| over directions for density_mapped_batch, at DisplacementMap::resolution_for
-    /// texels per face side or `max_resolution` where that is fewer (at least 16).
-    void build_displacement_map(int max_resolution = std::numeric_limits<int>::max());
+    /// texels per face side or `max_resolution` where that is fewer (at least 16). Throws
+    /// Cancelled when `cancel` is raised.
+    void build_displacement_map(int max_resolution = std::numeric_limits<int>::max(), const Cancel &cancel = {});
 
     /// rho[i] += ρ_puff at world point (x, y, z)[i], i < n, with |fBm(u)| read from the
     /// displacement map (bilinear) instead of evaluated, in float throughout: for the light
@@ -89,13 +90,13 @@ class PuffDensity final : public DensitySource {
     double mass() const override { return max_density_ * support_volume(); }
     double finest_feature() const override { return finest_feature_; }
     /// Builds the displacement bound where it pays off for `samples` (bound_pays_off).
-    void set_up(double samples) override;
+    void set_up(double samples, const Cancel &cancel) override;
     void add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const override;
     void add_density_batch(const V3d *ws_p, size_t n, float *rho) const override;
     /// The bounding sphere's chord (the assignment's SphereIntersect).
     void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const override;
     /// The displacement map at 1/coarsening of its resolution (at least 16 texels a side).
-    void build_cache_tables(double coarsening) override;
+    void build_cache_tables(double coarsening, const Cancel &cancel) override;
     CacheTablesCost cache_tables_cost(double coarsening) const override;
     size_t cache_tables_bytes() const override { return map_.memory_bytes(); }
     /// add_density_mapped at the batch's floats.

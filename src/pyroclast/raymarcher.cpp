@@ -127,8 +127,8 @@ Medium::SampleEstimate camera_samples_of(const Scene &scene) {
 
 } // namespace
 
-RayMarcher::RayMarcher(const Scene &scene)
-    : medium_(scene, camera_samples_of(scene)), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
+RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
+    : cancel_(cancel), medium_(scene, camera_samples_of(scene), cancel), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
     std::vector<V3d> positions;
@@ -147,8 +147,8 @@ RayMarcher::RayMarcher(const Scene &scene)
         const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples, overlap);
         plan_ = plan_light_cache(medium_, positions, shadow_step_, kappa_, footprint, exact, camera_samples, overlap);
         if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
-            medium_.build_cache_tables(plan_.source_coarsening);
-            cache_ = std::make_unique<LightCache>(medium_, positions, shadow_step_, kappa_, &plan_);
+            medium_.build_cache_tables(plan_.source_coarsening, cancel);
+            cache_ = std::make_unique<LightCache>(medium_, positions, shadow_step_, kappa_, &plan_, cancel);
         }
     }
     if (cache_) {
@@ -353,6 +353,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
         // Samples in batches, their densities evaluated together (SIMD over samples), then
         // accumulated one by one in order; a ray that ends mid-batch wastes the rest of it.
         for (int64_t b0 = i0; b0 <= i1; b0 += int64_t(kCameraBatch)) {
+            cancel_.check(); // a relaxed load a batch: far below a sample's cost
             const size_t n = size_t(std::min<int64_t>(int64_t(kCameraBatch), i1 - b0 + 1));
             V3d ws_x[kCameraBatch];
             MediumSample m[kCameraBatch];
@@ -454,6 +455,7 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds
         // before (k + ½)Δs', so it may fall inside even where the full-step one would not.
         const int64_t k1 = std::min(k_end, static_cast<int64_t>(std::floor(iv.t1 * inv_ds - 0.5)) + 1);
         for (int64_t b0 = k0; b0 <= k1; b0 += int64_t(kShadowBatch)) {
+            cancel_.check();
             const size_t n = size_t(std::min<int64_t>(int64_t(kShadowBatch), k1 - b0 + 1));
             float rho[kShadowBatch];
             if (mapped && b0 + int64_t(n) - 1 < k_last) {

@@ -77,8 +77,9 @@ struct RaySample {
 class RayMarcher {
   public:
     /// The marcher of a valid scene. With lighting "lit" and shadows "cached" this builds the
-    /// light cache, in parallel on the calling oneTBB arena.
-    explicit RayMarcher(const Scene &scene);
+    /// light cache, in parallel on the calling oneTBB arena. The set-up and every march after
+    /// it throw Cancelled when `cancel` is raised (polled every batch of samples).
+    explicit RayMarcher(const Scene &scene, const Cancel &cancel = {});
     RayMarcher(const RayMarcher &) = delete;
     RayMarcher &operator=(const RayMarcher &) = delete;
 
@@ -128,6 +129,7 @@ class RayMarcher {
         V3d position; // x_l, world space
         Color color;  // F
     };
+    Cancel cancel_;
     Medium medium_;
     std::vector<PointLight> lights_;
     LightCachePlan plan_;               // the cache's layout per light (empty without a cache)

@@ -46,8 +46,23 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
 
     const Camera camera(scene.camera, width, height);
     tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+    // Every loop of the set-up and the march polls the flag and throws Cancelled out of its
+    // oneTBB loop when it is raised: the render stops within a batch of samples.
+    const Cancel cancel(options.cancel);
+    auto stopped = [&] {
+        if (stats_out) {
+            *stats_out = RenderStats{};
+            stats_out->cancelled = true;
+            stats_out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        }
+        return Image(); // nothing rendered: no image to hand back
+    };
     std::unique_ptr<RayMarcher> marcher_ptr;
-    arena.execute([&] { marcher_ptr = std::make_unique<RayMarcher>(scene); });
+    try {
+        arena.execute([&] { marcher_ptr = std::make_unique<RayMarcher>(scene, cancel); });
+    } catch (const Cancelled &) {
+        return stopped();
+    }
     const RayMarcher &marcher = *marcher_ptr;
     const double cache_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     Image image(width, height);
@@ -99,20 +114,19 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
             options.progress(progress);
     };
 
-    arena.execute([&] {
-        tbb::parallel_for(
-            tbb::blocked_range<int>(0, tiles_x * tiles_y, 1),
-            [&](const tbb::blocked_range<int> &range) {
-                for (int tile = range.begin(); tile != range.end(); ++tile) {
-                    if (options.cancel && options.cancel->load(std::memory_order_relaxed)) {
-                        cancelled = true;
-                        return;
-                    }
-                    render_tile(tile);
-                }
-            },
-            tbb::simple_partitioner());
-    });
+    try {
+        arena.execute([&] {
+            tbb::parallel_for(
+                tbb::blocked_range<int>(0, tiles_x * tiles_y, 1),
+                [&](const tbb::blocked_range<int> &range) {
+                    for (int tile = range.begin(); tile != range.end(); ++tile)
+                        render_tile(tile);
+                },
+                tbb::simple_partitioner());
+        });
+    } catch (const Cancelled &) {
+        cancelled = true;
+    }
 
     if (stats_out) {
         stats_out->samples = progress.stats;
@@ -138,12 +152,12 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
 
 namespace pyroclast {
 
-WorkEstimate estimate_work(const Scene &scene) {
+WorkEstimate estimate_work(const Scene &scene, const Cancel &cancel) {
     // Bounding spheres alone: no puff needs its displacement bound.
-    return estimate_work(scene, Medium(scene, Medium::no_samples));
+    return estimate_work(scene, Medium(scene, Medium::no_samples, cancel), cancel);
 }
 
-WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {
+WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cancel &cancel) {
     const int width = scene.image.width, height = scene.image.height;
     const Camera camera(scene.camera, width, height);
     const bool lit = scene.march.lighting == Lighting::Lit;
@@ -156,6 +170,7 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium) {
     std::vector<Interval> intervals, shadow_intervals;
     for (int j = 0; j < ny; ++j)
         for (int i = 0; i < nx; ++i) {
+            cancel.check();
             const Ray ray = camera.ray((i + 0.5) * width / nx, (j + 0.5) * height / ny);
             intervals.clear();
             medium.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);

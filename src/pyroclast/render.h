@@ -49,6 +49,9 @@ inline constexpr int kTileSize = 16;
 /// Renders `scene` (valid, as from load_scene) to premultiplied linear RGBA without the
 /// background: RGB = L averaged over the pixel's k×k camera rays, A = 1 − T_total averaged.
 /// Each pixel depends on the scene alone, so the image is the same whatever the thread count.
+/// When RenderOptions::cancel is raised the render stops within a batch of samples (in the
+/// set-up, the light cache or the march) with RenderStats::cancelled set and an incomplete
+/// image (an empty one if it stopped before the march).
 Image render(const Scene &scene, const RenderOptions &options = {}, RenderStats *stats = nullptr);
 
 /// The jitter offsets of the format: uniform in [0, 1), drawn deterministically from the
@@ -68,9 +71,9 @@ struct WorkEstimate {
     double shadow_samples = 0;
 };
 
-/// See WorkEstimate.
-WorkEstimate estimate_work(const Scene &scene);
-/// See WorkEstimate; `medium` is the scene's, already read (Medium(scene.puffs, scene.volumes)).
-WorkEstimate estimate_work(const Scene &scene, const Medium &medium);
+/// See WorkEstimate. Throws Cancelled when `cancel` is raised.
+WorkEstimate estimate_work(const Scene &scene, const Cancel &cancel = {});
+/// See WorkEstimate; `medium` is the scene's, already read (Medium(scene)).
+WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cancel &cancel = {});
 
 } // namespace pyroclast

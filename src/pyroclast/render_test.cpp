@@ -7,9 +7,11 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <thread>
 
 namespace pyroclast {
 namespace {
@@ -156,6 +158,36 @@ TEST(Render, CancelStopsAndSaysSo) {
     RenderStats stats;
     render(small_scene(), {0, {}, &cancel}, &stats);
     EXPECT_TRUE(stats.cancelled);
+}
+
+TEST(Render, CancelStopsInsideARayAndInsideTheLightCache) {
+    // One pixel whose march would take hours (Δs 10⁻⁹), and a light cache of a 16-octave puff
+    // at a fine spacing: raised 0.2 s in, each stops within a batch of samples, not at the end
+    // of a tile or stage. 0.5 s is the bound (a batch takes microseconds; the rest
+    // is the machine's noise).
+    Scene forever = small_scene();
+    forever.image.width = forever.image.height = 1;
+    forever.march.step = forever.march.shadow_step = 1e-9;
+    Scene fine_cache = small_scene();
+    fine_cache.image.width = fine_cache.image.height = 1600;
+    fine_cache.puffs[0].octaves = 16;
+    fine_cache.puffs[0].amplitude = 3;
+    fine_cache.puffs[0].frequency = 40;
+    for (const Scene *scene : {&forever, &fine_cache}) {
+        std::atomic<bool> cancel{false};
+        std::chrono::steady_clock::time_point raised;
+        std::thread raiser([&] {
+            std::this_thread::sleep_for(std::chrono::milliseconds(200));
+            raised = std::chrono::steady_clock::now();
+            cancel = true;
+        });
+        RenderStats stats;
+        render(*scene, {0, {}, &cancel}, &stats);
+        const auto stopped = std::chrono::steady_clock::now();
+        raiser.join();
+        EXPECT_TRUE(stats.cancelled);
+        EXPECT_LT(std::chrono::duration<double>(stopped - raised).count(), 0.5);
+    }
 }
 
 TEST(Render, ProgressReachesTheTotal) {
