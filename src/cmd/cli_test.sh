@@ -20,6 +20,8 @@ err_has() { grep -qF -- "$1" "$dir/err" || fail "stderr lacks '$1': $(head -c 40
 out_has() { grep -qF -- "$1" "$dir/out" || fail "stdout lacks '$1'"; }
 no_file() { [ ! -e "$1" ] || fail "$1 exists"; ! ls -a "$(dirname "$1")" | grep -q '\.tmp$' || fail "temporary file left in $(dirname "$1")"; }
 
+forever=(--set march.step=1e-9 -q) # a render that would take hours
+
 cat >"$dir/scene.toml" <<'TOML'
 # a small lit scene
 [image]
@@ -207,16 +209,52 @@ err_has "skipping 2 frame(s) outside the scene's range 1-4: 5, 6"
 for f in 0001 0002 0003 0004; do [ -s "$dir/seq/f.$f.exr" ] || fail "no frame $f"; done
 [ ! -e "$dir/seq/f.0005.exr" ] || fail "frame 5 is outside the range"
 cmp -s "$dir/seq/f.0001.exr" "$dir/seq/f.0002.exr" && fail "frames 1 and 2 are the same"
-touch "$dir/seq/.f.0003.exr.999999.tmp"
+# Two machines share the folder (a farm's): temporaries are .NAME.HOST.PID.tmp, and
+# --skip-existing removes only those it can prove dead: this host's with no such process, and
+# anyone's older than an hour. Another host's fresh temporary may be a frame being written.
+host=$(hostname | tr -c 'A-Za-z0-9\n-' '_')
+touch "$dir/seq/.f.0003.exr.$host.999999.tmp" "$dir/seq/.f.0003.exr.otherhost.999999.tmp" \
+  "$dir/seq/.f.0004.exr.otherhost.424242.tmp"
+touch -d '2 hours ago' "$dir/seq/.f.0004.exr.otherhost.424242.tmp"
 rm "$dir/seq/f.0002.exr"
 expect 0 "skip existing" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.####.exr" --frames 1-4 --skip-existing
 err_has "f.0001.exr exists, skipped"
 [ -s "$dir/seq/f.0002.exr" ] || fail "the missing frame was not rendered"
-[ ! -e "$dir/seq/.f.0003.exr.999999.tmp" ] || fail "a killed render's temporary was left"
+[ ! -e "$dir/seq/.f.0003.exr.$host.999999.tmp" ] || fail "this host's dead render's temporary was left"
+[ -e "$dir/seq/.f.0003.exr.otherhost.999999.tmp" ] || fail "another host's recent temporary was removed"
+[ ! -e "$dir/seq/.f.0004.exr.otherhost.424242.tmp" ] || fail "an hour-old temporary was left"
+rm -f "$dir/seq/.f.0003.exr.otherhost.999999.tmp"
 expect 2 "bad frame list" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.####.exr" --frames 4-1
 err_has "--frames: '4-1'"
 expect 2 "sequence without #" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/f.exr" --frames 1-2
 err_has "need a # run"
+expect 2 "# without --frames" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/g.####.exr"
+err_has "needs --frames"
+no_file "$dir/seq/g.####.exr"
+expect 2 "empty --frames" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/g.####.exr" --frames ''
+err_has "--frames: empty frame list"
+no_file "$dir/seq/g.####.exr"
+
+# The output is checked before any work (a render that would take minutes fails at once): a
+# folder, a folder that takes no new file (with the system's reason), a missing folder.
+before_work() {
+  local what=$1 message=$2; shift 3
+  local t0 t1
+  t0=$(date +%s%N)
+  expect 2 "$what" -- "$@"
+  t1=$(date +%s%N)
+  err_has "$message"
+  [ $(((t1 - t0) / 1000000)) -lt 1000 ] || fail "$what: failed after $(((t1 - t0) / 1000000)) ms, not before the work"
+}
+mkdir -p "$dir/out.exr" "$dir/out.vdb" "$dir/locked"
+before_work "output is a folder" "out.exr: is a folder" -- "$bin" render "$dir/scene.toml" -o "$dir/out.exr" "${forever[@]}"
+if [ "$(id -u)" -eq 0 ]; then locked=/sys; else chmod 555 "$dir/locked"; locked=$dir/locked; fi
+before_work "unwritable folder" "cannot write in folder '$locked': Permission denied" -- \
+  "$bin" render "$dir/scene.toml" -o "$locked/x.exr" "${forever[@]}"
+before_work "bake into a folder" "is a folder" -- "$bin" bake "$dir/scene.toml" -o "$dir/out.vdb"
+before_work "missing folder" "folder '$dir/none' does not exist" -- \
+  "$bin" render "$dir/scene.toml" -o "$dir/none/x.exr" "${forever[@]}"
+chmod 755 "$dir/locked"
 
 # Flipbook: a sheet with alpha and its JSON layout.
 expect 0 "flipbook" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/sheet.png" --frames 1-3 --tile 16
@@ -250,7 +288,6 @@ stopped() {
   err_has "interrupted"
   [ -z "$out" ] || no_file "$out"
 }
-forever=(--set march.step=1e-9 -q)
 stopped INT 130 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" "${forever[@]}"
 stopped TERM 143 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" "${forever[@]}"
 stopped TERM 143 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.exr" -q \

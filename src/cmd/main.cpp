@@ -19,6 +19,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -28,6 +29,7 @@
 #include <thread>
 #include <tuple>
 
+#include <fcntl.h>
 #include <sys/types.h>
 #include <unistd.h>
 
@@ -61,15 +63,27 @@ struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
-// The output path must name a known format and an existing folder: checked before any work.
+// The output path must name a known format, not be a folder, and lie in a folder that exists
+// and takes a new file: checked before any work, by creating and removing the temporary that
+// the write will use (what access() says is not what a read-only or full disk, or root, does).
 void check_output(const fs::path &out, bool image) {
+    std::error_code ec;
+    if (fs::is_directory(out, ec))
+        throw UsageError(out.string() + ": is a folder; name a file in it, as in " + (out / "render.exr").string());
     if (image && !image_format_for(out))
         throw UsageError(out.string() + ": unknown image extension '" + out.extension().string() + "' (expected " +
                          image_extensions() + ")");
     const fs::path dir = out.parent_path().empty() ? fs::path(".") : out.parent_path();
-    std::error_code ec;
     if (!fs::is_directory(dir, ec))
         throw UsageError(out.string() + ": folder '" + dir.string() + "' does not exist");
+    const fs::path probe = temporary_path_for(out);
+    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+    if (fd < 0 && errno != EEXIST)
+        throw UsageError(out.string() + ": cannot write in folder '" + dir.string() + "': " + std::strerror(errno));
+    if (fd >= 0) {
+        ::close(fd);
+        ::unlink(probe.c_str());
+    }
 }
 
 ImageWriteOptions write_options(const Scene &scene) {
@@ -125,6 +139,7 @@ struct RenderFlags {
     bool alpha = false;
     std::vector<std::string> aovs;
     std::string frames; // a frame list; empty: the scene's first frame alone
+    bool frames_given = false; // --frames was on the command line (an empty list is an error)
     bool skip_existing = false;
 };
 
@@ -257,24 +272,6 @@ std::vector<int> frames_in_range(const Scene &scene, const std::vector<int> &ask
     return frames;
 }
 
-// Removes the hidden temporary files that a killed render left for `path` (any process id
-// that is no longer running here).
-void remove_stale_temporaries(const fs::path &path) {
-    const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
-    const std::string prefix = "." + path.filename().string() + ".";
-    std::error_code ec;
-    for (const auto &entry : fs::directory_iterator(dir, ec)) {
-        const std::string name = entry.path().filename().string();
-        if (!name.starts_with(prefix) || !name.ends_with(".tmp"))
-            continue;
-        const std::string pid = name.substr(prefix.size(), name.size() - prefix.size() - 4);
-        char *end = nullptr;
-        const long id = std::strtol(pid.c_str(), &end, 10);
-        if (end && *end == '\0' && id > 0 && ::kill(pid_t(id), 0) != 0 && errno == ESRCH)
-            fs::remove(entry.path(), ec);
-    }
-}
-
 int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path,
                const RenderFlags &flags) {
     check_output(output, true);
@@ -284,6 +281,11 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
                          output + "'");
     if (!stats_path.empty())
         check_output(stats_path, false);
+    if (flags.frames_given && flags.frames.empty())
+        throw UsageError("--frames: empty frame list (expected frames like 1-48, 1-100:4 or 1,5,10-12)");
+    if (!flags.frames_given && has_frame_field(output))
+        throw UsageError(output + ": the # run is for a frame number, which needs --frames (as in --frames 1-24); "
+                                  "without it name one file");
     const std::vector<int> asked = flags.frames.empty() ? std::vector<int>{} : parse_frames(flags.frames);
     if (asked.size() > 1 && !has_frame_field(output))
         throw UsageError("--frames: " + std::to_string(asked.size()) + " frames need a # run in the output name for "
@@ -477,10 +479,10 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
 
 int run_bake(const CommonOptions &common, const std::string &output, double voxel_size, int threads,
              std::optional<double> frame) {
+    check_output(output, false);
     if (fs::path(output).extension() != ".vdb")
         throw UsageError(output + ": a bake writes an OpenVDB file: expected the extension .vdb, got '" +
                          fs::path(output).extension().string() + "'");
-    check_output(output, false);
     const Scene loaded = load_scene(common.scene, common.overrides);
     const Scene scene = scene_at_frame(loaded, frame.value_or(loaded.animation.start));
     cmd::ProgressBar bar(!common.quiet, "bake");
@@ -603,9 +605,10 @@ int main(int argc, char **argv) {
     render_cmd->add_option("--aov", render_flags.aovs,
                            "Extra EXR layers, comma-separated: depth (depth.Z), transmittance (transmittance.Y)")
         ->delimiter(',');
-    render_cmd->add_option("--frames", render_flags.frames,
-                           "Render a sequence: frames like 1-48, 1-100:4 or 1,5,10-12; the output's # run "
-                           "(out.####.exr) takes the zero-padded frame number");
+    CLI::Option *render_frames =
+        render_cmd->add_option("--frames", render_flags.frames,
+                               "Render a sequence: frames like 1-48, 1-100:4 or 1,5,10-12; the output's # run "
+                               "(out.####.exr) takes the zero-padded frame number");
     render_cmd->add_flag("--skip-existing", render_flags.skip_existing,
                          "Skip frames whose file exists (farm retries), removing temporaries a killed render left");
 
@@ -658,8 +661,10 @@ int main(int argc, char **argv) {
     std::signal(SIGINT, on_interrupt);
     std::signal(SIGTERM, on_interrupt);
     try {
-        if (*render_cmd)
+        if (*render_cmd) {
+            render_flags.frames_given = render_frames->count() > 0;
             return run_render(render_common, render_output, threads, stats_path, render_flags);
+        }
         if (*flipbook_cmd)
             return run_flipbook(flipbook_common, flipbook_output, flipbook_threads, flipbook_flags);
         if (*bake_cmd)

@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <chrono>
 #include <cmath>
+#include <csignal>
 #include <system_error>
 #include <unistd.h>
 
@@ -26,10 +29,64 @@ std::optional<ImageFormat> image_format_for(const fs::path &path) {
 
 const char *image_extensions() { return ".png, .bmp, .exr"; }
 
+namespace {
+
+// This machine's name as a temporary's name holds it: letters, digits and '-', anything else
+// '_' (a '.' would split the name's fields).
+std::string host_field() {
+    char name[256] = {};
+    if (::gethostname(name, sizeof name - 1) != 0 || name[0] == '\0')
+        return "unknown";
+    std::string host(name);
+    for (char &c : host)
+        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-')
+            c = '_';
+    return host;
+}
+
+} // namespace
+
 fs::path temporary_path_for(const fs::path &path) {
     // Same folder, so that the final rename is atomic; hidden, so that tools watching the folder
     // (and a farm's skip-existing check) do not take it for a finished frame.
-    return path.parent_path() / ("." + path.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
+    // Appended piece by piece: GCC 12 warns falsely (-Wrestrict) on "." + std::string.
+    std::string name(1, '.');
+    name += path.filename().string();
+    name += '.';
+    name += host_field();
+    name += '.';
+    name += std::to_string(::getpid());
+    name += ".tmp";
+    return path.parent_path() / name;
+}
+
+size_t remove_stale_temporaries(const fs::path &path) {
+    const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+    const std::string prefix = std::string(1, '.').append(path.filename().string()).append(1, '.');
+    const std::string host = host_field();
+    const auto now = fs::file_time_type::clock::now();
+    size_t removed = 0;
+    std::error_code ec;
+    for (const auto &entry : fs::directory_iterator(dir, ec)) {
+        const std::string name = entry.path().filename().string();
+        if (!name.starts_with(prefix) || !name.ends_with(".tmp"))
+            continue;
+        // HOST.PID between the prefix and ".tmp" (an older build's: PID alone, no host).
+        const std::string fields = name.substr(prefix.size(), name.size() - prefix.size() - 4);
+        const size_t dot = fields.rfind('.');
+        const std::string owner = dot == std::string::npos ? "" : fields.substr(0, dot);
+        const std::string pid = dot == std::string::npos ? fields : fields.substr(dot + 1);
+        char *end = nullptr;
+        const long id = std::strtol(pid.c_str(), &end, 10);
+        const bool ours_and_dead = owner == host && end && *end == '\0' && id > 0 && ::kill(pid_t(id), 0) != 0 &&
+                                   errno == ESRCH;
+        std::error_code time_ec;
+        const auto written = fs::last_write_time(entry.path(), time_ec);
+        const bool old = !time_ec && std::chrono::duration<double>(now - written).count() > kStaleTemporaryAge;
+        if ((ours_and_dead || old) && fs::remove(entry.path(), ec))
+            ++removed;
+    }
+    return removed;
 }
 
 namespace {

@@ -55,7 +55,19 @@ struct ImageFile {
 /// Reads any image OpenImageIO reads. Throws ImageError.
 ImageFile read_image(const std::filesystem::path &path);
 
-/// The hidden temporary name that write_image uses beside `path`.
+/// The hidden temporary name that write_image uses beside `path`: `.NAME.HOST.PID.tmp`, this
+/// machine's name and this process's id, so that machines sharing a folder (a render farm's)
+/// tell each other's temporaries apart.
 std::filesystem::path temporary_path_for(const std::filesystem::path &path);
+
+/// A temporary file older than this, seconds, is taken for dead whoever wrote it: a writer
+/// holds its temporary only while it encodes the finished image (seconds).
+inline constexpr double kStaleTemporaryAge = 3600;
+
+/// Removes the temporaries of `path` (temporary_path_for) that are provably dead: this
+/// machine's whose process is no longer running, and anyone's older than kStaleTemporaryAge.
+/// Another machine's recent temporary is left alone: it may be a frame being written. Returns
+/// how many it removed.
+size_t remove_stale_temporaries(const std::filesystem::path &path);
 
 } // namespace pyroclast
