@@ -44,6 +44,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/puff.cpp
   src/pyroclast/density_source.cpp
   src/pyroclast/medium.cpp
+  src/pyroclast/memory.cpp
   src/pyroclast/scene.cpp
   src/pyroclast/scene_file.cpp
   src/pyroclast/camera.cpp

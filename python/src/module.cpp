@@ -3,6 +3,7 @@
 #include "pyroclast/animation.h"
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
+#include "pyroclast/memory.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/points.h"
 #include "pyroclast/render.h"
@@ -351,6 +352,9 @@ NB_MODULE(_pyroclast, m) {
         PyExc_ValueError, nullptr);
     m.attr("SceneError") = nb::handle(g_scene_error);
     nb::exception<ImageError>(m, "ImageError", PyExc_OSError);
+    // Work too large for this process's memory: Python's own MemoryError, with the estimate and
+    // the limit in its message.
+    nb::exception<MemoryLimitError>(m, "MemoryLimitError", PyExc_MemoryError);
     nb::register_exception_translator([](const std::exception_ptr &p, void *) {
         try {
             std::rethrow_exception(p);

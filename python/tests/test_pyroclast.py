@@ -152,6 +152,19 @@ def test_ctrl_c_stops_within_a_second(scene, keys):
     assert stopped - sent[0] < 1.0
 
 
+def test_a_render_too_large_for_memory_is_a_memory_error(scene):
+    # Refused before anything is allocated, with the estimate and the limit (it used to die
+    # with std::bad_alloc). The format's largest image: 32768² pixels need 47 GB.
+    available = next(int(line.split()[1]) * 1024 for line in open("/proc/meminfo")
+                     if line.startswith("MemAvailable:"))
+    if available > 40e9:
+        pytest.skip("this machine could render it")
+    scene.image.width = 32768
+    scene.image.height = 32768
+    with pytest.raises(MemoryError, match=r"a render of 32768x32768 needs .* GB of memory; .* leaves"):
+        scene.render()
+
+
 def test_scene_error_carries_file_line_column(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[image]\nwidth = 10\nhieght = 3\n")

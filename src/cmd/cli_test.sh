@@ -348,6 +348,20 @@ expect 2 "points that cannot fit" -- bash -c "ulimit -v 2000000; exec \"\$0\" re
 err_has "points would need"
 no_file "$dir/pts/big.png"
 
+# Memory: every command checks its estimate against what this process may really use (here an
+# address-space limit, as a farm's job slot sets one) before any work, and says both.
+for cmd in render preview flipbook; do
+  expect 2 "$cmd too large for ulimit -v" -- bash -c "ulimit -v 1500000; exec \"\$0\" $cmd \"\$1\" -o \"\$2\" \
+    --set image.width=8000 --set image.height=8000" "$bin" "$dir/scene.toml" "$dir/huge.png"
+  err_has "needs"
+  err_has "the address-space limit (ulimit -v) leaves"
+  no_file "$dir/huge.png"
+done
+# A lit render whose light cache would not fit what is left plans around it and renders.
+expect 0 "light cache within ulimit -v" -- bash -c "ulimit -v 700000; exec \"\$0\" render \"\$1\" -o \"\$2\" -q \
+  --stats \"\$3\"" "$bin" "$dir/scene.toml" "$dir/small.png" "$dir/small.json"
+[ -s "$dir/small.png" ] || fail "no image under ulimit -v 700000"
+
 if [ $failures -gt 0 ]; then
   echo "$failures failures"
   exit 1

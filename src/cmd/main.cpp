@@ -4,6 +4,7 @@
 #include "pyroclast/animation.h"
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
+#include "pyroclast/memory.h"
 #include "pyroclast/points.h"
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
@@ -126,15 +127,6 @@ void add_common(CLI::App &cmd, CommonOptions &o) {
 
 // An image this large would not fit in this machine's memory: a clear error now rather than
 // an allocation failure, or the kernel's out-of-memory killer, later.
-void check_memory(double width, double height, const char *what) {
-    const double bytes = width * height * 5 * sizeof(float); // RGBA and depth per pixel
-    const double physical = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGESIZE));
-    if (physical > 0 && bytes > 0.8 * physical)
-        throw UsageError(std::string(what) + " of " + std::to_string(int64_t(width)) + "x" +
-                         std::to_string(int64_t(height)) + " pixels needs " + cmd::si(bytes) + "B of memory; this " +
-                         "machine has " + cmd::si(physical) + "B: make it smaller");
-}
-
 struct RenderFlags {
     bool alpha = false;
     std::vector<std::string> aovs;
@@ -291,7 +283,8 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         throw UsageError("--frames: " + std::to_string(asked.size()) + " frames need a # run in the output name for "
                          "the frame number, as in out.####.exr; got '" + output + "'");
     const Scene scene = load_scene(common.scene, common.overrides);
-    check_memory(scene.image.width, scene.image.height, "an image");
+    require_memory(render_memory(scene), "a render of " + std::to_string(scene.image.width) + "x" +
+                                             std::to_string(scene.image.height), threads);
     const bool sequence = !flags.frames.empty();
     const std::vector<int> frames = sequence ? frames_in_range(scene, asked, common.quiet)
                                              : std::vector<int>{scene.animation.start};
@@ -321,6 +314,8 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
                              frame);
         } catch (const SceneError &) {
             throw; // the scene is wrong for every frame
+        } catch (const MemoryLimitError &) {
+            throw; // and too large for every frame
         } catch (const std::exception &e) {
             if (!sequence)
                 throw;
@@ -422,7 +417,9 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
     if (!flags.tile.empty())
         std::tie(scene.image.width, scene.image.height) = parse_pair("--tile", flags.tile, true);
     const int tw = scene.image.width, th = scene.image.height;
-    check_memory(double(tw) * columns, double(th) * rows, "a sprite sheet");
+    // The sheet (RGBA) beside each frame's render.
+    require_memory(double(tw) * columns * double(th) * rows * 4 * sizeof(float) + render_memory(scene),
+                   "a sprite sheet of " + std::to_string(tw * columns) + "x" + std::to_string(th * rows), threads);
     if (double(tw) * columns * double(th) * rows > 1.1e9)
         throw UsageError("the sheet would be " + std::to_string(tw * columns) + "x" + std::to_string(th * rows) +
                          " pixels: choose a smaller --tile");
@@ -558,9 +555,14 @@ int run_check(const CommonOptions &common) {
                 scene.march.shadows == Shadows::Cached && est.shadow_samples > 0
                     ? " with shadows = \"exact\" (the light cache takes far fewer)"
                     : "");
-    std::printf("#   memory: %sB for %zu puffs (%zu bytes each), %sB for the image\n",
-                cmd::si(double(scene.puffs.size() * bytes_per_puff())).c_str(), scene.puffs.size(), bytes_per_puff(),
-                cmd::si(double(scene.image.width) * scene.image.height * 4 * sizeof(float)).c_str());
+    const MemoryLimit limit = memory_limit(0);
+    std::printf("#   memory: %s at most (%sB for %zu puffs of %zu bytes, the image and its file's pixels), the "
+                "light cache within %s more; %s leaves %s\n",
+                bytes_text(render_memory(scene)).c_str(), cmd::si(double(scene.puffs.size() * bytes_per_puff())).c_str(),
+                scene.puffs.size(), bytes_per_puff(),
+                bytes_text(std::min(kLightCacheMemoryBudget, 0.5 * std::max(0.0, limit.bytes - render_memory(scene))))
+                    .c_str(),
+                limit.reason.c_str(), bytes_text(limit.bytes).c_str());
     if (scene.format >= kAnimationFormat)
         std::printf("# frames %d-%d at %g fps (estimates for frame %d)\n", scene.animation.start, scene.animation.end,
                     scene.animation.fps, scene.animation.start);
@@ -679,6 +681,9 @@ int main(int argc, char **argv) {
         std::fprintf(stderr, "pyroclast: error: %s\n", e.what());
         return kExitUsage;
     } catch (const UsageError &e) {
+        std::fprintf(stderr, "pyroclast: error: %s\n", e.what());
+        return kExitUsage;
+    } catch (const MemoryLimitError &e) {
         std::fprintf(stderr, "pyroclast: error: %s\n", e.what());
         return kExitUsage;
     } catch (const std::exception &e) {

@@ -3,6 +3,7 @@
 #include "pyroclast/error.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/medium.h"
+#include "pyroclast/memory.h"
 #include "pyroclast/openvdb_init.h"
 
 #include <openvdb/openvdb.h>
@@ -147,6 +148,9 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
     std::sort(blocks.begin(), blocks.end());
     blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
     check_size(double(blocks.size()) * FloatLeaf::NUM_VOXELS, h);
+    // At most every block filled: a float and a colour per voxel, with the leaves' masks.
+    require_memory(double(blocks.size()) * (sizeof(FloatLeaf) + sizeof(ColorLeaf)),
+                   "a bake at voxel size " + std::to_string(h), options.threads, "choose a larger voxel size");
 
     std::vector<std::unique_ptr<FloatLeaf>> density_leaves(blocks.size());
     std::vector<std::unique_ptr<ColorLeaf>> color_leaves(blocks.size());
@@ -260,6 +264,8 @@ DenseGrid bake_dense(const Scene &scene, const BakeOptions &options, BakeStats *
     }
     const size_t nx = size_t(grid.nx), ny = size_t(grid.ny), nz = size_t(grid.nz);
     check_size(double(nx) * double(ny) * double(nz), h);
+    require_memory(double(nx) * double(ny) * double(nz) * 4 * sizeof(float),
+                   "a dense bake at voxel size " + std::to_string(h), options.threads, "choose a larger voxel size");
     grid.density.assign(nx * ny * nz, 0.0f);
     grid.color.assign(3 * nx * ny * nz, 0.0f);
     // One row of x per item.

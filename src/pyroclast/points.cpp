@@ -2,6 +2,7 @@
 
 #include "pyroclast/animation.h"
 #include "pyroclast/error.h"
+#include "pyroclast/memory.h"
 #include "pyroclast/openvdb_init.h"
 #include "pyroclast/puff.h"
 
@@ -79,23 +80,15 @@ std::string invalid(const FieldInfo &f, double v) {
     return {};
 }
 
-std::string bytes_text(double bytes) {
-    char buf[32];
-    if (bytes >= 1e9)
-        std::snprintf(buf, sizeof buf, "%.1f GB", bytes / 1e9);
-    else
-        std::snprintf(buf, sizeof buf, "%.0f MB", bytes / 1e6);
-    return buf;
-}
-
 // A points file's point count, checked against the memory it would take before any is read.
 void check_point_memory(const std::string &path, double points) {
-    const double need = points * double(bytes_per_puff()), have = 0.5 * memory_available();
+    const MemoryLimit limit = memory_limit(0);
+    const double need = points * double(bytes_per_puff()), have = 0.5 * limit.bytes;
     if (need > have)
         throw SceneError(path, 0, 0,
                          "about " + std::to_string(int64_t(points)) + " points would need " + bytes_text(need) +
-                             " of memory to render, more than half of what this process may use (" +
-                             bytes_text(2 * have) + "): split the file or thin the points");
+                             " of memory to render, more than half of what " + limit.reason + " leaves (" +
+                             bytes_text(limit.bytes) + "): split the file or thin the points");
 }
 
 // The puff of a point: the entry's values, with those the point carries (v[f], NaN where it
@@ -396,22 +389,6 @@ size_t bytes_per_puff() {
     // the medium's pointer, bounding sphere and safe radius of it.
     return sizeof(Puff) + sizeof(PuffDensity) + 16 + sizeof(std::unique_ptr<DensitySource>) + sizeof(Sphere) +
            sizeof(double);
-}
-
-double memory_available() {
-    double bytes = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGESIZE));
-    // A cgroup (v2) limit, as a container or a farm's job slot sets it.
-    if (std::ifstream cg("/sys/fs/cgroup/memory.max"); cg) {
-        std::string text;
-        cg >> text;
-        double limit = 0;
-        if (std::from_chars(text.data(), text.data() + text.size(), limit).ec == std::errc() && limit > 0)
-            bytes = std::min(bytes, limit);
-    }
-    rlimit as{};
-    if (getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY)
-        bytes = std::min(bytes, double(as.rlim_cur));
-    return bytes;
 }
 
 PointsFile read_points(const Points &entry, double frame) {

@@ -23,15 +23,11 @@ struct PointsFile {
 /// read_points estimates a file's memory from before it allocates any.
 size_t bytes_per_puff();
 
-/// Memory this process may use, bytes: the machine's memory, or its cgroup's or address-space
-/// limit where that is smaller.
-double memory_available();
-
 /// The puffs of `entry` at `frame` (its path's '#' run replaced by the frame, rounded to the
 /// nearest integer): the CSV rows or OpenVDB points of the file, each a copy of entry.puff with
 /// the values the point carries, placed by entry.translate and entry.scale. Counts the points
 /// first and throws SceneError, with the estimate, when they would take more than half of
-/// memory_available(). Throws SceneError naming the file, line (or point) and column for a
+/// memory_limit(). Throws SceneError naming the file, line (or point) and column for a
 /// missing, unreadable or malformed file.
 PointsFile read_points(const Points &entry, double frame);
 

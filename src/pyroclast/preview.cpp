@@ -2,6 +2,8 @@
 
 #include "pyroclast/camera.h"
 #include "pyroclast/medium.h"
+#include "pyroclast/memory.h"
+#include "pyroclast/points.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -38,6 +40,8 @@ Image render_preview(const Scene &scene, const Cancel &cancel) {
     const Color background = to_color(scene.image.background);
     // Every kind of source draws as its layout sphere and its bounding sphere, found through
     // the medium's hierarchy (a thousand puffs cost a ray what a few do).
+    require_memory(double(width) * height * 4 * sizeof(float) + double(scene.puffs.size()) * double(bytes_per_puff()),
+                   "a preview of " + std::to_string(width) + "x" + std::to_string(height), 0);
     const Medium medium(scene, Medium::no_samples, cancel);
     Image image(width, height);
 

@@ -1,6 +1,7 @@
 #include "pyroclast/render.h"
 
 #include "pyroclast/camera.h"
+#include "pyroclast/memory.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -44,6 +45,8 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
     const bool jitter = scene.march.jitter;
     const uint32_t seed = scene.march.seed;
 
+    require_memory(render_memory(scene), "a render of " + std::to_string(width) + "x" + std::to_string(height),
+                   options.threads);
     const Camera camera(scene.camera, width, height);
     tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
     // Every loop of the set-up and the march polls the flag and throws Cancelled out of its

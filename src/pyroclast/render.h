@@ -51,7 +51,8 @@ inline constexpr int kTileSize = 16;
 /// Each pixel depends on the scene alone, so the image is the same whatever the thread count.
 /// When RenderOptions::cancel is raised the render stops within a batch of samples (in the
 /// set-up, the light cache or the march) with RenderStats::cancelled set and an incomplete
-/// image (an empty one if it stopped before the march).
+/// image (an empty one if it stopped before the march). Throws MemoryLimitError, before any
+/// work, when render_memory(scene) exceeds what this process may allocate.
 Image render(const Scene &scene, const RenderOptions &options = {}, RenderStats *stats = nullptr);
 
 /// The jitter offsets of the format: uniform in [0, 1), drawn deterministically from the
