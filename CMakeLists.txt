@@ -47,6 +47,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/memory.cpp
   src/pyroclast/scene.cpp
   src/pyroclast/scene_file.cpp
+  src/pyroclast/scene_warnings.cpp
   src/pyroclast/camera.cpp
   src/pyroclast/light_cache.cpp
   src/pyroclast/light_cache_simd.cpp

@@ -113,6 +113,25 @@ out_has "shadow samples"
 cp "$dir/out" "$dir/resolved.toml"
 expect 0 "check of the resolved scene" -- "$bin" check "$dir/resolved.toml"
 expect 2 "check of an invalid scene" -- "$bin" check "$dir/bad.toml"
+# check is instant whatever the work it estimates (its own time, after the program's start),
+# -q prints only warnings and errors, and a suspicious scene warns.
+for case in "" "--set march.step=1e-9" "--set puff.1.amplitude=3 --set puff.1.octaves=16"; do
+  # shellcheck disable=SC2086
+  expect 0 "check $case" -- "$bin" check "$dir/scene.toml" $case
+  took=$(sed -n 's/^# checked in \([0-9.]*\) s.*/\1/p' "$dir/out")
+  python3 -c "import sys; sys.exit(0 if float('${took:-9}') < 0.2 else 1)" || fail "check $case took ${took:-?} s"
+done
+expect 0 "check -q" -- "$bin" check -q "$dir/scene.toml"
+[ ! -s "$dir/out" ] && [ ! -s "$dir/err" ] || fail "check -q of a sound scene printed something"
+: >"$dir/empty.toml"
+expect 0 "check of an empty file" -- "$bin" check -q "$dir/empty.toml"
+err_has "warning: the scene has no puffs, volumes or points"
+expect 0 "check, camera inside" -- "$bin" check -q "$dir/scene.toml" --set camera.position=[0,0,0.5]
+err_has "warning: the camera at [0, 0, 0.5] is inside the bounding sphere of puff 1"
+expect 0 "render warns" -- "$bin" render "$dir/scene.toml" -o "$dir/w.png" -q --set march.step=0.6
+err_has "warning: march.step = 0.6 is more than half of the smallest puff's radius"
+expect 0 "preview warns" -- "$bin" preview "$dir/scene.toml" -o "$dir/w.png" -q --set light.1.position=[0,0,9]
+err_has "warning: light 1 at [0, 0, 9] is behind the camera"
 
 expect 0 "preview" -- "$bin" preview "$dir/scene.toml" -o "$dir/layout.png"
 [ -s "$dir/layout.png" ] || fail "no layout.png"
@@ -297,8 +316,8 @@ stopped TERM 143 "$dir/big.exr" -- "$bin" render "$dir/scene.toml" -o "$dir/big.
   --set puff.1.amplitude=3 --set puff.1.frequency=40 --set image.width=1600 --set image.height=1600
 stopped INT 130 "$dir/big.vdb" -- "$bin" bake "$dir/scene.toml" -o "$dir/big.vdb" --voxel-size 0.002
 stopped TERM 143 "$dir/book.png" -- "$bin" flipbook "$dir/scene.toml" -o "$dir/book.png" --frames 1-4 "${forever[@]}"
-stopped TERM 143 "$dir/pre.png" -- "$bin" preview "$dir/scene.toml" -o "$dir/pre.png" --set image.width=6000 \
-  --set image.height=6000
+stopped TERM 143 "$dir/pre.png" -- "$bin" preview "$dir/scene.toml" -o "$dir/pre.png" --set image.width=4000 \
+  --set image.height=4000
 
 # Points (format 4): a particle file per frame, check's report, bad files, memory.
 mkdir -p "$dir/pts"

@@ -9,6 +9,7 @@
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/scene_warnings.h"
 
 #include <CLI/CLI.hpp>
 #include <toml++/toml.h>
@@ -27,6 +28,7 @@
 #include <sstream>
 #include <string_view>
 #include <optional>
+#include <set>
 #include <thread>
 #include <tuple>
 
@@ -59,6 +61,13 @@ extern "C" void on_interrupt(int sig) {
 // The exit status after a signal, as a shell reports a process it ended: 128 + its number
 // (130 for SIGINT, 143 for SIGTERM).
 int interrupted_exit() { return 128 + (g_signal ? g_signal.load() : SIGINT); }
+
+// Prints a warning once per process (a sequence's frames mostly share theirs).
+void warn(const std::string &message) {
+    static std::set<std::string> said;
+    if (said.insert(message).second)
+        std::fprintf(stderr, "pyroclast: warning: %s\n", message.c_str());
+}
 
 struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
@@ -171,6 +180,7 @@ std::optional<Image> render_with_bar(const Scene &scene, int threads, bool quiet
     options.threads = threads;
     options.cancel = &g_interrupted;
     options.progress = [&](const RenderProgress &p) { bar.update(p); };
+    options.warning = warn;
     Image image = render(scene, options, &stats);
     bar.finish();
     if (stats.cancelled || g_interrupted)
@@ -512,12 +522,18 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
 }
 
 int run_check(const CommonOptions &common) {
+    const auto start = std::chrono::steady_clock::now();
     const Scene loaded = load_scene(common.scene, common.overrides);
     std::vector<PointsFile> files;
     const Scene scene = scene_at_frame(with_points(loaded, loaded.animation.start, &files), loaded.animation.start);
     // Reads each volume's file once; no puff needs its displacement bound for an estimate.
     const Medium medium(scene, Medium::no_samples, Cancel(&g_interrupted));
     const WorkEstimate est = estimate_work(scene, medium, Cancel(&g_interrupted));
+    // -q: the warnings alone (and errors, as ever).
+    for (const std::string &w : scene_warnings(scene, medium))
+        warn(w);
+    if (common.quiet)
+        return kExitOk;
     std::printf("# %s, resolved: every default filled in\n", common.scene.c_str());
     std::fputs(to_toml(loaded).c_str(), stdout);
     const size_t explicit_puffs = loaded.puffs.size();
@@ -566,6 +582,8 @@ int run_check(const CommonOptions &common) {
     if (scene.format >= kAnimationFormat)
         std::printf("# frames %d-%d at %g fps (estimates for frame %d)\n", scene.animation.start, scene.animation.end,
                     scene.animation.fps, scene.animation.start);
+    std::printf("# checked in %.2f s (after the program's start)\n",
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     return kExitOk;
 }
 
@@ -573,6 +591,8 @@ int run_preview(const CommonOptions &common, const std::string &output) {
     check_output(output, true);
     const Scene loaded = load_scene(common.scene, common.overrides);
     const Scene scene = scene_at_frame(loaded, loaded.animation.start);
+    for (const std::string &w : preview_warnings(scene))
+        warn(w);
     const Image image = render_preview(scene, Cancel(&g_interrupted));
     ImageWriteOptions options = write_options(scene);
     options.background_blend = BackgroundBlend::Over;

@@ -137,16 +137,50 @@ BakeStats bake_vdb(const Scene &scene, const std::string &scene_toml, const std:
 
     // The leaves (8³ blocks of voxels, origins multiples of 8) that some extent touches.
     std::vector<Coord> blocks;
-    for (const Extent &e : extents_of(medium, h)) {
-        auto floor8 = [](int32_t v) { return v & ~(kLeafDim - 1); };
-        check_size(double(e.hi.x() - e.lo.x() + 1) * (e.hi.y() - e.lo.y() + 1) * (e.hi.z() - e.lo.z() + 1), h);
-        for (int32_t x = floor8(e.lo.x()); x <= e.hi.x(); x += kLeafDim)
-            for (int32_t y = floor8(e.lo.y()); y <= e.hi.y(); y += kLeafDim)
-                for (int32_t z = floor8(e.lo.z()); z <= e.hi.z(); z += kLeafDim)
-                    blocks.emplace_back(x, y, z);
+    const std::vector<Extent> extents = extents_of(medium, h);
+    const Cancel cancel(options.cancel);
+    auto floor8 = [](int32_t v) { return v & ~(kLeafDim - 1); };
+    // A few large extents (puffs, grids): the blocks of the box around them that meet one, in
+    // order and once each, polling the flag per slab (a fine voxel's box holds millions of
+    // blocks). Many small ones (particles): each one's blocks, sorted and made unique below.
+    constexpr size_t kFewExtents = 64;
+    std::vector<Extent> sweeps = extents;
+    if (extents.size() > 1 && extents.size() <= kFewExtents) {
+        Extent all = extents[0];
+        for (const Extent &e : extents)
+            for (int a = 0; a < 3; ++a) {
+                all.lo[a] = std::min(all.lo[a], e.lo[a]);
+                all.hi[a] = std::max(all.hi[a], e.hi[a]);
+            }
+        sweeps = {all};
     }
-    std::sort(blocks.begin(), blocks.end());
-    blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
+    try {
+        for (const Extent &e : extents)
+            check_size(double(e.hi.x() - e.lo.x() + 1) * (e.hi.y() - e.lo.y() + 1) * (e.hi.z() - e.lo.z() + 1), h);
+        for (const Extent &e : sweeps)
+            for (int32_t x = floor8(e.lo.x()); x <= e.hi.x(); x += kLeafDim) {
+                cancel.check();
+                for (int32_t y = floor8(e.lo.y()); y <= e.hi.y(); y += kLeafDim)
+                    for (int32_t z = floor8(e.lo.z()); z <= e.hi.z(); z += kLeafDim) {
+                        const Coord b(x, y, z);
+                        if (sweeps.size() == extents.size() ||
+                            std::any_of(extents.begin(), extents.end(), [&](const Extent &o) {
+                                for (int a = 0; a < 3; ++a)
+                                    if (b[a] + kLeafDim - 1 < o.lo[a] || b[a] > o.hi[a])
+                                        return false;
+                                return true;
+                            }))
+                            blocks.push_back(b);
+                    }
+            }
+    } catch (const Cancelled &) {
+        stats.cancelled = true;
+        return stats;
+    }
+    if (sweeps.size() > 1) {
+        std::sort(blocks.begin(), blocks.end());
+        blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
+    }
     check_size(double(blocks.size()) * FloatLeaf::NUM_VOXELS, h);
     // At most every block filled: a float and a colour per voxel, with the leaves' masks.
     require_memory(double(blocks.size()) * (sizeof(FloatLeaf) + sizeof(ColorLeaf)),

@@ -2,6 +2,7 @@
 
 #include "pyroclast/camera.h"
 #include "pyroclast/memory.h"
+#include "pyroclast/scene_warnings.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -67,6 +68,9 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         return stopped();
     }
     const RayMarcher &marcher = *marcher_ptr;
+    if (options.warning)
+        for (const std::string &w : scene_warnings(scene, marcher.medium()))
+            options.warning(w);
     const double cache_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     Image image(width, height);
     image.depth().assign(size_t(width) * size_t(height), 0.0f);

@@ -25,6 +25,8 @@ struct RenderOptions {
     std::function<void(const RenderProgress &)> progress;
     /// Set from anywhere (a signal handler, another thread) to stop the render soon.
     const std::atomic<bool> *cancel = nullptr;
+    /// Called with each of scene_warnings once the medium is set up, before the march.
+    std::function<void(const std::string &)> warning;
 };
 
 /// What a render did.

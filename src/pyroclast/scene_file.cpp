@@ -5,7 +5,10 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <optional>
 #include <sstream>
@@ -759,11 +762,16 @@ Scene load_scene(const std::filesystem::path &path, const std::vector<std::strin
         throw SceneError(path.string(), 0, 0, "cannot read scene file: no such file");
     if (std::filesystem::is_directory(path, ec))
         throw SceneError(path.string(), 0, 0, "cannot read scene file: it is a directory");
+    errno = 0;
     std::ifstream in(path, std::ios::binary);
-    std::ostringstream text;
-    if (!in || !(text << in.rdbuf()))
-        throw SceneError(path.string(), 0, 0, "cannot read scene file: permission denied or unreadable");
-    return parse_scene(text.str(), path.string(), overrides, path.parent_path());
+    if (!in)
+        throw SceneError(path.string(), 0, 0,
+                         std::string("cannot read scene file: ") + (errno ? std::strerror(errno) : "unreadable"));
+    // An empty file is an empty scene (every default, nothing in it: check and render warn).
+    const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    if (in.bad())
+        throw SceneError(path.string(), 0, 0, "cannot read scene file: read error");
+    return parse_scene(text, path.string(), overrides, path.parent_path());
 }
 
 std::string to_toml(const Scene &scene) {
