@@ -53,7 +53,12 @@ out_has "pyroclast 0."
 expect 2 "no subcommand" -- "$bin"
 expect 2 "unknown option" -- "$bin" render "$dir/scene.toml" -o "$dir/a.png" --bogus
 expect 2 "negative threads" -- "$bin" render "$dir/scene.toml" -o "$dir/a.png" --threads -1
+err_has "pyroclast: error: --threads: Value -1 not in range 0 to 4096"
 no_file "$dir/a.png"
+expect 2 "misspelt subcommand" -- "$bin" rendr "$dir/scene.toml"
+err_has "unknown subcommand 'rendr'; did you mean 'render'?"
+expect 2 "missing option" -- "$bin" render "$dir/scene.toml"
+err_has "pyroclast: error: --output is required"
 
 expect 2 "missing scene" -- "$bin" render "$dir/none.toml" -o "$dir/a.png"
 err_has "none.toml: cannot read scene file"
@@ -281,6 +286,11 @@ expect 0 "flipbook" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/sheet.png" --fr
 grep -q '"columns" : 2' "$dir/sheet.json" || fail "sheet.json: $(cat "$dir/sheet.json")"
 grep -q '"rows" : 2' "$dir/sheet.json" || fail "sheet.json rows"
 grep -q '"tile_width" : 16' "$dir/sheet.json" || fail "sheet.json tile"
+# Every other frame at the scene's 24 fps plays at 12.
+expect 0 "flipbook of a stride" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/stride.png" --frames 1-4:2 --tile 8
+grep -q '"fps" : 12' "$dir/stride.json" || fail "a stride of 2 at 24 fps: $(grep fps "$dir/stride.json")"
+expect 0 "bake outside the range" -- "$bin" bake "$dir/anim.toml" -o "$dir/late.vdb" --frame 99 --voxel-size 0.1 -q
+err_has "warning: --frame 99 is outside the scene's range 1-4"
 expect 2 "flipbook grid too small" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/s2.png" --frames 1-4 --grid 1x3
 err_has "has 3 cells for 4 frames"
 no_file "$dir/s2.png"

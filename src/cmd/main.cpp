@@ -60,6 +60,9 @@ extern "C" void on_interrupt(int sig) {
 
 // The exit status after a signal, as a shell reports a process it ended: 128 + its number
 // (130 for SIGINT, 143 for SIGTERM).
+// Most worker threads an option may ask for.
+constexpr int kMaxThreads = 4096;
+
 int interrupted_exit() { return 128 + (g_signal ? g_signal.load() : SIGINT); }
 
 // Prints a warning once per process (a sequence's frames mostly share theirs).
@@ -353,13 +356,19 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         entry.insert("frame", frame);
         entry.insert("output", path);
         per_frame.push_back(std::move(entry));
-        if (sequence && !common.quiet) {
+        if (sequence && !common.quiet && n + 1 < frames.size()) {
             const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
             const size_t left = frames.size() - n - 1;
             std::fprintf(stderr, "frames: %d of %zu done, %zu left, %s elapsed, about %s to go\n", done + skipped,
                          frames.size(), left, cmd::duration(elapsed).c_str(),
                          cmd::duration(elapsed / double(done) * double(left)).c_str());
         }
+    }
+    if (sequence && !common.quiet) {
+        // The closing line, whatever the last frame did (rendered, skipped or failed).
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        std::fprintf(stderr, "frames: %d rendered, %d skipped, %d failed of %zu in %s\n", done, skipped, failed,
+                     frames.size(), cmd::duration(elapsed).c_str());
     }
     if (!stats_path.empty()) {
         toml::table summary = stats_table(total);
@@ -381,6 +390,18 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         write_text_atomically(stats_path, os.str());
     }
     return failed > 0 ? kExitFailure : kExitOk;
+}
+
+// The rate that plays a flipbook's frames in the scene's time: the scene's fps over the stride
+// of evenly spaced frames (1-24:2 at 24 fps plays at 12), the scene's own otherwise.
+double sheet_fps(const Scene &scene, const std::vector<int> &frames) {
+    if (frames.size() < 2)
+        return scene.animation.fps;
+    const int stride = frames[1] - frames[0];
+    for (size_t i = 1; i < frames.size(); ++i)
+        if (frames[i] - frames[i - 1] != stride)
+            return scene.animation.fps;
+    return stride > 0 ? scene.animation.fps / stride : scene.animation.fps;
 }
 
 struct FlipbookFlags {
@@ -467,7 +488,7 @@ int run_flipbook(const CommonOptions &common, const std::string &output, int thr
         {"tile_height", th},
         {"width", tw * columns},
         {"height", th * rows},
-        {"fps", scene.animation.fps},
+        {"fps", sheet_fps(scene, frames)},
         {"order", "row-major from the top left"},
         {"alpha", format == ImageFormat::Png ? "straight" : "premultiplied"},
         {"frame_numbers", std::move(frame_numbers)},
@@ -491,6 +512,10 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
         throw UsageError(output + ": a bake writes an OpenVDB file: expected the extension .vdb, got '" +
                          fs::path(output).extension().string() + "'");
     const Scene loaded = load_scene(common.scene, common.overrides);
+    if (frame && (*frame < loaded.animation.start || *frame > loaded.animation.end))
+        warn("--frame " + cmd::number(*frame) + " is outside the scene's range " +
+             std::to_string(loaded.animation.start) + "-" + std::to_string(loaded.animation.end) +
+             ": its keys hold their first or last values there");
     const Scene scene = scene_at_frame(loaded, frame.value_or(loaded.animation.start));
     cmd::ProgressBar bar(!common.quiet, "bake");
     BakeOptions options;
@@ -618,7 +643,7 @@ int main(int argc, char **argv) {
     add_common(*render_cmd, render_common);
     render_cmd->add_option("-o,--output", render_output, "Output image; the extension picks the format")->required();
     render_cmd->add_option("-t,--threads", threads, "Worker threads, 0 = all cores")
-        ->check(CLI::NonNegativeNumber)
+        ->check(CLI::Range(0, kMaxThreads))
         ->default_val(0);
     render_cmd->add_option("--stats", stats_path, "Write the end-of-render summary as JSON to this file");
     RenderFlags render_flags;
@@ -646,7 +671,7 @@ int main(int argc, char **argv) {
         ->check(CLI::PositiveNumber);
     bake_cmd->add_option("--frame", bake_frame, "Frame of an animated scene to bake (default: its first)");
     bake_cmd->add_option("-t,--threads", bake_threads, "Worker threads, 0 = all cores")
-        ->check(CLI::NonNegativeNumber)
+        ->check(CLI::Range(0, kMaxThreads))
         ->default_val(0);
 
     CommonOptions flipbook_common;
@@ -662,7 +687,7 @@ int main(int argc, char **argv) {
     flipbook_cmd->add_option("--grid", flipbook_flags.grid, "Columns x rows, e.g. 4x4 (default: near-square)");
     flipbook_cmd->add_option("--tile", flipbook_flags.tile, "Tile size in pixels, N or WxH (default: the scene's image)");
     flipbook_cmd->add_option("-t,--threads", flipbook_threads, "Worker threads, 0 = all cores")
-        ->check(CLI::NonNegativeNumber)
+        ->check(CLI::Range(0, kMaxThreads))
         ->default_val(0);
 
     CLI::App *check_cmd = app.add_subcommand("check", "Validate a scene and print it resolved, without rendering");
@@ -673,11 +698,34 @@ int main(int argc, char **argv) {
     add_common(*preview_cmd, preview_common);
     preview_cmd->add_option("-o,--output", preview_output, "Output image")->required();
 
+    // A first word that is no subcommand: name the closest (CLI11 would say "A subcommand is
+    // required" for `pyroclast rendr`).
+    if (argc > 1 && argv[1][0] != '-') {
+        std::vector<std::string_view> names;
+        for (const CLI::App *sub : app.get_subcommands([](const CLI::App *) { return true; }))
+            names.push_back(sub->get_name());
+        if (std::find(names.begin(), names.end(), std::string_view(argv[1])) == names.end()) {
+            const std::string close = closest_name(argv[1], names);
+            std::fprintf(stderr, "pyroclast: error: unknown subcommand '%s'%s (expected render, flipbook, bake, check "
+                                 "or preview)\n",
+                         argv[1], close.empty() ? "" : ("; did you mean '" + close + "'?").c_str());
+            return kExitUsage;
+        }
+    }
     try {
         app.parse(argc, argv);
+    } catch (const CLI::CallForHelp &e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp &e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion &e) {
+        return app.exit(e);
     } catch (const CLI::ParseError &e) {
-        const int code = app.exit(e);
-        return code == 0 ? kExitOk : kExitUsage;
+        // CLI11's words, in the program's own form, and where to look.
+        std::fprintf(stderr, "pyroclast: error: %s\nRun 'pyroclast --help' or 'pyroclast SUBCOMMAND --help' for the "
+                             "options.\n",
+                     e.what());
+        return kExitUsage;
     }
 
     std::signal(SIGINT, on_interrupt);

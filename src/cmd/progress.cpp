@@ -18,6 +18,12 @@ std::string si(double v) {
     return buf;
 }
 
+std::string number(double value) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", value);
+    return buf;
+}
+
 std::string duration(double s) {
     char buf[32];
     if (s < 60)
@@ -38,9 +44,15 @@ void ProgressBar::update(const RenderProgress &p) {
         return;
     const auto now = std::chrono::steady_clock::now();
     const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double fraction = double(p.pixels_done) / double(p.pixels_total);
-    const double eta = fraction > 0 ? elapsed * (1 - fraction) / fraction : 0;
-    const double rate = elapsed > 0 ? double(p.stats.camera_samples + p.stats.shadow_samples) / elapsed : 0;
+    // The fraction of the estimated work (tiles weighted by their samples), not of the tiles:
+    // the background's tiles are done in no time.
+    const double fraction = p.pixels_done == p.pixels_total ? 1.0
+                            : p.work_total > 0            ? p.work_done / p.work_total
+                                                          : double(p.pixels_done) / double(p.pixels_total);
+    // The summary's rate: camera, shadow and light-cache samples over the time since the start.
+    const double samples = double(p.stats.camera_samples + p.stats.shadow_samples + p.light_cache_samples);
+    const std::string rate = samples > 0 && elapsed > 0 ? si(samples / elapsed) + " samples/s" : "starting";
+    const std::string eta = fraction > 0 ? duration(elapsed * (1 - fraction) / fraction) + " left" : "time left unknown";
     if (tty_) {
         // At most 10 redraws a second, and always the last one.
         if (p.pixels_done != p.pixels_total && now - last_draw_ < std::chrono::milliseconds(100))
@@ -50,8 +62,8 @@ void ProgressBar::update(const RenderProgress &p) {
         const int filled = int(fraction * kWidth);
         std::string bar(size_t(filled), '#');
         bar.append(size_t(kWidth - filled), '-');
-        std::fprintf(stderr, "\r%s [%s] %3d%%  %s elapsed  %s left  %s samples/s \x1b[K", label_.c_str(), bar.c_str(),
-                     int(fraction * 100), duration(elapsed).c_str(), duration(eta).c_str(), si(rate).c_str());
+        std::fprintf(stderr, "\r%s [%s] %3d%%  %s elapsed  %s  %s \x1b[K", label_.c_str(), bar.c_str(),
+                     int(fraction * 100), duration(elapsed).c_str(), eta.c_str(), rate.c_str());
         std::fflush(stderr);
         drawn_ = true;
     } else {
@@ -59,8 +71,8 @@ void ProgressBar::update(const RenderProgress &p) {
         if (decile <= last_decile_)
             return;
         last_decile_ = decile;
-        std::fprintf(stderr, "%s: %d%%, %s elapsed, %s left, %s samples/s\n", label_.c_str(), decile * 10,
-                     duration(elapsed).c_str(), duration(eta).c_str(), si(rate).c_str());
+        std::fprintf(stderr, "%s: %d%%, %s elapsed, %s, %s\n", label_.c_str(), decile * 10,
+                     duration(elapsed).c_str(), eta.c_str(), rate.c_str());
     }
 }
 

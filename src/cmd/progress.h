@@ -30,6 +30,9 @@ class ProgressBar {
 /// "1.23 M" style count with SI prefix.
 std::string si(double value);
 
+/// A number as %g writes it ("99", "2.5").
+std::string number(double value);
+
 /// "1:02" or "12.3 s" style duration.
 std::string duration(double seconds);
 

@@ -1,6 +1,8 @@
 #include "pyroclast/puff.h"
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <vector>
 #include <cstring>
 
@@ -121,10 +123,13 @@ TEST(Puff, DisplacementBoundSkipsOnlyWhatIsZero) {
             p = puff.center + V3d(c(rng), c(rng), c(rng));
         size_t skipped = 0;
         for (size_t b = 0; b < points.size(); b += PuffDensity::kMaxBatch) {
+            // The last batch is a short one (20000 is not a multiple of 64: ASan caught the
+            // read past the end).
+            const size_t n = std::min(PuffDensity::kMaxBatch, points.size() - b);
             float a[PuffDensity::kMaxBatch], e[PuffDensity::kMaxBatch];
-            fast.density_batch(&points[b], PuffDensity::kMaxBatch, a);
-            plain.density_batch(&points[b], PuffDensity::kMaxBatch, e);
-            for (size_t k = 0; k < PuffDensity::kMaxBatch; ++k) {
+            fast.density_batch(&points[b], n, a);
+            plain.density_batch(&points[b], n, e);
+            for (size_t k = 0; k < n; ++k) {
                 ASSERT_EQ(std::memcmp(&a[k], &e[k], sizeof(float)), 0) << "evolve " << evolve;
                 ASSERT_EQ(fast.density(points[b + k]), a[k]);
                 skipped += (points[b + k] - puff.center).length() >= fast.bounding_radius();

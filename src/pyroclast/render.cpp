@@ -79,6 +79,25 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
     std::mutex progress_mutex;
     RenderProgress progress;
     progress.pixels_total = uint64_t(width) * uint64_t(height);
+    if (const LightCache *cache = marcher.light_cache())
+        progress.light_cache_samples = cache->samples();
+    // Each tile's work, estimated from its central ray (what the progress's fraction counts).
+    std::vector<double> tile_work(size_t(tiles_x) * size_t(tiles_y));
+    {
+        std::vector<Interval> intervals;
+        for (size_t t = 0; t < tile_work.size(); ++t) {
+            const int x0 = int(t % size_t(tiles_x)) * kTileSize, y0 = int(t / size_t(tiles_x)) * kTileSize;
+            const int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
+            intervals.clear();
+            marcher.medium().intersect(camera.ray(0.5 * (x0 + x1), 0.5 * (y0 + y1)), 0.0,
+                                       std::numeric_limits<double>::infinity(), intervals);
+            double steps = 0;
+            for (const Interval &iv : intervals)
+                steps += (iv.t1 - iv.t0) / scene.march.step;
+            tile_work[t] = double(x1 - x0) * double(y1 - y0) * (1 + std::min(steps, 1e12) * k * k);
+            progress.work_total += tile_work[t];
+        }
+    }
     std::atomic<bool> cancelled{false};
 
     auto render_tile = [&](int tile) {
@@ -116,6 +135,7 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         }
         std::lock_guard lock(progress_mutex);
         progress.pixels_done += uint64_t(x1 - x0) * uint64_t(y1 - y0);
+        progress.work_done += tile_work[size_t(tile)];
         progress.stats += tile_stats;
         if (options.progress)
             options.progress(progress);

@@ -16,7 +16,12 @@ namespace pyroclast {
 struct RenderProgress {
     uint64_t pixels_done = 0;
     uint64_t pixels_total = 0;
+    /// The work of the finished tiles and of all of them, in estimated samples (each tile's
+    /// central ray's steps through the medium, times its pixels, plus one a pixel): the
+    /// fraction of the render done, as time goes, where tiles differ a thousandfold in cost.
+    double work_done = 0, work_total = 0;
     MarchStats stats; ///< samples taken so far
+    uint64_t light_cache_samples = 0; ///< density samples the light cache took (before the march)
 };
 
 struct RenderOptions {

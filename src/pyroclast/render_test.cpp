@@ -56,9 +56,9 @@ TEST(Render, SameBitsWhateverTheThreadCount) {
     s.march.seed = 77;
     s.image.samples = 4;
     RenderStats one_stats, all_stats, three_stats;
-    const Image one = render(s, {1, {}, nullptr}, &one_stats);
-    const Image all = render(s, {0, {}, nullptr}, &all_stats);
-    const Image three = render(s, {3, {}, nullptr}, &three_stats);
+    const Image one = render(s, {1, {}, nullptr, {}}, &one_stats);
+    const Image all = render(s, {0, {}, nullptr, {}}, &all_stats);
+    const Image three = render(s, {3, {}, nullptr, {}}, &three_stats);
     EXPECT_TRUE(same_bits(one, all));
     EXPECT_TRUE(same_bits(one, three));
     EXPECT_EQ(one_stats.samples.camera_samples, all_stats.samples.camera_samples);
@@ -156,7 +156,7 @@ TEST(Render, SupersamplingAveragesRays) {
 TEST(Render, CancelStopsAndSaysSo) {
     const std::atomic<bool> cancel{true};
     RenderStats stats;
-    render(small_scene(), {0, {}, &cancel}, &stats);
+    render(small_scene(), {0, {}, &cancel, {}}, &stats);
     EXPECT_TRUE(stats.cancelled);
 }
 
@@ -182,7 +182,7 @@ TEST(Render, CancelStopsInsideARayAndInsideTheLightCache) {
             cancel = true;
         });
         RenderStats stats;
-        render(*scene, {0, {}, &cancel}, &stats);
+        render(*scene, {0, {}, &cancel, {}}, &stats);
         const auto stopped = std::chrono::steady_clock::now();
         raiser.join();
         EXPECT_TRUE(stats.cancelled);
