@@ -135,7 +135,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--skip-existing", action="store_true", help="skip frames whose file exists")
     args = parser.parse_args(argv)
 
-    from dask.distributed import Client, LocalCluster
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        print(
+            "pyroclast: error: python -m pyroclast.distributed needs Dask: pip install 'dask[distributed]'",
+            file=sys.stderr,
+        )
+        return 2
 
     try:
         scene = pyroclast.Scene.load(args.scene, overrides=args.overrides)

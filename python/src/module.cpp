@@ -125,7 +125,10 @@ Scene validated(const Scene &scene) {
     try {
         out = parse_scene(to_toml(scene), "scene");
     } catch (const SceneError &e) {
-        throw SceneError("scene", 0, 0, e.message() + " (entries counted from 1 here: puffs[0] is [[puff]] 1)");
+        // Only a message about an entry needs the note on how entries are counted.
+        const bool entry = e.message().find("[[") != std::string::npos;
+        throw SceneError("scene", 0, 0,
+                         e.message() + (entry ? " (entries counted from 1 here: puffs[0] is [[puff]] 1)" : ""));
     }
     for (size_t i = 0; i < out.volumes.size(); ++i)
         out.volumes[i].path = scene.volumes[i].path;

@@ -4,6 +4,7 @@ import os
 import pathlib
 import signal
 import subprocess
+import sys
 import threading
 import time
 
@@ -184,6 +185,26 @@ def test_invalid_edits_raise_scene_error_on_render(scene):
         scene.march.lighting = "glowing"
     with pytest.raises(TypeError):
         scene.camera.position = (1, 2)
+
+
+def test_an_entry_error_says_how_entries_count_and_others_do_not(scene):
+    scene.puffs[0].radius = -1
+    with pytest.raises(pyroclast.SceneError, match=r"\[\[puff\]\] 1.*puffs\[0\] is \[\[puff\]\] 1"):
+        scene.render()
+    scene.puffs[0].radius = 1
+    scene.march.step = -1
+    with pytest.raises(pyroclast.SceneError) as e:
+        scene.render()
+    assert "step" in str(e.value) and "entries counted" not in str(e.value)
+
+
+def test_distributed_without_dask_says_what_to_install(tmp_path):
+    # Dask hidden from the import system: the module's command line says what it needs.
+    code = ("import sys; sys.modules['dask'] = None; sys.modules['dask.distributed'] = None; "
+            "from pyroclast.distributed import main; sys.exit(main(['s.toml', '-o', 'f.####.png']))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2
+    assert "needs Dask: pip install 'dask[distributed]'" in r.stderr
 
 
 def test_write_image_formats(scene, tmp_path):
