@@ -601,8 +601,7 @@ int run_check(const CommonOptions &common) {
                 "light cache within %s more; %s leaves %s\n",
                 bytes_text(render_memory(scene)).c_str(), cmd::si(double(scene.puffs.size() * bytes_per_puff())).c_str(),
                 scene.puffs.size(), bytes_per_puff(),
-                bytes_text(std::min(kLightCacheMemoryBudget, 0.5 * std::max(0.0, limit.bytes - render_memory(scene))))
-                    .c_str(),
+                bytes_text(light_cache_memory_budget(scene)).c_str(),
                 limit.reason.c_str(), bytes_text(limit.bytes).c_str());
     if (scene.format >= kAnimationFormat)
         std::printf("# frames %d-%d at %g fps (estimates for frame %d)\n", scene.animation.start, scene.animation.end,

@@ -1,6 +1,7 @@
 #include "pyroclast/light_cache.h"
 
 #include "pyroclast/displacement_map.h"
+#include "pyroclast/memory.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/raymarcher.h"
 
@@ -254,6 +255,11 @@ void ShadowFrustum::transmittance_batch(const float *os_x, const float *os_y, co
 
 size_t ShadowFrustum::memory_bytes() const {
     return spans_.size() * sizeof(Span) + Q_.size() * sizeof(uint16_t);
+}
+
+double light_cache_memory_budget(const Scene &scene) {
+    const double left = memory_limit(0).bytes - render_memory(scene);
+    return std::min(kLightCacheMemoryBudget, 0.5 * std::max(0.0, left));
 }
 
 double light_cache_spacing(const Medium &medium) { return kRaysPerFeature * medium.finest_feature(); }

@@ -160,6 +160,12 @@ struct LightCachePlan {
 /// built): a cloud bank of 3000 puffs at 1280×720 had taken 5.8 GB.
 inline constexpr double kLightCacheMemoryBudget = 1e9;
 
+/// The memory a render of `scene` may give its light cache, bytes: kLightCacheMemoryBudget, or
+/// half of what this process may still allocate besides the rest of the render (memory_limit
+/// less render_memory) where that is less: a starved machine marches more, rather than dying
+/// in the build.
+double light_cache_memory_budget(const Scene &scene);
+
 /// How far a ray goes through bounding spheres before it turns opaque, as the cost estimates
 /// take it: optical depth −ln(kMinTransmittance) in spheres two thirds full of the sources'
 /// density (their mean weighted by volume: a few dense puffs do not stop rays through many thin

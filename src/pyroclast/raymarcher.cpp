@@ -1,6 +1,5 @@
 #include "pyroclast/raymarcher.h"
 
-#include "pyroclast/memory.h"
 
 #include <algorithm>
 #include <cmath>
@@ -147,11 +146,8 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
                                         pixel_at_unit_depth(scene) / std::sqrt(double(scene.image.samples))};
         double camera_samples = 0, overlap = 1;
         const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples, overlap);
-        // Within its budget, or half of what this process may still allocate where that is less
-        // (a starved machine marches more, rather than dying in the build).
-        const double budget = std::min(kLightCacheMemoryBudget, 0.5 * memory_limit(0).bytes);
         plan_ = plan_light_cache(medium_, positions, shadow_step_, kappa_, footprint, exact, camera_samples, overlap,
-                                 budget);
+                                 light_cache_memory_budget(scene));
         if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
             medium_.build_cache_tables(plan_.source_coarsening, cancel);
             cache_ = std::make_unique<LightCache>(medium_, positions, shadow_step_, kappa_, &plan_, cancel);
