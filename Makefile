@@ -1,13 +1,15 @@
 # Pyroclast: `make demo` installs what is missing, builds and renders the example scene;
-# `make test` builds and runs every test; `make` builds build/pyroclast.
+# `make test` builds and runs every test; `make sanitize` runs them again under ASan and UBSan;
+# `make` builds build/pyroclast.
 BUILD ?= build
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 PYTHON ?= python3
 # The Python module and its tests live in a virtual environment: Debian 12's system Python
 # refuses `pip install` outside one.
 VENV ?= $(BUILD)/venv
+SANITIZE_BUILD ?= build-sanitize
 
-.PHONY: all deps configure build python demo test bench clean
+.PHONY: all deps configure build python demo test sanitize fuzz bench clean
 
 all: build
 
@@ -39,8 +41,23 @@ test: build python
 	ctest --test-dir $(BUILD) --output-on-failure
 	$(VENV)/bin/pytest -q python/tests
 
+# The C++ suite and the fuzz replays, built with AddressSanitizer and UndefinedBehaviorSanitizer
+# in a folder of their own; any report fails its test. -O1 -g1: the build takes half the time of
+# -O2 -g and the reports keep their lines. The command-line test stays out: it limits address
+# space with ulimit -v, which ASan's shadow memory cannot run under.
+sanitize: deps
+	cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DPYROCLAST_SANITIZE=address,undefined -DPYROCLAST_BENCH=OFF
+	cmake --build $(SANITIZE_BUILD)
+	UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -E '^cli$$'
+
+# Fuzzes every target 10^6 runs (fuzz/README.md): `make fuzz FUZZ_RUNS=N` for another count.
+FUZZ_RUNS ?= 1000000
+fuzz:
+	fuzz/run.sh $(FUZZ_RUNS)
+
 bench: build
 	bench/render.sh
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(SANITIZE_BUILD) build-fuzz

@@ -7,6 +7,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <unordered_set>
 
 namespace pyroclast {
 
@@ -81,6 +82,9 @@ Scene scene_at_frame(const Scene &scene, double frame) {
 
 namespace {
 
+// The longest frame list: more is a typo, and would take long and much memory to list.
+constexpr double kMaxFrames = 1e6;
+
 [[noreturn]] void bad_frames(std::string_view spec, const std::string &why) {
     throw SceneError("--frames", 0, 0,
                      "'" + std::string(spec) + "': " + why + " (expected frames like 7, 1-48, 1-100:4 or 1,5,10-12)");
@@ -101,6 +105,8 @@ int parse_int(std::string_view spec, std::string_view text) {
 
 std::vector<int> parse_frames(std::string_view spec) {
     std::vector<int> frames;
+    std::unordered_set<int> seen;
+    double count = 0;
     if (spec.empty())
         bad_frames(spec, "empty");
     size_t start = 0;
@@ -122,10 +128,12 @@ std::vector<int> parse_frames(std::string_view spec) {
         const int last = dash == std::string_view::npos ? first : parse_int(spec, part.substr(dash + 1));
         if (last < first)
             bad_frames(spec, std::to_string(last) + " is before " + std::to_string(first));
-        if (double(last - first) / step > 1e6)
+        // Counted before any is listed, over every item, so that no list takes long to read.
+        count += std::floor((double(last) - double(first)) / step) + 1;
+        if (count > kMaxFrames)
             bad_frames(spec, "more than a million frames");
         for (long f = first; f <= last; f += step)
-            if (std::find(frames.begin(), frames.end(), int(f)) == frames.end())
+            if (seen.insert(int(f)).second)
                 frames.push_back(int(f));
         start = comma + 1;
     }

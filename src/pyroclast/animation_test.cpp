@@ -164,6 +164,17 @@ TEST(FrameList, RangesStepsAndLists) {
         EXPECT_THROW(parse_frames(bad), SceneError) << bad;
 }
 
+TEST(FrameList, AMillionFramesAtMostOverTheWholeList) {
+    // Found by fuzz_frames: the whole int range overflowed the count and listed 4·10⁹ frames;
+    // two halves of the limit each passed it; a long list took quadratic time to deduplicate.
+    EXPECT_EQ(parse_frames("1-1000000").size(), 1000000u);
+    const std::vector<int> odd_then_even = parse_frames("1-999999:2,2-1000000:2");
+    ASSERT_EQ(odd_then_even.size(), 1000000u) << "each frame once";
+    EXPECT_EQ(odd_then_even[500000], 2) << "in the order given";
+    for (const char *bad : {"-2147483648-2147483647", "1-600000,600001-1200000", "1-1000001"})
+        EXPECT_THROW(parse_frames(bad), SceneError) << bad;
+}
+
 TEST(FrameList, PatternsPadTheFrameNumber) {
     EXPECT_EQ(frame_path("out.####.exr", 7), "out.0007.exr");
     EXPECT_EQ(frame_path("out.#.exr", 123), "out.123.exr");
