@@ -9,6 +9,8 @@
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 
+#include "entry_binding.h"
+
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/bind_vector.h>
@@ -30,6 +32,8 @@
 namespace nb = nanobind;
 using namespace nb::literals;
 using namespace pyroclast;
+using pyroclast::python::EntryBinding;
+using pyroclast::python::key_value;
 
 // A point, direction or colour: any sequence of 3 numbers in, a tuple of 3 floats out.
 namespace nanobind::detail {
@@ -371,122 +375,121 @@ NB_MODULE(_pyroclast, m) {
         }
     });
 
-    nb::class_<ImageSettings>(m, "ImageSettings", "The [image] table")
-        .def_rw("width", &ImageSettings::width, "pixels")
-        .def_rw("height", &ImageSettings::height, "pixels")
-        .def_rw("background", &ImageSettings::background, "linear RGB behind the volume")
-        .def_prop_rw(
+    EntryBinding<ImageSettings>(m, "ImageSettings", "The [image] table")
+        .key("width", &ImageSettings::width, "pixels")
+        .key("height", &ImageSettings::height, "pixels")
+        .key("background", &ImageSettings::background, "linear RGB behind the volume")
+        .key(
             "background_blend", [](const ImageSettings &s) { return std::string(to_string(s.background_blend)); },
-            [](ImageSettings &s, const std::string &v) { s.background_blend = blend_of(v); },
+            [](ImageSettings &s, nb::handle v) {
+                s.background_blend = blend_of(key_value<std::string>("ImageSettings", "background_blend", v));
+            },
             "'over' (L + T·background) or 'add' (L + background)")
-        .def_rw("samples", &ImageSettings::samples, "camera rays per pixel, a square k²");
+        .key("samples", &ImageSettings::samples, "camera rays per pixel, a square k²");
 
-    nb::class_<CameraSettings>(m, "CameraSettings", "The [camera] table (world space)")
-        .def_rw("position", &CameraSettings::position)
-        .def_rw("look_at", &CameraSettings::look_at)
-        .def_rw("up", &CameraSettings::up)
-        .def_rw("fov", &CameraSettings::fov, "vertical field of view, degrees");
+    EntryBinding<CameraSettings>(m, "CameraSettings", "The [camera] table (world space)")
+        .key("position", &CameraSettings::position)
+        .key("look_at", &CameraSettings::look_at)
+        .key("up", &CameraSettings::up)
+        .key("fov", &CameraSettings::fov, "vertical field of view, degrees");
 
-    nb::class_<MarchSettings>(m, "MarchSettings", "The [march] table")
-        .def_rw("step", &MarchSettings::step, "Δs along camera rays, world units")
-        .def_rw("shadow_step", &MarchSettings::shadow_step, "Δs' along shadow rays, world units")
-        .def_rw("kappa", &MarchSettings::kappa, "κ, extinction per unit density")
-        .def_prop_rw(
+    EntryBinding<MarchSettings>(m, "MarchSettings", "The [march] table")
+        .key("step", &MarchSettings::step, "Δs along camera rays, world units")
+        .key("shadow_step", &MarchSettings::shadow_step, "Δs' along shadow rays, world units")
+        .key("kappa", &MarchSettings::kappa, "κ, extinction per unit density")
+        .key(
             "lighting", [](const MarchSettings &s) { return std::string(to_string(s.lighting)); },
-            [](MarchSettings &s, const std::string &v) {
+            [](MarchSettings &s, nb::handle h) {
+                const auto v = key_value<std::string>("MarchSettings", "lighting", h);
                 if (v != "emissive" && v != "lit")
-                    throw nb::value_error(choice_error("lighting", v, "'emissive', 'lit'").c_str());
+                    throw nb::value_error(choice_error("MarchSettings.lighting", v, "'emissive', 'lit'").c_str());
                 s.lighting = v == "lit" ? Lighting::Lit : Lighting::Emissive;
             },
             "'emissive' or 'lit'")
-        .def_prop_rw(
+        .key(
             "shadows", [](const MarchSettings &s) { return std::string(to_string(s.shadows)); },
-            [](MarchSettings &s, const std::string &v) {
+            [](MarchSettings &s, nb::handle h) {
+                const auto v = key_value<std::string>("MarchSettings", "shadows", h);
                 if (v != "cached" && v != "exact")
-                    throw nb::value_error(choice_error("shadows", v, "'cached', 'exact'").c_str());
+                    throw nb::value_error(choice_error("MarchSettings.shadows", v, "'cached', 'exact'").c_str());
                 s.shadows = v == "exact" ? Shadows::Exact : Shadows::Cached;
             },
             "'cached' (the light cache) or 'exact' (a shadow march per sample)")
-        .def_rw("jitter", &MarchSettings::jitter)
-        .def_rw("seed", &MarchSettings::seed, "seed of the jitter");
+        .key("jitter", &MarchSettings::jitter)
+        .key("seed", &MarchSettings::seed, "seed of the jitter");
 
-    nb::class_<Light>(m, "Light", "A [[light]] entry: a point light")
-        .def(
-            "__init__", [](Light *l, const Imath::V3d &position, const Imath::V3d &color) { new (l) Light{position, color}; },
-            "position"_a, "color"_a = Imath::V3d(1, 1, 1))
-        .def_rw("position", &Light::position, "x_l, world space")
-        .def_rw("color", &Light::color, "F, linear RGB");
+    EntryBinding<Light>(m, "Light", "A [[light]] entry: a point light")
+        .key("position", &Light::position, "x_l, world space")
+        .key("color", &Light::color, "F, linear RGB")
+        .init([] { return Light{}; }, {"position", "color"}, {"position"});
 
-    const Puff defaults;
-    nb::class_<Puff>(m, "Puff", "A [[puff]] entry: a sphere displaced by fBm")
-        .def(
-            "__init__",
-            [](Puff *p, const Imath::V3d &center, double radius, const Imath::V3d &color, double density,
-               double thickness, double amplitude, double frequency, int octaves, double softness, uint32_t seed) {
-                new (p) Puff{center, radius, color, density, thickness, amplitude, frequency, octaves, softness, seed};
-            },
-            "center"_a = Imath::V3d(0, 0, 0), "radius"_a = defaults.radius, "color"_a = defaults.color,
-            "density"_a = defaults.density, "thickness"_a = defaults.thickness, "amplitude"_a = defaults.amplitude,
-            "frequency"_a = defaults.frequency, "octaves"_a = defaults.octaves, "softness"_a = defaults.softness,
-            "seed"_a = defaults.seed)
-        .def_rw("center", &Puff::center, "x_s, world space")
-        .def_rw("radius", &Puff::radius, "r, world units")
-        .def_rw("color", &Puff::color, "c, linear RGB")
-        .def_rw("density", &Puff::density, "scale of ρ")
-        .def_rw("thickness", &Puff::thickness, "a")
-        .def_rw("amplitude", &Puff::amplitude, "A, gain between octaves")
-        .def_rw("frequency", &Puff::frequency, "f, lacunarity")
-        .def_rw("octaves", &Puff::octaves, "L")
-        .def_rw("softness", &Puff::softness, "width of the edge ramp")
-        .def_rw("seed", &Puff::seed, "noise permutation seed")
-        .def_rw("evolve", &Puff::evolve, "speed of the noise's evolution, lattice cells per second (format 3)")
-        .def_rw("loop", &Puff::loop, "frames after which the evolution repeats (format 3; 0: never)")
+    EntryBinding<Puff>(m, "Puff", "A [[puff]] entry: a sphere displaced by fBm")
+        .key("center", &Puff::center, "x_s, world space")
+        .key("radius", &Puff::radius, "r, world units")
+        .key("color", &Puff::color, "c, linear RGB")
+        .key("density", &Puff::density, "scale of ρ")
+        .key("thickness", &Puff::thickness, "a")
+        .key("amplitude", &Puff::amplitude, "A, gain between octaves")
+        .key("frequency", &Puff::frequency, "f, lacunarity")
+        .key("octaves", &Puff::octaves, "L")
+        .key("softness", &Puff::softness, "width of the edge ramp")
+        .key("seed", &Puff::seed, "noise permutation seed")
+        .key("evolve", &Puff::evolve, "speed of the noise's evolution, lattice cells per second (format 3)")
+        .key("loop", &Puff::loop, "frames after which the evolution repeats (format 3; 0: never)")
+        .init([] { return Puff{}; },
+              {"center", "radius", "color", "density", "thickness", "amplitude", "frequency", "octaves", "softness",
+               "seed"})
+        .cls()
         .def_prop_ro("bounding_radius", [](const Puff &p) { return bounding_radius(p); },
                      "radius outside which the density is zero, world units");
 
-    nb::class_<Volume>(m, "Volume", "A [[volume]] entry: an OpenVDB density grid placed in the world")
-        .def(
-            "__init__",
-            [](Volume *v, const std::string &file, const std::string &grid, std::optional<std::string> color_grid,
-               const Imath::V3d &color, double density, const Imath::V3d &translate, double scale) {
-                new (v) Volume;
-                v->file = v->path = file;
-                v->grid = grid;
-                v->color_grid = color_grid.value_or("");
-                v->color = color;
-                v->density = density;
-                v->translate = translate;
-                v->scale = scale;
-                v->source = "scene";
-            },
-            "file"_a, "grid"_a = "density", "color_grid"_a = nb::none(), "color"_a = Imath::V3d(1, 1, 1),
-            "density"_a = 1.0, "translate"_a = Imath::V3d(0, 0, 0), "scale"_a = 1.0)
-        .def_prop_rw(
+    EntryBinding<Volume>(m, "Volume", "A [[volume]] entry: an OpenVDB density grid placed in the world")
+        .key(
             "file", [](const Volume &v) { return v.file; },
-            [](Volume &v, const std::string &f) { v.file = v.path = f; },
+            [](Volume &v, nb::handle h) { v.file = v.path = key_value<std::string>("Volume", "file", h); },
             "the OpenVDB file; set from Python, a relative path is from the current folder")
-        .def_ro("path", &Volume::path, "the file as opened (relative paths resolved)")
-        .def_rw("grid", &Volume::grid, "name of the float density grid")
-        .def_prop_rw(
-            "color_grid", [](const Volume &v) { return v.color_grid.empty() ? std::nullopt : std::optional(v.color_grid); },
-            [](Volume &v, std::optional<std::string> g) { v.color_grid = g.value_or(""); },
+        .key("grid", &Volume::grid, "name of the float density grid")
+        .key(
+            "color_grid",
+            [](const Volume &v) { return v.color_grid.empty() ? std::nullopt : std::optional(v.color_grid); },
+            [](Volume &v, nb::handle h) {
+                v.color_grid = h.is_none() ? "" : key_value<std::string>("Volume", "color_grid", h);
+            },
             "name of a vec3s colour grid, or None for the constant colour")
-        .def_rw("color", &Volume::color, "c where there is no colour grid")
-        .def_rw("density", &Volume::density, "scale of the grid's values")
-        .def_rw("translate", &Volume::translate, "world units")
-        .def_rw("scale", &Volume::scale, "uniform scale about the file's origin");
+        .key("color", &Volume::color, "c where there is no colour grid")
+        .key("density", &Volume::density, "scale of the grid's values")
+        .key("translate", &Volume::translate, "world units")
+        .key("scale", &Volume::scale, "uniform scale about the file's origin")
+        .init(
+            [] {
+                Volume v;
+                v.source = "scene";
+                return v;
+            },
+            {"file", "grid", "color_grid", "color", "density", "translate", "scale"}, {"file"})
+        .cls()
+        .def_ro("path", &Volume::path, "the file as opened (relative paths resolved)");
 
-    nb::class_<Points>(m, "Points", "A [[points]] entry: one puff per point of a CSV or OpenVDB points file")
-        .def_prop_rw(
-            "file", [](const Points &p) { return p.file; }, [](Points &p, const std::string &f) { p.file = p.path = f; },
+    EntryBinding<Points>(m, "Points", "A [[points]] entry: one puff per point of a CSV or OpenVDB points file")
+        .key(
+            "file", [](const Points &p) { return p.file; },
+            [](Points &p, nb::handle h) { p.file = p.path = key_value<std::string>("Points", "file", h); },
             "the points file (a run of # is the frame number); set from Python, a relative path is from the current folder")
+        .nested("puff", &Points::puff, "the values of points that do not carry their own (center unused)")
+        .key("seed_offset", &Points::seed_offset, "a point without a seed takes its index from 1 plus this")
+        .key("translate", &Points::translate, "world units")
+        .key("scale", &Points::scale, "uniform scale about the file's origin, of positions and radii")
+        .init(
+            [] {
+                Points p;
+                p.source = "scene";
+                return p;
+            },
+            {"file"}, {"file"})
+        .cls()
         .def_rw("path", &Points::path,
                 "the file as opened (relative paths resolved, # kept); set it to open another file while the scene "
-                "keeps `file` as written")
-        .def_rw("puff", &Points::puff, "the values of points that do not carry their own (center unused)")
-        .def_rw("seed_offset", &Points::seed_offset, "a point without a seed takes its index from 1 plus this")
-        .def_rw("translate", &Points::translate, "world units")
-        .def_rw("scale", &Points::scale, "uniform scale about the file's origin, of positions and radii");
+                "keeps `file` as written");
 
     nb::bind_vector<std::vector<Light>, nb::rv_policy::reference_internal>(m, "LightList");
     nb::bind_vector<std::vector<Points>, nb::rv_policy::reference_internal>(m, "PointsList");

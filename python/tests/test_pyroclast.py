@@ -55,7 +55,7 @@ def test_attribute_edits_change_the_scene_in_place(scene):
     assert scene.puffs[0].center == (0.5, 0.0, 0.0)
     assert "radius = 1.2" in scene.to_toml()
     scene.puffs.append(pyroclast.Puff(center=(1, 0, 0), radius=0.5))
-    assert len(scene.puffs) == 2 and scene.puffs[1].density == 8.0
+    assert len(scene.puffs) == 2 and scene.puffs[0].density == 8.0
 
 
 def test_overrides_count_entries_from_one_like_the_command_line():
@@ -196,6 +196,41 @@ def test_an_entry_error_says_how_entries_count_and_others_do_not(scene):
     with pytest.raises(pyroclast.SceneError) as e:
         scene.render()
     assert "step" in str(e.value) and "entries counted" not in str(e.value)
+
+
+def test_a_wrong_type_names_the_key_and_what_it_takes(scene):
+    cases = [
+        (lambda: setattr(scene.image, "width", "wide"), "ImageSettings.width: expected an integer, got str 'wide'"),
+        (lambda: setattr(scene.march, "step", None), "MarchSettings.step: expected a number, got NoneType None"),
+        (lambda: setattr(scene.camera, "position", 3), "CameraSettings.position: expected a sequence of 3 numbers"),
+        (lambda: setattr(scene.puffs[0], "seed", -1), "Puff.seed: expected an integer >= 0, got int -1"),
+        (lambda: pyroclast.Puff(radius="big"), "Puff.radius: expected a number, got str 'big'"),
+        (lambda: pyroclast.Puff(radus=2), "Puff() has no key 'radus' (did you mean 'radius'?)"),
+        (lambda: pyroclast.Light(), "Light() needs position"),
+        (lambda: pyroclast.Light((0, 1, 2), (1, 1, 1), 3), "Light() takes at most 2 values by position, got 3"),
+        (lambda: pyroclast.Light((0, 1, 2), position=(1, 1, 1)), "Light() got position twice"),
+    ]
+    for make_error, message in cases:
+        with pytest.raises(TypeError) as e:
+            make_error()
+        assert message in str(e.value)
+        assert "incompatible function arguments" not in str(e.value)
+
+
+def test_entries_print_as_the_call_that_makes_them(scene):
+    for entry in [scene.puffs[0], scene.lights[0], scene.image, scene.camera, scene.march,
+                  pyroclast.Points("p.csv", scale=2.0), pyroclast.Volume("v.vdb", color_grid="Cd")]:
+        text = repr(entry)
+        assert text.startswith("pyroclast." + type(entry).__name__ + "(") and " at 0x" not in text
+    again = eval(repr(scene.puffs[0]), {"pyroclast": pyroclast})
+    assert repr(again) == repr(scene.puffs[0]) and again.center == scene.puffs[0].center
+    assert repr(pyroclast.Puff()).startswith("pyroclast.Puff(center=(0.0, 0.0, 0.0), radius=1.0,")
+
+
+def test_a_points_entry_puff_is_edited_in_place():
+    points = pyroclast.Points("p.csv")
+    points.puff.radius = 0.25
+    assert points.puff.radius == 0.25
 
 
 def test_distributed_without_dask_says_what_to_install(tmp_path):

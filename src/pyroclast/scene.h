@@ -61,12 +61,12 @@ struct MarchSettings {
 };
 
 struct Light {
-    V3d position;      ///< x_l, world space
-    Rgb color{1, 1, 1}; ///< F
+    V3d position{0, 0, 0}; ///< x_l, world space
+    Rgb color{1, 1, 1};    ///< F
 };
 
 struct Puff {
-    V3d center;              ///< x_s, world space
+    V3d center{0, 0, 0};     ///< x_s, world space
     double radius = 1;       ///< r, world units
     Rgb color{1, 1, 1};      ///< c
     double density = 8;      ///< scale of ρ
