@@ -23,6 +23,15 @@ if(PYROCLAST_SANITIZE)
   # Any report fails the test that met it: no recovering and going on.
   add_compile_options(-fsanitize=${PYROCLAST_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${PYROCLAST_SANITIZE})
+  # OpenVDB's readers load bools and enums from a file's bytes (fuzz/sanitizer_ignore.txt): no
+  # UBSan inside its headers with clang; gcc has no ignore list, so the two files that read
+  # OpenVDB files go without those two checks.
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    add_compile_options(-fsanitize-ignorelist=${CMAKE_SOURCE_DIR}/fuzz/sanitizer_ignore.txt)
+  elseif(PYROCLAST_SANITIZE MATCHES "undefined")
+    set_source_files_properties(src/pyroclast/points.cpp src/pyroclast/volume_grid.cpp
+      PROPERTIES COMPILE_OPTIONS "-fno-sanitize=bool,enum")
+  endif()
 endif()
 if(PYROCLAST_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -110,7 +119,9 @@ if(PYROCLAST_TESTS)
     PYROCLAST_SPEC_DIR="${CMAKE_SOURCE_DIR}/spec"
     PYROCLAST_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
   gtest_discover_tests(pyroclast_tests DISCOVERY_TIMEOUT 60)
-  add_test(NAME cli COMMAND ${CMAKE_SOURCE_DIR}/src/cmd/cli_test.sh $<TARGET_FILE:pyroclast>)
+  if(PYROCLAST_CLI)
+    add_test(NAME cli COMMAND ${CMAKE_SOURCE_DIR}/src/cmd/cli_test.sh $<TARGET_FILE:pyroclast>)
+  endif()
 endif()
 
 # Fuzz targets (fuzz/README.md): libFuzzer programs in a PYROCLAST_FUZZ build; in every other
@@ -133,9 +144,13 @@ foreach(_name IN LISTS _fuzz_targets)
     if(EXISTS ${CMAKE_SOURCE_DIR}/fuzz/crashers/${_name})
       list(APPEND _inputs ${CMAKE_SOURCE_DIR}/fuzz/crashers/${_name})
     endif()
+    if(PYROCLAST_SANITIZE MATCHES "address")
+      list(APPEND _inputs --skip-prefix oom-)
+    endif()
     add_test(NAME fuzz_${_name} COMMAND fuzz_${_name} ${_inputs})
     # An input that once hung must now finish: well within this, even under the sanitizers.
-    set_tests_properties(fuzz_${_name} PROPERTIES TIMEOUT 120)
+    set_tests_properties(fuzz_${_name} PROPERTIES TIMEOUT 120
+      ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/fuzz/lsan.supp;ASAN_OPTIONS=allocator_may_return_null=1")
   else()
     continue()
   endif()

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (clang, ASan + UBSan) and fuzzes each: `fuzz/run.sh [RUNS] [TARGET...]`
-# (default 1000000 runs of every target). New inputs go to build-fuzz/corpus/TARGET, crashes to
+# (default 1000000 runs of every target; the two OpenVDB targets run for FUZZ_SECONDS, default 3600). New inputs go to build-fuzz/corpus/TARGET, crashes to
 # build-fuzz/crashes/; copy a crasher into fuzz/crashers/TARGET/ once it is fixed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,8 +29,14 @@ for t in "${targets[@]}"; do
     scene|set) args+=(-dict=fuzz/scene.dict -max_len=8192) ;;
     frames) args+=(-max_len=256) ;;
     points_csv) args+=(-max_len=4096) ;;
-    points_vdb|volume) args+=(-max_len=32768) ;;
+    # OpenVDB leaks what it read before a damaged file throws (lsan.supp), so these run in
+    # child processes (-fork) that end before the leaks add up, out-of-memory ones skipped: a
+    # 20 kB file can describe gigabytes of nodes, which OpenVDB allocates before it checks.
+    points_vdb|volume) args=(-fork=1 -ignore_ooms=1 -max_total_time="${FUZZ_SECONDS:-3600}" -timeout=10
+                             -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix="build-fuzz/crashes/$t-"
+                             -max_len=32768) ;;
   esac
   echo "fuzz/run.sh: fuzz_$t, $runs runs" >&2
-  UBSAN_OPTIONS=print_stacktrace=1 "build-fuzz/fuzz/fuzz_$t" "${args[@]}" "build-fuzz/corpus/$t" "fuzz/corpus/$t"
+  UBSAN_OPTIONS=print_stacktrace=1 LSAN_OPTIONS=suppressions=fuzz/lsan.supp ASAN_OPTIONS=allocator_may_return_null=1 \
+    "build-fuzz/fuzz/fuzz_$t" "${args[@]}" "build-fuzz/corpus/$t" "fuzz/corpus/$t"
 done

@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <new>
 
 namespace pyroclast {
 
@@ -258,19 +259,38 @@ std::string grid_list(openvdb::io::File &file) {
     return names.empty() ? "no grids" : "grids " + names;
 }
 
-void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
+// Attribute `name` of a points leaf as values of type T, or nullptr when the leaf has none. A
+// file whose attribute holds another type, or fewer values than the leaf has points (a damaged
+// file: reading on would run past the array), is an error naming the attribute.
+template <class T>
+std::unique_ptr<openvdb::points::AttributeHandle<T>> attribute(const openvdb::points::PointDataTree::LeafNodeType &leaf,
+                                                               const char *name, const char *expected,
+                                                               const std::string &path) {
+    const size_t i = leaf.attributeSet().descriptor().find(name);
+    if (i == openvdb::points::AttributeSet::INVALID_POS)
+        return nullptr;
+    const openvdb::points::AttributeArray &a = leaf.constAttributeArray(i);
+    if (!a.hasValueType<T>())
+        throw SceneError(path, 0, 0,
+                         std::string("attribute '") + name + "': expected " + expected + ", got " + a.type().first);
+    if (!a.isUniform() && a.size() < leaf.getLastValue())
+        throw SceneError(path, 0, 0,
+                         std::string("attribute '") + name + "': " + std::to_string(a.size()) + " values for " +
+                             std::to_string(leaf.getLastValue()) + " points in a leaf (a damaged file)");
+    return std::make_unique<openvdb::points::AttributeHandle<T>>(a);
+}
+
+void read_vdb_file(const Points &e, const std::string &path, PointsFile &out) {
     initialize_openvdb();
     using namespace openvdb::points;
     openvdb::GridPtrVecPtr grids;
     std::string names;
-    try {
+    {
         openvdb::io::File file(path);
-        file.open();
+        file.open(false); // read every array now: each point is read, and a damaged one fails here
         names = grid_list(file);
         grids = file.getGrids();
         file.close();
-    } catch (const openvdb::Exception &ex) {
-        throw SceneError(path, 0, 0, std::string("cannot read points file as OpenVDB: ") + ex.what());
     }
     std::vector<PointDataGrid::Ptr> point_grids;
     double count = 0;
@@ -294,35 +314,31 @@ void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
                     std::find(out.ignored.begin(), out.ignored.end(), name) == out.ignored.end())
                     out.ignored.push_back(name);
         for (auto leaf = grid->tree().cbeginLeaf(); leaf; ++leaf) {
-            const AttributeSet::Descriptor &desc = leaf->attributeSet().descriptor();
-            const size_t P_i = desc.find("P"), r_i = desc.find("pscale"), c_i = desc.find("Cd"),
-                         d_i = desc.find("density"), id_i = desc.find("id");
-            const AttributeHandle<openvdb::Vec3f> P(leaf->constAttributeArray(P_i));
-            std::unique_ptr<AttributeHandle<float>> radius, density;
-            std::unique_ptr<AttributeHandle<openvdb::Vec3f>> color;
+            // Voxel n holds the points [offset n−1, offset n): offsets that fall back are a
+            // damaged file (and would read past the arrays).
+            for (openvdb::Index n = 1; n < PointDataTree::LeafNodeType::SIZE; ++n)
+                if (leaf->getValue(n) < leaf->getValue(n - 1))
+                    throw SceneError(path, 0, 0, "a PointDataGrid leaf whose point offsets decrease (a damaged file)");
+            const auto P = attribute<openvdb::Vec3f>(*leaf, "P", "vec3s positions", path);
+            if (!P)
+                throw SceneError(path, 0, 0, "a PointDataGrid without positions (attribute 'P')");
+            const auto radius = attribute<float>(*leaf, "pscale", "floats", path);
+            const auto density = attribute<float>(*leaf, "density", "floats", path);
+            const auto color = attribute<openvdb::Vec3f>(*leaf, "Cd", "vec3s colours", path);
             std::unique_ptr<AttributeHandle<int32_t>> id32;
             std::unique_ptr<AttributeHandle<int64_t>> id64;
-            if (r_i != AttributeSet::INVALID_POS)
-                radius = std::make_unique<AttributeHandle<float>>(leaf->constAttributeArray(r_i));
-            if (d_i != AttributeSet::INVALID_POS)
-                density = std::make_unique<AttributeHandle<float>>(leaf->constAttributeArray(d_i));
-            if (c_i != AttributeSet::INVALID_POS)
-                color = std::make_unique<AttributeHandle<openvdb::Vec3f>>(leaf->constAttributeArray(c_i));
-            if (id_i != AttributeSet::INVALID_POS) {
-                const AttributeArray &a = leaf->constAttributeArray(id_i);
-                if (a.hasValueType<int64_t>())
-                    id64 = std::make_unique<AttributeHandle<int64_t>>(a);
-                else if (a.hasValueType<int32_t>())
-                    id32 = std::make_unique<AttributeHandle<int32_t>>(a);
+            if (const size_t id_i = leaf->attributeSet().descriptor().find("id"); id_i != AttributeSet::INVALID_POS) {
+                if (leaf->constAttributeArray(id_i).hasValueType<int64_t>())
+                    id64 = attribute<int64_t>(*leaf, "id", "integers", path);
                 else
-                    throw SceneError(path, 0, 0, "attribute 'id': expected integers, got " + a.type().first);
+                    id32 = attribute<int32_t>(*leaf, "id", "integers", path);
             }
             for (auto it = leaf->beginIndexOn(); it; ++it) {
                 ++index;
                 auto fail = [&](const std::string &what) {
                     throw SceneError(path, 0, 0, "point " + std::to_string(index) + ": " + what);
                 };
-                const openvdb::Vec3d ws = xform.indexToWorld(P.get(*it) + it.getCoord().asVec3d());
+                const openvdb::Vec3d ws = xform.indexToWorld(P->get(*it) + it.getCoord().asVec3d());
                 double v[kFieldCount];
                 std::fill(v, v + kFieldCount, kAbsent);
                 v[kX] = ws.x();
@@ -352,6 +368,20 @@ void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
                 out.puffs.push_back(make_puff(e, v, index));
             }
         }
+    }
+}
+
+// A damaged file can fail anywhere inside OpenVDB (opening it, reading its arrays, counting its
+// points): each is an error about the file.
+void read_vdb(const Points &e, const std::string &path, PointsFile &out) {
+    try {
+        read_vdb_file(e, path, out);
+    } catch (const openvdb::Exception &ex) {
+        throw SceneError(path, 0, 0, std::string("cannot read points file as OpenVDB: ") + ex.what());
+    } catch (const std::bad_alloc &) {
+        // Before the points are counted: a length in the file that no memory holds.
+        throw SceneError(path, 0, 0, "cannot read points file as OpenVDB: it asks for more memory than there is (a "
+                                     "damaged file?)");
     }
 }
 

@@ -305,5 +305,27 @@ TEST_F(PointsFileTest, ReadsOpenVdbPointsWithHoudiniNames) {
     }
 }
 
+TEST_F(PointsFileTest, OpenVdbAttributesOfAnotherTypeAreNamed) {
+    // fuzz_points_vdb: a damaged or unexpected file failed inside OpenVDB (an exception that was
+    // no SceneError: "LookupError: Attribute Out Of Range").
+    initialize_openvdb();
+    using namespace openvdb;
+    const std::vector<Vec3f> positions = {{0, 0, 0}, {1, 2, 3}};
+    const math::Transform::Ptr xform = math::Transform::createLinearTransform(0.5);
+    const auto index = tools::createPointIndexGrid<tools::PointIndexGrid>(points::PointAttributeVector<Vec3f>(positions), *xform);
+    points::PointDataGrid::Ptr grid = points::createPointDataGrid<points::NullCodec, points::PointDataGrid>(
+        *index, points::PointAttributeVector<Vec3f>(positions), *xform);
+    points::appendAttribute<double>(grid->tree(), "pscale");
+    io::File((dir_ / "typed.vdb").string()).write({grid});
+    Points e;
+    e.path = (dir_ / "typed.vdb").string();
+    try {
+        read_points(e, 1);
+        FAIL();
+    } catch (const SceneError &ex) {
+        EXPECT_EQ(ex.message(), "attribute 'pscale': expected floats, got double") << ex.what();
+    }
+}
+
 } // namespace
 } // namespace pyroclast

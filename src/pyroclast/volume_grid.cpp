@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <new>
 #include <optional>
 
 namespace pyroclast {
@@ -24,6 +25,10 @@ void initialize_openvdb() {
 }
 
 namespace {
+
+// The most voxels a density grid's active tiles may hold: expanded into leaves they take about
+// 0.4 byte each in the empty-space mask (a bool leaf of 512 voxels is about 200 bytes).
+constexpr double kMaxTileVoxels = double(1 << 28);
 
 // Leaf-level (8³ voxels) hierarchical DDA over a mask of the voxels whose trilinear stencil
 // touches an active density voxel.
@@ -75,10 +80,14 @@ VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()), 
     if (!std::filesystem::exists(volume.path, ec))
         fail("cannot open VDB file '" + volume.path + "': no such file");
     openvdb::io::File file(volume.path);
+    // A damaged file can describe more than any memory (a length read from it): that is a
+    // damaged file too, not the machine's failing.
     try {
         file.open(false); // read whole grids: the marcher samples them at random
     } catch (const openvdb::Exception &e) {
         fail("cannot read VDB file '" + volume.path + "': " + e.what());
+    } catch (const std::bad_alloc &) {
+        fail("cannot read VDB file '" + volume.path + "': it asks for more memory than there is (a damaged file?)");
     }
     auto read = [&](const std::string &name, const char *what) -> openvdb::GridBase::Ptr {
         if (!file.hasGrid(name))
@@ -88,6 +97,9 @@ VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()), 
             return file.readGrid(name);
         } catch (const openvdb::Exception &e) {
             fail("cannot read grid '" + name + "' of VDB file '" + volume.path + "': " + e.what());
+        } catch (const std::bad_alloc &) {
+            fail("cannot read grid '" + name + "' of VDB file '" + volume.path +
+                 "': it asks for more memory than there is (a damaged file?)");
         }
         return nullptr;
     };
@@ -133,10 +145,20 @@ VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()), 
     }
     auto tile = m.density->tree().cbeginValueOn();
     tile.setMaxDepth(openvdb::FloatTree::ValueOnCIter::LEAF_DEPTH - 1);
+    double tile_voxels = 0;
     for (; tile; ++tile) {
         max_value = std::max(max_value, double(*tile));
         sum += double(*tile) * double(tile.getVoxelCount());
+        tile_voxels += double(tile.getVoxelCount());
     }
+    // The empty-space mask below expands active tiles into leaves: a tile of 4096³ voxels (one
+    // damaged byte of a file can make one) would take gigabytes, so such grids are refused.
+    if (tile_voxels > kMaxTileVoxels)
+        fail("grid '" + volume.grid + "' of '" + volume.path + "' has active tiles of " +
+             std::to_string(int64_t(tile_voxels)) + " voxels, more than the " +
+             std::to_string(int64_t(kMaxTileVoxels)) +
+             " Pyroclast expands (voxelize the tiles, e.g. with OpenVDB's tools::voxelizeActiveTiles, or "
+             "make them inactive)");
     const double h = voxel_size();
     max_density_ = max_value * volume.density;
     mass_ = std::max(0.0, sum) * volume.density * h * h * h;
