@@ -42,14 +42,14 @@ test: build python
 	$(VENV)/bin/pytest -q python/tests
 
 # The C++ suite and the fuzz replays, built with AddressSanitizer and UndefinedBehaviorSanitizer
-# in a folder of their own; any report fails its test. -O1 -g1: the build takes half the time of
-# -O2 -g and the reports keep their lines. The command-line test stays out: it limits address
-# space with ulimit -v, which ASan's shadow memory cannot run under.
+# in a folder of their own; any report fails its test. -O1 -g1: a quicker build whose reports
+# keep their lines. The command-line test skips its ulimit -v cases there (ASan's shadow memory
+# cannot start under an address-space limit).
 sanitize: deps
 	cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DPYROCLAST_SANITIZE=address,undefined -DPYROCLAST_BENCH=OFF
 	cmake --build $(SANITIZE_BUILD)
-	UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -E '^cli$$'
+	UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
 
 # Fuzzes every target 10^6 runs (fuzz/README.md): `make fuzz FUZZ_RUNS=N` for another count.
 FUZZ_RUNS ?= 1000000

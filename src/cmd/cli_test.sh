@@ -258,6 +258,9 @@ no_file "$dir/seq/g.####.exr"
 expect 2 "empty --frames" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/g.####.exr" --frames ''
 err_has "--frames: empty frame list"
 no_file "$dir/seq/g.####.exr"
+expect 2 "over a million frames in all" -- "$bin" render "$dir/anim.toml" -o "$dir/seq/g.####.exr" \
+  --frames 1-600000,600001-1200000
+err_has "more than 1000000 frames"
 
 # The output is checked before any work (a render that would take minutes fails at once): a
 # folder, a folder that takes no new file (with the system's reason), a missing folder.
@@ -369,6 +372,16 @@ sed -i 's/^format = 4/format = 3/' "$dir/pts/points.toml"
 expect 2 "points in format 3" -- "$bin" check "$dir/pts/points.toml"
 err_has "write format = 4"
 sed -i 's/^format = 3/format = 4/' "$dir/pts/points.toml"
+# ASan reserves terabytes of shadow memory: a sanitizer build cannot start under ulimit -v, so
+# there the address-space cases are skipped, and say so.
+if (bash -c "ulimit -v 2000000; exec \"\$0\" --version" "$bin") >/dev/null 2>&1; then
+  limits=1
+else
+  limits=0
+  echo "cli_test: skipping the ulimit -v cases: $bin cannot start under an address-space limit"
+fi
+
+if [ $limits = 1 ]; then
 # A million rows would need about 5 GB rendered: under a 2 GB address-space limit the count is
 # refused with its estimate before any row is read.
 python3 -c "print('x,y,z'); print('0,0,0\n' * 1000000, end='')" >"$dir/pts/p.0001.csv"
@@ -390,6 +403,7 @@ done
 expect 0 "light cache within ulimit -v" -- bash -c "ulimit -v 700000; exec \"\$0\" render \"\$1\" -o \"\$2\" -q \
   --stats \"\$3\"" "$bin" "$dir/scene.toml" "$dir/small.png" "$dir/small.json"
 [ -s "$dir/small.png" ] || fail "no image under ulimit -v 700000"
+fi
 
 if [ $failures -gt 0 ]; then
   echo "$failures failures"

@@ -82,9 +82,6 @@ Scene scene_at_frame(const Scene &scene, double frame) {
 
 namespace {
 
-// The longest frame list: more is a typo, and would take long and much memory to list.
-constexpr double kMaxFrames = 1e6;
-
 [[noreturn]] void bad_frames(std::string_view spec, const std::string &why) {
     throw SceneError("--frames", 0, 0,
                      "'" + std::string(spec) + "': " + why + " (expected frames like 7, 1-48, 1-100:4 or 1,5,10-12)");
@@ -103,7 +100,7 @@ int parse_int(std::string_view spec, std::string_view text) {
 
 } // namespace
 
-std::vector<int> parse_frames(std::string_view spec) {
+std::vector<int> parse_frames(std::string_view spec, double max_frames) {
     std::vector<int> frames;
     std::unordered_set<int> seen;
     double count = 0;
@@ -130,8 +127,8 @@ std::vector<int> parse_frames(std::string_view spec) {
             bad_frames(spec, std::to_string(last) + " is before " + std::to_string(first));
         // Counted before any is listed, over every item, so that no list takes long to read.
         count += std::floor((double(last) - double(first)) / step) + 1;
-        if (count > kMaxFrames)
-            bad_frames(spec, "more than a million frames");
+        if (count > max_frames)
+            bad_frames(spec, "more than " + std::to_string(int64_t(max_frames)) + " frames");
         for (long f = first; f <= last; f += step)
             if (seen.insert(int(f)).second)
                 frames.push_back(int(f));
