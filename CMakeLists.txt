@@ -85,6 +85,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/animation.cpp
   src/pyroclast/points.cpp
   src/pyroclast/sphere_bvh.cpp
+  src/pyroclast/blackbody.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")
