@@ -331,6 +331,11 @@ stopped INT 130 "$dir/big.vdb" -- "$bin" bake "$dir/scene.toml" -o "$dir/big.vdb
 stopped TERM 143 "$dir/book.png" -- "$bin" flipbook "$dir/scene.toml" -o "$dir/book.png" --frames 1-4 "${forever[@]}"
 stopped TERM 143 "$dir/pre.png" -- "$bin" preview "$dir/scene.toml" -o "$dir/pre.png" --set image.width=4000 \
   --set image.height=4000
+# A damaged points file (found by fuzz_points_vdb) on which OpenVDB's reader loops for minutes,
+# where nothing can poll: the process ends kStopGrace after the signal all the same.
+cp "$(dirname "$0")/../../fuzz/upstream/points_vdb-read-loops.vdb" "$dir/loops.vdb"
+printf 'format = 4\n[[points]]\nfile = "loops.vdb"\n' >"$dir/loops.toml"
+stopped TERM 143 "$dir/loops.png" -- "$bin" render "$dir/loops.toml" -o "$dir/loops.png"
 
 # Points (format 4): a particle file per frame, check's report, bad files, memory.
 mkdir -p "$dir/pts"

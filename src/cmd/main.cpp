@@ -65,6 +65,22 @@ constexpr int kMaxThreads = 4096;
 
 int interrupted_exit() { return 128 + (g_signal ? g_signal.load() : SIGINT); }
 
+// How long the work may take to notice a signal before the process ends anyway. Pyroclast's own
+// loops stop within tens of milliseconds; a library call cannot be asked to (OpenVDB reading a
+// damaged file can loop for minutes, see fuzz/README.md), and a farm's SIGKILL comes later.
+constexpr auto kStopGrace = std::chrono::milliseconds(500);
+
+// Ends the process kStopGrace after the first signal if the work has not returned by then.
+void start_stop_watchdog() {
+    std::thread([] {
+        while (!g_interrupted.load(std::memory_order_relaxed))
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        std::this_thread::sleep_for(kStopGrace);
+        std::fprintf(stderr, "pyroclast: interrupted inside a library call that cannot be stopped; ending now\n");
+        std::_Exit(interrupted_exit());
+    }).detach();
+}
+
 // Prints a warning once per process (a sequence's frames mostly share theirs).
 void warn(const std::string &message) {
     static std::set<std::string> said;
@@ -729,6 +745,7 @@ int main(int argc, char **argv) {
 
     std::signal(SIGINT, on_interrupt);
     std::signal(SIGTERM, on_interrupt);
+    start_stop_watchdog();
     try {
         if (*render_cmd) {
             render_flags.frames_given = render_frames->count() > 0;
