@@ -2,6 +2,7 @@
 //   pyroclast_dense_density SCENE.toml VOXEL_SIZE OUT.raw
 // OUT.raw holds float32 voxels, x fastest; the grid's shape and origin (the centre of voxel
 // (0,0,0), world units) go to stdout as "nx ny nz ox oy oz".
+#include "pyroclast/animation.h"
 #include "pyroclast/medium.h"
 #include "pyroclast/scene_file.h"
 
@@ -19,7 +20,9 @@ int main(int argc, char **argv) {
         return 2;
     }
     try {
-        const Scene scene = load_scene(argv[1]);
+        // The scene at its first frame: [[points]] files read into puffs.
+        const Scene file = load_scene(argv[1]);
+        const Scene scene = scene_at_frame(file, file.animation.start);
         const double h = std::stod(argv[2]);
         const Medium medium(scene);
         V3d lo(1e30, 1e30, 1e30), hi(-1e30, -1e30, -1e30);
@@ -29,6 +32,10 @@ int main(int argc, char **argv) {
                     lo[a] = std::min(lo[a], b.lo[a]);
                     hi[a] = std::max(hi[a], b.hi[a]);
                 }
+        if (!(lo.x <= hi.x)) {
+            std::fprintf(stderr, "error: %s has no density\n", argv[1]);
+            return 2;
+        }
         const int nx = int(std::ceil((hi.x - lo.x) / h)), ny = int(std::ceil((hi.y - lo.y) / h)),
                   nz = int(std::ceil((hi.z - lo.z) / h));
         std::vector<float> voxels(size_t(nx) * size_t(ny) * size_t(nz));
