@@ -118,6 +118,14 @@ void add_points(Scene &scene, Vec3Array positions, std::optional<ValueArray> rad
     append_points(entry, a, "add_points", scene.puffs);
 }
 
+// A [[volume]] or [[points]] entry made in Python: errors about its file name "scene" as the
+// entry's source, where a file's entries name the scene file.
+template <class Entry> Entry made_in_python() {
+    Entry e;
+    e.source = "scene";
+    return e;
+}
+
 using RgbaArray = nb::ndarray<nb::numpy, float, nb::ndim<3>>;
 
 PyObject *g_scene_error = nullptr;
@@ -460,12 +468,7 @@ NB_MODULE(_pyroclast, m) {
         .key("density", &Volume::density, "scale of the grid's values")
         .key("translate", &Volume::translate, "world units")
         .key("scale", &Volume::scale, "uniform scale about the file's origin")
-        .init(
-            [] {
-                Volume v;
-                v.source = "scene";
-                return v;
-            },
+        .init(made_in_python<Volume>,
             {"file", "grid", "color_grid", "color", "density", "translate", "scale"}, {"file"})
         .cls()
         .def_ro("path", &Volume::path, "the file as opened (relative paths resolved)");
@@ -479,12 +482,7 @@ NB_MODULE(_pyroclast, m) {
         .key("seed_offset", &Points::seed_offset, "a point without a seed takes its index from 1 plus this")
         .key("translate", &Points::translate, "world units")
         .key("scale", &Points::scale, "uniform scale about the file's origin, of positions and radii")
-        .init(
-            [] {
-                Points p;
-                p.source = "scene";
-                return p;
-            },
+        .init(made_in_python<Points>,
             {"file"}, {"file"})
         .cls()
         .def_rw("path", &Points::path,
