@@ -86,6 +86,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/points.cpp
   src/pyroclast/sphere_bvh.cpp
   src/pyroclast/blackbody.cpp
+  src/pyroclast/phase.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")
