@@ -80,28 +80,26 @@ VolumeGrid::VolumeGrid(const Volume &volume) : impl_(std::make_unique<Impl>()), 
     if (!std::filesystem::exists(volume.path, ec))
         fail("cannot open VDB file '" + volume.path + "': no such file");
     openvdb::io::File file(volume.path);
-    // A damaged file can describe more than any memory (a length read from it): that is a
+    // Runs one read of the file; OpenVDB's failures become errors saying what was read. A
+    // damaged file can describe more than any memory (a length read from it): that is a
     // damaged file too, not the machine's failing.
-    try {
-        file.open(false); // read whole grids: the marcher samples them at random
-    } catch (const openvdb::Exception &e) {
-        fail("cannot read VDB file '" + volume.path + "': " + e.what());
-    } catch (const std::bad_alloc &) {
-        fail("cannot read VDB file '" + volume.path + "': it asks for more memory than there is (a damaged file?)");
-    }
+    auto reading = [&](const std::string &what, auto &&read) {
+        try {
+            return read();
+        } catch (const openvdb::Exception &e) {
+            fail("cannot read " + what + ": " + e.what());
+        } catch (const std::bad_alloc &) {
+            fail("cannot read " + what + ": it asks for more memory than there is (a damaged file?)");
+        }
+        return decltype(read())();
+    };
+    // Whole grids: the marcher samples them at random.
+    reading("VDB file '" + volume.path + "'", [&] { return file.open(false); });
     auto read = [&](const std::string &name, const char *what) -> openvdb::GridBase::Ptr {
         if (!file.hasGrid(name))
             fail("VDB file '" + volume.path + "' has no grid '" + name + "' (" + what + "); its grids: " +
                  grid_names(file));
-        try {
-            return file.readGrid(name);
-        } catch (const openvdb::Exception &e) {
-            fail("cannot read grid '" + name + "' of VDB file '" + volume.path + "': " + e.what());
-        } catch (const std::bad_alloc &) {
-            fail("cannot read grid '" + name + "' of VDB file '" + volume.path +
-                 "': it asks for more memory than there is (a damaged file?)");
-        }
-        return nullptr;
+        return reading("grid '" + name + "' of VDB file '" + volume.path + "'", [&] { return file.readGrid(name); });
     };
     Impl &m = *impl_;
     const openvdb::GridBase::Ptr density = read(volume.grid, "density");
