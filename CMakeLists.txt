@@ -87,6 +87,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/sphere_bvh.cpp
   src/pyroclast/blackbody.cpp
   src/pyroclast/phase.cpp
+  src/pyroclast/light.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")

@@ -205,7 +205,7 @@ void BM_LitRayThroughPuff(benchmark::State &state) {
     Scene scene;
     scene.march.lighting = Lighting::Lit;
     scene.march.step = scene.march.shadow_step = 0.02;
-    scene.lights.push_back({{3, 4, 3}, {1, 1, 1}});
+    scene.lights.push_back(point_light(V3d(3, 4, 3)));
     Puff puff;
     puff.center = {0, 0, -4};
     scene.puffs.push_back(puff);

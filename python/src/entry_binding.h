@@ -86,6 +86,27 @@ template <class C> class EntryBinding {
         return *this;
     }
 
+    /// An attribute for an enum member, read and written as the scene file's names of its
+    /// `values` (to_string); any other string is a ValueError that lists them.
+    template <class E> EntryBinding &choice(const char *name, E C::*member, std::vector<E> values, const char *doc = "") {
+        const std::string owner = keys_->owner;
+        return key(
+            name, [member](const C &c) { return std::string(to_string(c.*member)); },
+            [member, owner, name, values](C &c, nb::handle v) {
+                const auto text = key_value<std::string>(owner, name, v);
+                std::string allowed;
+                for (E e : values) {
+                    if (text == to_string(e)) {
+                        c.*member = e;
+                        return;
+                    }
+                    allowed += (allowed.empty() ? "'" : ", '") + std::string(to_string(e)) + "'";
+                }
+                throw nb::value_error((owner + "." + name + ": expected one of " + allowed + ", got '" + text + "'").c_str());
+            },
+            doc);
+    }
+
     /// An attribute with its own getter and setter (a choice of strings, a file and its path).
     template <class Get> EntryBinding &key(const char *name, Get get, Setter set, const char *doc = "") {
         cls_.def_prop_rw(name, get, [set](C &c, nb::handle v) { set(c, v); }, nb::for_setter(nb::arg("value").none()),

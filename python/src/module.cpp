@@ -405,31 +405,24 @@ NB_MODULE(_pyroclast, m) {
         .key("step", &MarchSettings::step, "Δs along camera rays, world units")
         .key("shadow_step", &MarchSettings::shadow_step, "Δs' along shadow rays, world units")
         .key("kappa", &MarchSettings::kappa, "κ, extinction per unit density")
-        .key(
-            "lighting", [](const MarchSettings &s) { return std::string(to_string(s.lighting)); },
-            [](MarchSettings &s, nb::handle h) {
-                const auto v = key_value<std::string>("MarchSettings", "lighting", h);
-                if (v != "emissive" && v != "lit")
-                    throw nb::value_error(choice_error("MarchSettings.lighting", v, "'emissive', 'lit'").c_str());
-                s.lighting = v == "lit" ? Lighting::Lit : Lighting::Emissive;
-            },
-            "'emissive' or 'lit'")
-        .key(
-            "shadows", [](const MarchSettings &s) { return std::string(to_string(s.shadows)); },
-            [](MarchSettings &s, nb::handle h) {
-                const auto v = key_value<std::string>("MarchSettings", "shadows", h);
-                if (v != "cached" && v != "exact")
-                    throw nb::value_error(choice_error("MarchSettings.shadows", v, "'cached', 'exact'").c_str());
-                s.shadows = v == "exact" ? Shadows::Exact : Shadows::Cached;
-            },
-            "'cached' (the light cache) or 'exact' (a shadow march per sample)")
+        .choice("lighting", &MarchSettings::lighting, {Lighting::Emissive, Lighting::Lit}, "'emissive' or 'lit'")
+        .choice("shadows", &MarchSettings::shadows, {Shadows::Cached, Shadows::Exact},
+                "'cached' (the light cache) or 'exact' (a shadow march per sample)")
         .key("jitter", &MarchSettings::jitter)
         .key("seed", &MarchSettings::seed, "seed of the jitter");
 
-    EntryBinding<Light>(m, "Light", "A [[light]] entry: a point light")
-        .key("position", &Light::position, "x_l, world space")
+    EntryBinding<Light>(m, "Light", "A [[light]] entry: a point, directional or spot light (scene format 5)")
+        .choice("type", &Light::type, {LightType::Point, LightType::Directional, LightType::Spot},
+                "'point', 'directional' or 'spot'")
+        .key("position", &Light::position, "x_l, world space (point and spot)")
+        .key("direction", &Light::direction, "from the scene toward the light, world space (directional)")
+        .key("look_at", &Light::look_at, "the spot's axis runs from position to here, world space")
+        .key("cone", &Light::cone, "the spot's half-angle, degrees, in (0, 90]")
+        .key("cone_softness", &Light::cone_softness, "degrees inwards from the cone's edge over which the spot fades")
+        .choice("falloff", &Light::falloff, {Falloff::None, Falloff::InverseSquare},
+                "'none' or 'inverse_square' (F/D², point and spot)")
         .key("color", &Light::color, "F, linear RGB")
-        .init([] { return Light{}; }, {"position", "color"}, {"position"});
+        .init([] { return Light{}; }, {"position", "color"});
 
     EntryBinding<Puff>(m, "Puff", "A [[puff]] entry: a sphere displaced by fBm")
         .key("center", &Puff::center, "x_s, world space")

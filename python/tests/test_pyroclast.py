@@ -206,7 +206,6 @@ def test_a_wrong_type_names_the_key_and_what_it_takes(scene):
         (lambda: setattr(scene.puffs[0], "seed", -1), "Puff.seed: expected an integer >= 0, got int -1"),
         (lambda: pyroclast.Puff(radius="big"), "Puff.radius: expected a number, got str 'big'"),
         (lambda: pyroclast.Puff(radus=2), "Puff() has no key 'radus' (did you mean 'radius'?)"),
-        (lambda: pyroclast.Light(), "Light() needs position"),
         (lambda: pyroclast.Light((0, 1, 2), (1, 1, 1), 3), "Light() takes at most 2 values by position, got 3"),
         (lambda: pyroclast.Light((0, 1, 2), position=(1, 1, 1)), "Light() got position twice"),
     ]
@@ -400,3 +399,24 @@ def test_points_file_errors_name_file_line_and_column(tmp_path):
     with pytest.raises(pyroclast.SceneError) as e:
         scene.render()
     assert "burst.csv:3:3" in str(e.value) and "expected a number, got 'oops'" in str(e.value)
+
+
+def test_light_types_of_format_5():
+    scene = pyroclast.Scene.from_toml("format = 5\n[[puff]]\ncenter = [0, 0, -3]\n")
+    sun = pyroclast.Light(type="directional", direction=(1, 1, 1), color=(1, 0.9, 0.8))
+    spot = pyroclast.Light(type="spot", position=(0, 3, -3), look_at=(0, 0, -3), cone=25, falloff="inverse_square")
+    scene.lights.append(sun)
+    scene.lights.append(spot)
+    assert spot.cone_softness == 5 and spot.falloff == "inverse_square"
+    assert "type = 'directional'" in scene.to_toml()
+    scene.image.width, scene.image.height = 32, 24
+    scene.march.lighting = "lit"
+    image = scene.render()
+    assert image.shape == (24, 32, 4) and image[..., 0].max() > 0
+    with pytest.raises(ValueError, match="Light.type: expected one of 'point', 'directional', 'spot', got 'sun'"):
+        sun.type = "sun"
+    # A sun in a format-4 scene: validating it says which format to write.
+    old = pyroclast.Scene.from_toml("format = 4\n[[puff]]\ncenter = [0, 0, -3]\n")
+    old.lights.append(sun)
+    with pytest.raises(pyroclast.SceneError, match="needs scene format 5"):
+        old.validate()

@@ -48,6 +48,14 @@ void set_key(Puff &p, const std::string &key, const V3d &v) {
 void set_key(Light &l, const std::string &key, const V3d &v) {
     if (key == "position")
         l.position = v;
+    else if (key == "direction")
+        l.direction = v;
+    else if (key == "look_at")
+        l.look_at = v;
+    else if (key == "cone")
+        l.cone = v.x;
+    else if (key == "cone_softness")
+        l.cone_softness = v.x;
     else if (key == "color")
         l.color = v;
 }

@@ -23,11 +23,13 @@ constexpr int kMaxResolution = 1024;
 // The cache's step, at most, in units of the densest puff's extinction length 1/(κρ).
 constexpr double kExtinctionSteps = 0.1;
 
-// The optical depth κ·ρ_max·h across one cache spacing up to which the full agreement holds:
-// the demo's default puffs have 0.16; κ = 3 with 0.03 as the agreement and rays a whole feature
-// apart (κ·ρ·h = 0.62) put a pixel 1.7% of the brightest value from "exact", with a third of it
-// 0.48%.
-constexpr double kAgreementOpticalSpacing = 0.25;
+// The most optical depth κ·ρ_max·h across one cache spacing: where the density is smooth (a
+// ball without noise, whose feature is its whole ramp) Q still curves across the rays at the
+// extinction length, and four rays around a point can agree while their blend is off (2.1% of
+// the brightest value on a smooth ball lit by a sun with rays 0.96 of an extinction length
+// apart). The demo's default puffs have 0.16, under it; κ = 3 had 0.62, and 1.7% where asking
+// the rays to agree more (instead of placing them closer) gave 0.48%.
+constexpr double kMaxOpticalSpacing = 0.25;
 
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
@@ -54,7 +56,19 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     const V3d axis = to_center / dist;
     const V3d e1 = window_axis(axis);
     build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
-          dist + radius, h, shadow_step, kappa, cancel);
+          dist + radius, h, shadow_step, kappa, false, cancel);
+}
+
+ShadowFrustum ShadowFrustum::toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
+                                    double start, double h, double shadow_step, double kappa, const Cancel &cancel) {
+    ShadowFrustum f;
+    f.origin_ = ws_center;
+    f.light_ = ws_center + start * ws_omega;
+    const V3d axis = -ws_omega;
+    const V3d e1 = window_axis(axis);
+    f.build(medium, axis, e1, axis.cross(e1), radius, start, std::max(0.0, start - radius), start + radius, h,
+            shadow_step, kappa, true, cancel);
+    return f;
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
@@ -64,13 +78,15 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
-    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, cancel);
+    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false, cancel);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
-                          double dist, double t_near, double t_far, double h, double ds, double kappa,
+                          double dist, double t_near, double t_far, double h, double ds, double kappa, bool ortho,
                           const Cancel &cancel) {
-    const int n = std::clamp(int(std::ceil(2 * tan_half * t_far / h)) + 1, 2, kMaxResolution);
+    // The window's width at the far side: in tangent units times t_far, or in world units.
+    const double width = 2 * tan_half * (ortho ? 1.0 : t_far);
+    const int n = std::clamp(int(std::ceil(width / h)) + 1, 2, kMaxResolution);
     // Spans count their steps from k_base = ⌊t_near/Δs'⌋, so that lookups subtract small numbers.
     const int64_t k_base = int64_t(std::floor(t_near / ds));
     const double max_depth = -std::log(kMinTransmittance) / kappa;
@@ -87,7 +103,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
             const double v = -tan_half + 2 * tan_half * j / (n - 1);
             for (int i = 0; i < n; ++i) {
                 const double u = -tan_half + 2 * tan_half * i / (n - 1);
-                const Ray ray{light_, (axis + u * e1 + v * e2).normalized()};
+                const Ray ray = ortho ? Ray{light_ + u * e1 + v * e2, axis} : Ray{light_, (axis + u * e1 + v * e2).normalized()};
                 intervals.clear();
                 medium.intersect(ray, 0.0, t_far, intervals);
                 Span span{int32_t(Qs.size()), 0, 0};
@@ -195,6 +211,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
     // of the sphere's size, found in double.
     f.steps0 = float((dist - double(k_base) * ds) / ds);
     f.n = n;
+    f.ortho = ortho ? 1 : 0;
     f.spans = nullptr;
     f.Q = nullptr;
 }
@@ -214,16 +231,21 @@ float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) 
     auto dot = [&](const float *a) { return px * a[0] + py * a[1] + pz * a[2]; };
     const float pa = dot(f.axis), u = dot(f.e1), v = dot(f.e2);
     const float z = f.dist + pa;
-    if (!(z > 0)) { // at the light itself: no way through the medium
+    if (!(z > 0)) { // at the light itself (or before a directional light's plane): no way through the medium
         spread = 0;
         return 1;
     }
-    // t − dist = pa + (u² + v²)/(t + z): small numbers, free of t − dist's cancellation in float.
-    const float w2 = u * u + v * v;
-    const float t = std::sqrt(z * z + w2);
-    const float steps = (pa + w2 / (t + z)) * f.inv_ds + f.steps0;
-    // Window coordinates in rays: 0 … n − 1.
-    const float zs = f.scale / z;
+    float steps, zs;
+    if (f.ortho) {
+        steps = pa * f.inv_ds + f.steps0;
+        zs = f.scale;
+    } else {
+        // t − dist = pa + (u² + v²)/(t + z): small numbers, free of t − dist's cancellation in float.
+        const float w2 = u * u + v * v;
+        const float t = std::sqrt(z * z + w2);
+        steps = (pa + w2 / (t + z)) * f.inv_ds + f.steps0;
+        zs = f.scale / z; // window coordinates in rays: 0 … n − 1
+    }
     const float fu = std::min(std::max(u * zs + f.offset, 0.0f), f.last);
     const float fv = std::min(std::max(v * zs + f.offset, 0.0f), f.last);
     const int i = std::min(int(fu), f.n - 2), j = std::min(int(fv), f.n - 2);
@@ -329,6 +351,39 @@ double frustum_rays(const V3d &light, const V3d &center, double radius, double h
     return 6 * n * n;
 }
 
+// Rays of a directional light's window over a sphere of `radius`: parallel, h apart. `fits` as
+// for frustum_rays.
+double parallel_rays(double radius, double h, bool &fits) {
+    const double n = std::ceil(std::min(2 * radius / h, 1e6)) + 1;
+    if (n > kMaxResolution)
+        fits = false;
+    const double side = std::clamp(n, 2.0, double(kMaxResolution));
+    return side * side;
+}
+
+// How far the medium reaches towards the unit vector w: the largest w·x over its bounding
+// spheres (−∞ without one). A directional light's rays start from the plane there.
+double reach_toward(const Medium &medium, const V3d &w) {
+    double reach = -std::numeric_limits<double>::infinity();
+    for (const Sphere &s : medium.spheres())
+        if (s.radius > 0)
+            reach = std::max(reach, s.center.dot(w) + s.radius);
+    return reach;
+}
+
+// Where a directional light's rays over the sphere (center, radius) start: this far from the
+// centre towards the light, on the plane past which nothing lies.
+double parallel_start(double reach, const V3d &w, const V3d &center, double radius) {
+    return std::max(radius, reach - center.dot(w));
+}
+
+// The widest spacing of cache rays for extinction κ: kMaxOpticalSpacing of the densest source's
+// extinction length (∞ without density).
+double optical_spacing(const Medium &medium, double kappa) {
+    const double rho_max = medium.max_density();
+    return rho_max > 0 ? kMaxOpticalSpacing / (kappa * rho_max) : std::numeric_limits<double>::infinity();
+}
+
 // Length of `ray` within the medium's bounding spheres up to t_far, at most `cap`.
 double length_in_medium(const Medium &medium, const Ray &ray, double t_far, double cap, std::vector<Interval> &scratch) {
     scratch.clear();
@@ -350,12 +405,18 @@ double estimated_opaque_length(const Medium &medium, double kappa) {
     return mass > 0 ? 1.5 * -std::log(kMinTransmittance) * volume / (kappa * mass) : std::numeric_limits<double>::infinity();
 }
 
-LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPlace> &lights, double shadow_step, double kappa,
                                 const CameraFootprint &camera, const std::vector<double> &exact_samples,
                                 double camera_samples, double overlap, double memory_budget) {
     LightCachePlan plan;
     const std::vector<Sphere> &spheres = medium.spheres();
     const double h_feature = light_cache_spacing(medium); // what the sources resolve by default
+    const double h_optical = optical_spacing(medium, kappa);
+    // The footprint's spacing, between the feature's and kMaxCoarsening times it, and within
+    // the extinction's.
+    auto spacing_for = [&](double footprint) {
+        return std::min(h_optical, std::max(h_feature, std::min(kFootprintSpacing * footprint, kMaxCoarsening * h_feature)));
+    };
     // The camera rays' spacing where a sphere comes nearest to the camera.
     auto footprint = [&](const V3d &c, double R) { return camera.pixel * std::max(0.0, (c - camera.position).length() - R); };
     const double rho_max = medium.max_density();
@@ -366,8 +427,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
     V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
     for (size_t i = 0; i < spheres.size(); ++i) {
         const double R = spheres[i].radius;
-        plan.source_spacing.push_back(
-            std::max(h_feature, std::min(kFootprintSpacing * footprint(spheres[i].center, R), kMaxCoarsening * h_feature)));
+        plan.source_spacing.push_back(spacing_for(footprint(spheres[i].center, R)));
         plan.source_coarsening.push_back(std::max(1.0, plan.source_spacing[i] / h_feature));
         const CacheTablesCost tables = medium.sources()[i]->cache_tables_cost(plan.source_coarsening[i]);
         map_cost += tables.fbm_samples * kFbmSampleCost;
@@ -386,11 +446,13 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
         if (s.radius > 0)
             radius = std::max(radius, (s.center - center).length() + s.radius);
     plan.shared_sphere = {center, radius};
-    plan.shared_spacing = std::max(h_feature, std::min(kFootprintSpacing * footprint(center, radius), kMaxCoarsening * h_feature));
+    plan.shared_spacing = spacing_for(footprint(center, radius));
 
     std::vector<Interval> scratch;
     for (size_t l = 0; l < lights.size(); ++l) {
-        const V3d &x_l = lights[l];
+        const V3d &x_l = lights[l].p; // a directional light's ω_l
+        const bool parallel = lights[l].directional;
+        const double reach = parallel ? reach_toward(medium, x_l) : 0.0;
         // Per source: each frustum's rays march from the light through whatever lies before its
         // sphere, about as far as its central ray does.
         const double common = map_cost + kLookupCost * camera_samples;
@@ -400,10 +462,17 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
             const double R = spheres[i].radius, h = plan.source_spacing[i];
             if (!(R > 0))
                 continue; // no density, no frustum
-            const V3d to = spheres[i].center - x_l;
-            const double dist = to.length();
-            const double length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
-            const double rays = frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
+            double length, rays;
+            if (parallel) {
+                const double start = parallel_start(reach, x_l, spheres[i].center, R);
+                length = length_in_medium(medium, {spheres[i].center + start * x_l, -x_l}, start + R, cap, scratch);
+                rays = parallel_rays(R, h, per_puff_fits);
+            } else {
+                const V3d to = spheres[i].center - x_l;
+                const double dist = to.length();
+                length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
+                rays = frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
+            }
             const double step = cache_step_for(h, shadow_step, extinction_step);
             per_puff += rays * (overlap * length / step + kRayCost);
             // A ray stores Q from its first density in the sphere until it is opaque.
@@ -416,10 +485,20 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
             const V3d to = center - x_l;
             const double dist = to.length();
             double mean = 0;
-            if (dist >= kOmniDistance * radius) {
+            constexpr int kGrid = 12;
+            if (parallel) {
+                const V3d axis = -x_l, e1 = window_axis(axis), e2 = axis.cross(e1);
+                const double start = parallel_start(reach, x_l, center, radius);
+                for (int j = 0; j < kGrid; ++j)
+                    for (int i = 0; i < kGrid; ++i) {
+                        const double u = radius * (2 * (i + 0.5) / kGrid - 1), v = radius * (2 * (j + 0.5) / kGrid - 1);
+                        mean += length_in_medium(medium, {center + start * x_l + u * e1 + v * e2, axis}, start + radius,
+                                                 cap, scratch);
+                    }
+                mean /= kGrid * kGrid;
+            } else if (dist >= kOmniDistance * radius) {
                 const V3d axis = to / dist, e1 = window_axis(axis), e2 = axis.cross(e1);
                 const double tan_half = window_tan_half(dist, radius);
-                constexpr int kGrid = 12;
                 for (int j = 0; j < kGrid; ++j)
                     for (int i = 0; i < kGrid; ++i) {
                         const double u = tan_half * (2 * (i + 0.5) / kGrid - 1), v = tan_half * (2 * (j + 0.5) / kGrid - 1);
@@ -429,7 +508,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
             } else {
                 mean = std::min(radius, cap); // a cube map from inside: rays cross about a radius
             }
-            const double rays = frustum_rays(x_l, center, radius, h, shared_fits);
+            const double rays = parallel ? parallel_rays(radius, h, shared_fits) : frustum_rays(x_l, center, radius, h, shared_fits);
             const double step = cache_step_for(h, shadow_step, extinction_step);
             shared += rays * (overlap * mean / step + kRayCost);
             shared_bytes += rays * (mean / step * sizeof(uint16_t) + kSpanBytes);
@@ -464,9 +543,9 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &li
     return plan;
 }
 
-LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &lights, double shadow_step, double kappa,
                        const LightCachePlan *plan, const Cancel &cancel)
-    : medium_(medium), h_(light_cache_spacing(medium)) {
+    : medium_(medium), h_(std::min(light_cache_spacing(medium), optical_spacing(medium, kappa))) {
     std::vector<Occluder> per_puff;
     for (size_t i = 0; i < medium.spheres().size(); ++i) {
         const Sphere &s = medium.spheres()[i];
@@ -475,9 +554,8 @@ LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, dou
     const double rho_max = medium.max_density();
     if (rho_max > 0)
         extinction_step_ = kExtinctionSteps / (kappa * rho_max);
-    // The finest spacing in use (what the marcher's hops and knots follow) and the coarsest
-    // (what the agreement must allow for).
-    double finest = std::numeric_limits<double>::infinity(), coarsest = 0;
+    // The finest spacing in use: what the marcher's hops and knots follow.
+    double finest = std::numeric_limits<double>::infinity();
     per_light_.resize(lights.size());
     for (size_t l = 0; l < lights.size(); ++l) {
         const CacheLayout layout = plan ? plan->layout[l] : CacheLayout::PerPuff;
@@ -493,21 +571,25 @@ LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, dou
         for (const Occluder &o : pl.occluders) {
             spheres.push_back({o.center, o.radius});
             finest = std::min(finest, o.h);
-            coarsest = std::max(coarsest, o.h);
         }
         pl.bvh = SphereBvh(spheres);
+        const double reach = lights[l].directional ? reach_toward(medium, lights[l].p) : 0.0;
         for (const Occluder &o : pl.occluders) {
             std::vector<ShadowFrustum> &views = pl.frustums.emplace_back();
             if (o.radius <= 0)
                 continue;
             const double step = cache_step_for(o.h, shadow_step, extinction_step_);
-            const double dist = (o.center - lights[l]).length();
-            if (dist >= kOmniDistance * o.radius) {
-                views.emplace_back(medium, lights[l], o.center, o.radius, o.h, step, kappa, cancel);
+            const V3d &x_l = lights[l].p;
+            const double dist = (o.center - x_l).length();
+            if (lights[l].directional) {
+                const double start = parallel_start(reach, x_l, o.center, o.radius);
+                views.push_back(ShadowFrustum::toward(medium, x_l, o.center, o.radius, start, o.h, step, kappa, cancel));
+            } else if (dist >= kOmniDistance * o.radius) {
+                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel);
             } else {
                 // Too close for one window (or inside): a cube map around the light.
                 for (int face = 0; face < 6; ++face)
-                    views.emplace_back(medium, lights[l], face, dist + o.radius, o.h, step, kappa, cancel);
+                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel);
             }
             for (const ShadowFrustum &f : views)
                 samples_ += f.samples();
@@ -515,10 +597,6 @@ LightCache::LightCache(const Medium &medium, const std::vector<V3d> &lights, dou
     }
     if (std::isfinite(finest))
         h_ = finest;
-    // Rays farther apart than a quarter of the densest puff's extinction length see Q change
-    // across them faster than the four-ray spread shows: ask them to agree more.
-    if (rho_max > 0 && coarsest > 0)
-        agreement_ = kLightCacheAgreement * std::min(1.0, kAgreementOpticalSpacing / (coarsest * kappa * rho_max));
 }
 
 const ShadowFrustum *LightCache::frustum(size_t light, const V3d &ws_x) const {

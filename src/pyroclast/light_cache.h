@@ -3,6 +3,7 @@
 // Q costs a lookup instead of a shadow march and a lit render grows linearly with its samples.
 #pragma once
 
+#include "pyroclast/light.h"
 #include "pyroclast/medium.h"
 
 #include <cstdint>
@@ -17,10 +18,11 @@ namespace pyroclast {
 struct FrustumTable {
     float axis[3], e1[3], e2[3]; // the window's axis and the two across it, world space
     float dist;                  // the origin's distance from the light along the axis, world units
-    float scale, offset, last;   // rays per tangent unit, the window's edge in rays, n − 1
+    float scale, offset, last;   // rays per tangent unit (world unit if ortho), the window's edge in rays, n − 1
     float inv_ds;                // 1/Δs', per world unit
     float steps0;                // the origin's distance from step k_base, in steps of Δs'
     int n;                       // rays per side
+    int ortho;                   // 1: parallel rays from a plane (a directional light), not from a point
     const int32_t *spans;        // per ray: its offset into Q, its first step − k_base, its count
     const uint16_t *Q;           // Q·65535 at the step ends, one entry past the last readable
 };
@@ -49,6 +51,13 @@ class ShadowFrustum {
     ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
                   double shadow_step, double kappa, const Cancel &cancel = {});
 
+    /// A directional light's view of the sphere (ws_center, radius): n×n parallel rays along
+    /// −ws_omega (ω_l, unit, toward the light) through a square window of side 2·radius,
+    /// marched from the plane `start` world units from the centre towards the light (where the
+    /// medium begins: nothing lies beyond it), steps counted from that plane. Otherwise as above.
+    static ShadowFrustum toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
+                                double start, double h, double shadow_step, double kappa, const Cancel &cancel = {});
+
     /// Face `face` (0…5: +x, −x, +y, −y, +z, −z) of a cube map around the light at ws_light: a
     /// 90° window along that axis, its rays from the light out to t_far (world units), for a
     /// sphere the light is near or inside. Otherwise as above.
@@ -74,7 +83,8 @@ class ShadowFrustum {
     /// for a cube map's face.
     const V3d &origin() const { return origin_; }
 
-    /// The light's position, world space.
+    /// Where its rays start, world space: the light's position, or for a directional light the
+    /// centre of the plane they start from.
     const V3d &light() const { return light_; }
     /// Bytes held by the table.
     size_t memory_bytes() const;
@@ -84,11 +94,14 @@ class ShadowFrustum {
     uint64_t samples() const { return samples_; }
 
   private:
+    ShadowFrustum() = default;
+
     // Marches the n×n rays through the window of half-width tan_half around `axis` (e1, e2 its
     // other axes), from t_near to t_far in steps of ds; the origin lies `dist` from the light
-    // along the axis. light_ and origin_ are set.
+    // along the axis. `ortho`: the rays are parallel to the axis, from light_ + u·e1 + v·e2 with
+    // |u|, |v| ≤ tan_half in world units. light_ and origin_ are set.
     void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double dist,
-               double t_near, double t_far, double h, double ds, double kappa, const Cancel &cancel);
+               double t_near, double t_far, double h, double ds, double kappa, bool ortho, const Cancel &cancel);
 
     // Ray r's Q at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m] / 65535,
     // m < count, k_base = ⌊t_near/Δs'⌋. Three int32 in a row, as the SIMD lookup gathers them.
@@ -182,7 +195,7 @@ double estimated_opaque_length(const Medium &medium, double kappa);
 /// to the other, or to marching. A layout must
 /// cost less than half of the cheaper other to replace the per-puff one, so that scenes near the
 /// balance keep their images.
-LightCachePlan plan_light_cache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPlace> &lights, double shadow_step, double kappa,
                                 const CameraFootprint &camera, const std::vector<double> &exact_samples,
                                 double camera_samples, double overlap = 1,
                                 double memory_budget = kLightCacheMemoryBudget);
@@ -196,7 +209,7 @@ class LightCache {
     /// bounding sphere), marched with `shadow_step` and extinction `kappa`; laid out by `plan`
     /// (the medium's cache tables built for its coarsening), or per source at
     /// light_cache_spacing without one. Throws Cancelled when `cancel` is raised.
-    LightCache(const Medium &medium, const std::vector<V3d> &lights, double shadow_step, double kappa,
+    LightCache(const Medium &medium, const std::vector<LightPlace> &lights, double shadow_step, double kappa,
                const LightCachePlan *plan = nullptr, const Cancel &cancel = {});
 
     /// Whether light `light` is cached (else its Q is to be marched, by the plan).
@@ -219,8 +232,8 @@ class LightCache {
     /// The finest spacing of the frustums' rays at the far side of their spheres, world units.
     double spacing() const { return h_; }
     /// The spread of the four rays around a point up to which their blend is taken, at the
-    /// front of a camera ray: kLightCacheAgreement, less where the rays are far apart for the
-    /// densest puff's extinction length.
+    /// front of a camera ray: kLightCacheAgreement (the rays lie within a quarter of the
+    /// densest source's extinction length of each other, where that spread tells).
     double agreement() const { return agreement_; }
     /// A tenth of the densest puff's extinction length 1/(κ·ρ_max), world units (∞ without
     /// puffs): the cache's step at most, and the most a march may step for its optical depth
@@ -247,7 +260,7 @@ class LightCache {
     };
     const Medium &medium_;
     double h_;
-    double agreement_ = kLightCacheAgreement;
+    static constexpr double agreement_ = kLightCacheAgreement;
     double extinction_step_ = std::numeric_limits<double>::infinity();
     std::vector<PerLight> per_light_;
     uint64_t samples_ = 0;

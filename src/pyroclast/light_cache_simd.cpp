@@ -55,14 +55,20 @@ HWY_INLINE void Lookup(DF df, const FrustumTable &f, VF px, VF py, VF pz, VF &Q,
     // At the light itself or behind it there is no way through the medium: Q = 1.
     const auto ahead = hn::Gt(z, hn::Zero(df));
     const VF zz = hn::IfThenElse(ahead, z, hn::Set(df, 1.0f));
-    // The distance from the light past the origin's, t − dist = pa + (u² + v²)/(t + z): small
-    // numbers, free of the cancellation of t − dist in float whatever dist.
-    const VF w2 = hn::Add(hn::Mul(u, u), hn::Mul(v, v));
-    const VF t = hn::Sqrt(hn::Add(hn::Mul(zz, zz), w2));
-    const VF t_rel = hn::Add(pa, hn::Div(w2, hn::Add(t, zz)));
-    const VF steps = hn::Add(hn::Mul(t_rel, hn::Set(df, f.inv_ds)), hn::Set(df, f.steps0));
-    // Window coordinates in rays, 0 … n − 1, and the cell's corner ray.
-    const VF zs = hn::Div(hn::Set(df, f.scale), zz);
+    // Steps from k_base at the point's distance from the light (or its plane), as lambdas: a
+    // sizeless SIMD vector cannot be declared before it is assigned.
+    const VF steps = [&] {
+        if (f.ortho) // parallel rays: the distance past the origin's is pa
+            return hn::Add(hn::Mul(pa, hn::Set(df, f.inv_ds)), hn::Set(df, f.steps0));
+        // The distance from the light past the origin's, t − dist = pa + (u² + v²)/(t + z): small
+        // numbers, free of the cancellation of t − dist in float whatever dist.
+        const VF w2 = hn::Add(hn::Mul(u, u), hn::Mul(v, v));
+        const VF t = hn::Sqrt(hn::Add(hn::Mul(zz, zz), w2));
+        const VF t_rel = hn::Add(pa, hn::Div(w2, hn::Add(t, zz)));
+        return hn::Add(hn::Mul(t_rel, hn::Set(df, f.inv_ds)), hn::Set(df, f.steps0));
+    }();
+    // Window coordinates in rays, 0 … n − 1 (a fixed scale for parallel rays), and the cell's corner ray.
+    const VF zs = f.ortho ? hn::Set(df, f.scale) : hn::Div(hn::Set(df, f.scale), zz);
     const VF lo = hn::Zero(df), hi = hn::Set(df, f.last), edge = hn::Set(df, f.offset);
     const VF fu = hn::Min(hn::Max(hn::Add(hn::Mul(u, zs), edge), lo), hi);
     const VF fv = hn::Min(hn::Max(hn::Add(hn::Mul(v, zs), edge), lo), hi);

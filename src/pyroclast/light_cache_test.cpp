@@ -93,10 +93,11 @@ TEST(LightCache, WithinOnePercentOfExactForStrongExtinctionAndBrightLights) {
     Scene s = three_puffs(0.01);
     s.march.kappa = 3;
     s.lights[0].color = {2.0, 1.8, 1.4};
-    // Opaque sooner, shadow rays cost less: at 64×40 marching them is cheaper than a cache, and
-    // the plan marches them; at 128×80 the cache pays and is what this compares.
-    s.image.width = 128;
-    s.image.height = 80;
+    // Opaque sooner, shadow rays cost less, and the cache's rays lie closer (a quarter of an
+    // extinction length apart): at 128×80 marching them is cheaper than a cache, and the plan
+    // marches them; at 256×160 the cache pays and is what this compares.
+    s.image.width = 256;
+    s.image.height = 160;
     const ImageDifference d = cached_against_exact(s);
     EXPECT_GT(d.brightest, 0.2);
     EXPECT_LT(d.relative(), 0.01);
@@ -115,6 +116,26 @@ TEST(LightCache, WithinOnePercentOfExactForAFarLight) {
     std::printf("far light: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
 }
 
+TEST(LightCache, WithinOnePercentOfExactForASunAndASpot) {
+    // Format 5's lights through the cache: a directional key light (an orthographic window
+    // over each puff, its rays from the plane where the medium begins) and an inverse-square
+    // spot whose soft edge crosses the puffs (V is exact, the cache holds only Q).
+    Scene s = three_puffs(0.01);
+    s.format = kLooksFormat;
+    s.lights[0].type = LightType::Directional;
+    s.lights[0].direction = {5, 6, 4};
+    s.lights[1].type = LightType::Spot;
+    s.lights[1].look_at = {0.5, 0.5, -0.5};
+    s.lights[1].cone = 20;
+    s.lights[1].cone_softness = 8;
+    s.lights[1].falloff = Falloff::InverseSquare;
+    s.lights[1].color = {12, 16, 24}; // at a distance of about 6: 1/D² ≈ 0.03
+    const ImageDifference d = cached_against_exact(s);
+    EXPECT_GT(d.brightest, 0.3);
+    EXPECT_LT(d.relative(), 0.01);
+    std::printf("sun and spot: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
+}
+
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
     // (its rays keep their spacing, and their steps are at least half of it).
@@ -122,7 +143,7 @@ TEST(LightCache, MemoryDoesNotFollowTheStep) {
     const Scene s = three_puffs(0.01);
     Medium medium(s);
     medium.build_cache_tables();
-    std::vector<V3d> lights;
+    std::vector<LightPlace> lights;
     for (const Light &l : s.lights)
         lights.push_back(l.position);
     const LightCache coarse(medium, lights, 0.01, s.march.kappa);

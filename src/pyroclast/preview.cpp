@@ -91,7 +91,7 @@ Image render_preview(const Scene &scene, const Cancel &cancel) {
     // Lights on top, wherever they are in depth: a disc of the light's colour in a dark ring.
     for (const Light &light : scene.lights) {
         double lx, ly;
-        if (!camera.project(light.position, lx, ly))
+        if (light.type == LightType::Directional || !camera.project(light.position, lx, ly))
             continue;
         const Color lc = to_color(light.color);
         const Color fill = lc / std::max({lc.x, lc.y, lc.z, 1e-6f});

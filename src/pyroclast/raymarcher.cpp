@@ -40,19 +40,22 @@ constexpr size_t kShadowBatch = 32;
 constexpr double kSphereNudge = 1e-6;
 
 // Shadow samples that marching every shadow ray towards each light would take, the camera
-// samples with density (returned in camera_samples) and how many puffs a sample lies in on
-// average (overlap), estimated from the bounding spheres on a
+// samples with density (returned in camera_samples), how many puffs a sample lies in on
+// average (overlap) and per light the largest V at the points it measured (peak_V: what the
+// camera sees of a falloff or a cone), estimated from the bounding spheres on a
 // grid of at most 48×27 camera rays: a ray's samples up to estimated_opaque_length (as
 // plan_light_cache caps its rays), each sample's
 // shadow ray measured at four points along them.
-std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &medium, const std::vector<V3d> &lights,
-                                         double &camera_samples, double &overlap) {
+std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &medium,
+                                         const std::vector<std::unique_ptr<LightSource>> &lights,
+                                         double &camera_samples, double &overlap, std::vector<double> &peak_V) {
     const int W = scene.image.width, H = scene.image.height;
     const Camera camera(scene.camera, W, H);
     const int nx = std::min(W, 48), ny = std::min(H, 27);
     const double rays_per_probe = double(W) * H * scene.image.samples / (double(nx) * ny);
     const double cap = estimated_opaque_length(medium, scene.march.kappa);
     std::vector<double> out(lights.size(), 0.0);
+    peak_V.assign(lights.size(), 0.0);
     camera_samples = 0;
     double chords = 0, lengths = 0; // Σ puffs' chords and Σ lengths in puffs, of the probes
     std::vector<Interval> intervals, shadow;
@@ -82,12 +85,12 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
                 }
                 const V3d ws_x = ray.origin + s * ray.dir;
                 for (size_t l = 0; l < lights.size(); ++l) {
-                    const V3d to = lights[l] - ws_x;
-                    const double D = to.length();
-                    if (D <= 0)
+                    const LightArrival a = lights[l]->at(ws_x);
+                    peak_V[l] = std::max(peak_V[l], a.V);
+                    if (a.D <= 0 || a.V <= 0)
                         continue;
                     shadow.clear();
-                    medium.intersect({ws_x, to / D}, 0.0, D, shadow);
+                    medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow);
                     double ls = 0;
                     for (const Interval &sv : shadow)
                         ls += sv.t1 - sv.t0;
@@ -132,11 +135,12 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
     : cancel_(cancel), medium_(scene, camera_samples_of(scene), cancel), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
-    std::vector<V3d> positions;
+    std::vector<LightPlace> places;
+    std::vector<double> peak_V; // per light, the largest V the camera's points see (set with the plan)
     for (const Light &light : scene.lights)
-        if (light.color != Rgb(0, 0, 0)) {
-            lights_.push_back({light.position, to_color(light.color)});
-            positions.push_back(light.position);
+        if (std::unique_ptr<LightSource> source = make_light(light)) {
+            places.push_back(source->place());
+            lights_.push_back(std::move(source));
         }
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         // The cache's layout per light and its spacing per puff follow what the camera sees;
@@ -145,12 +149,13 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
         const CameraFootprint footprint{scene.camera.position,
                                         pixel_at_unit_depth(scene) / std::sqrt(double(scene.image.samples))};
         double camera_samples = 0, overlap = 1;
-        const std::vector<double> exact = exact_shadow_samples(scene, medium_, positions, camera_samples, overlap);
-        plan_ = plan_light_cache(medium_, positions, shadow_step_, kappa_, footprint, exact, camera_samples, overlap,
+        const std::vector<double> exact =
+            exact_shadow_samples(scene, medium_, lights_, camera_samples, overlap, peak_V);
+        plan_ = plan_light_cache(medium_, places, shadow_step_, kappa_, footprint, exact, camera_samples, overlap,
                                  light_cache_memory_budget(scene));
         if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
             medium_.build_cache_tables(plan_.source_coarsening, cancel);
-            cache_ = std::make_unique<LightCache>(medium_, positions, shadow_step_, kappa_, &plan_, cancel);
+            cache_ = std::make_unique<LightCache>(medium_, places, shadow_step_, kappa_, &plan_, cancel);
         }
     }
     if (cache_) {
@@ -159,19 +164,24 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
         // camera sample then stays bounded as Δs shrinks (linear time overall).
         near_step_ = std::max(shadow_step_, std::min(0.5 * cache_->spacing(), cache_->extinction_step()));
         hop_steps_ = std::max<int64_t>(1, int64_t(std::ceil(kNearMarchSpacings * cache_->spacing() / near_step_)));
-        // An error δ_l of Q towards light l of colour F_l is an error F_l·δ_l of the pixel:
-        // lights brighter than 1 are asked to agree proportionally more. Between lights, the
-        // agreements a_l ∝ 1/√F_l keep the sum Σ F_l·a_l of equal ones (a·ΣF) for the fewest
-        // marches (they grow about as 1/a_l: minimise Σ 1/a_l at fixed Σ F_l·a_l): a dim fill
-        // light agrees less, the key light more.
+        // An error δ_l of Q towards light l arriving as F_l·V is an error F_l·V·δ_l of the
+        // pixel: lights brighter than 1 where the camera sees the medium (F times the largest
+        // V there) are asked to agree proportionally more. Between lights, the agreements
+        // a_l ∝ 1/√F_l keep the sum Σ F_l·a_l of equal ones (a·ΣF) for the fewest marches (they
+        // grow about as 1/a_l: minimise Σ 1/a_l at fixed Σ F_l·a_l): a dim fill light agrees
+        // less, the key light more.
         double sum_F = 0, sum_root_F = 0;
-        for (const PointLight &l : lights_) {
-            const double F = std::max({l.color.x, l.color.y, l.color.z});
+        auto brightest = [&](size_t l) {
+            const Color &F = lights_[l]->color();
+            return std::max(1e-6, double(std::max({F.x, F.y, F.z})) * peak_V[l]);
+        };
+        for (size_t l = 0; l < lights_.size(); ++l) {
+            const double F = brightest(l);
             sum_F += F;
             sum_root_F += std::sqrt(F);
         }
-        for (const PointLight &l : lights_) {
-            const double F = std::max({l.color.x, l.color.y, l.color.z});
+        for (size_t l = 0; l < lights_.size(); ++l) {
+            const double F = brightest(l);
             const double share = sum_F / (std::sqrt(F) * sum_root_F);
             agreement_.push_back(cache_->agreement() * share / std::max(1.0, F));
             budget_.push_back(kLightCacheBudget / std::max(1.0, F));
@@ -183,7 +193,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
 double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,
                                        MarchStats &stats) const {
     if (!cache_ || !cache_->cached(light))
-        return light_transmittance(ws_x, lights_[light].position, stats);
+        return marched_transmittance(light, ws_x, stats);
     double Q, spread;
     const bool inside = cache_->transmittance(light, ws_x, Q, spread);
     return from_cache(light, ws_x, inside, Q, spread, T_cam, w, budget, stats);
@@ -216,18 +226,18 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
     // near a shadow edge), march a short stretch towards the light, where that detail is, and
     // ask the cache again at its end (on the same cache rays, closer to the light); hop on
     // until the cache agrees, the light is reached or the way is opaque.
-    const V3d &ws_light = lights_[light].position;
+    const LightSource &source = *lights_[light];
     const int64_t steps = hop_steps_;
     const double hop = double(steps) * near_step_;
     V3d ws_p = ws_x;
     double tau = 0;
     for (;;) {
-        const V3d to_light = ws_light - ws_p;
-        const double D = to_light.length();
+        const LightArrival to = source.at(ws_p);
+        const double D = to.D;
         if (inside) {
             if (hop >= D) // the light is within the hop: the rest, its last step clipped at the light
-                return std::exp(-kappa_ * (tau + optical_depth(ws_p, ws_light, near_step_, steps, true, stats)));
-            const Ray shadow{ws_p, to_light * (1.0 / D)};
+                return std::exp(-kappa_ * (tau + optical_depth(ws_p, to.omega, D, near_step_, steps, true, stats)));
+            const Ray shadow{ws_p, to.omega};
             tau += hop_depth(shadow, stats);
             if (kappa_ * tau > kMaxOpticalDepth)
                 return std::exp(-kappa_ * tau);
@@ -235,7 +245,7 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
         } else {
             // Outside every bounding sphere, where the density is zero: on to the next sphere
             // towards the light, just inside it, and ask its cache there.
-            const Ray ray{ws_p, to_light / D};
+            const Ray ray{ws_p, to.omega};
             std::vector<Interval> &intervals = interval_scratch(1);
             medium_.intersect(ray, 0.0, D, intervals);
             if (intervals.empty())
@@ -250,7 +260,8 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
         if (!inside && !was_inside)
             // Still outside just past a sphere's surface (rounding, or a sphere the cache holds
             // no window for): the rest by marching.
-            return T_hop * light_transmittance(ws_p, ws_light, stats, true);
+            return T_hop * std::exp(-kappa_ * optical_depth(ws_p, to.omega, D, shadow_step_,
+                                                            std::numeric_limits<int64_t>::max(), true, stats));
     }
 }
 
@@ -286,6 +297,16 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
     for (size_t k = 0; cache_ && k < n_knots; ++k)
         ws_knot[k] = ws_x[lit[knots[k]]];
     for (size_t l = 0; l < lights_.size(); ++l) {
+        // V at each sample (falloff, a spot's cone): a batch that the light does not reach at
+        // all needs no Q.
+        double V[kCameraBatch];
+        bool reached = false;
+        for (size_t a = 0; a < count; ++a) {
+            V[a] = lights_[l]->at(ws_x[lit[a]]).V;
+            reached = reached || V[a] > 0;
+        }
+        if (!reached)
+            continue;
         // The cache's answers at the knots first, a SIMD vector of them at a time, then in order
         // what each answer leaves to do.
         bool inside[kCameraBatch];
@@ -299,13 +320,13 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         if (cache_ && !cache_->cached(l)) {
             // Marched by the plan: every sample, as without a cache.
             for (size_t a = 0; a < head; ++a)
-                Q[a] = light_transmittance(ws_x[lit[a]], lights_[l].position, stats);
+                Q[a] = V[a] > 0 ? marched_transmittance(l, ws_x[lit[a]], stats) : 0.0;
             n_cached = 0;
         }
         for (size_t k = 0; k < n_cached; ++k) {
             const size_t a = knots[k], i = lit[a];
             if (!cache_)
-                Q[a] = light_transmittance(ws_x[i], lights_[l].position, stats);
+                Q[a] = V[a] > 0 ? marched_transmittance(l, ws_x[i], stats) : 0.0;
             else if (inside[k] && spread[k] * spread[k] * T_cam[i] <= agree2)
                 Q[a] = Q_cache[k]; // the cache's rays agree (from_cache's first test, most knots)
             else
@@ -332,8 +353,9 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             Q_last[l] = Q[head - 1];
         for (size_t a = head; a < count; ++a)
             Q[a] = Q_last[l];
+        // F·V·Q; V is exactly 1 for a point light without falloff, which keeps earlier images' bits.
         for (size_t a = 0; a < count; ++a)
-            in_scatter[lit[a]] += lights_[l].color * float(Q[a]);
+            in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a]);
     }
 }
 
@@ -414,8 +436,20 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
 }
 
 double RayMarcher::light_transmittance(const V3d &ws_x, const V3d &ws_light, MarchStats &stats, bool mapped) const {
+    const V3d to = ws_light - ws_x;
+    const double D = to.length();
+    if (D <= 0)
+        return 1.0;
+    return std::exp(-kappa_ * optical_depth(ws_x, to / D, D, shadow_step_, std::numeric_limits<int64_t>::max(), mapped,
+                                            stats));
+}
+
+double RayMarcher::marched_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const {
+    const LightArrival a = lights_[light]->at(ws_x);
+    if (a.D <= 0)
+        return 1.0;
     return std::exp(-kappa_ *
-                    optical_depth(ws_x, ws_light, shadow_step_, std::numeric_limits<int64_t>::max(), mapped, stats));
+                    optical_depth(ws_x, a.omega, a.D, shadow_step_, std::numeric_limits<int64_t>::max(), false, stats));
 }
 
 double RayMarcher::hop_depth(const Ray &shadow, MarchStats &stats) const {
@@ -433,16 +467,17 @@ double RayMarcher::hop_depth(const Ray &shadow, MarchStats &stats) const {
     return tau;
 }
 
-double RayMarcher::optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
-                                 MarchStats &stats) const {
-    const V3d to_light = ws_light - ws_x;
-    const double D = to_light.length();
+double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, double ds, int64_t max_steps,
+                                 bool mapped, MarchStats &stats) const {
     if (D <= 0 || max_steps <= 0)
         return 0.0;
-    // Divisions are the march's slowest operations: one reciprocal each for D and Δs'.
-    const double inv_D = 1.0 / D, inv_ds = 1.0 / ds;
-    const Ray shadow{ws_x, to_light * inv_D};
-    const int64_t k_last = std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D * inv_ds)) - 1);
+    // Divisions are the march's slowest operations: one reciprocal for Δs'.
+    const double inv_ds = 1.0 / ds;
+    const Ray shadow{ws_x, omega};
+    // The step clipped at the light; none towards a light at infinity, whose march ends past the
+    // last bounding sphere.
+    const int64_t k_last = std::isfinite(D) ? std::max<int64_t>(0, static_cast<int64_t>(std::ceil(D * inv_ds)) - 1)
+                                            : std::numeric_limits<int64_t>::max() - 1;
     const int64_t k_end = std::min(k_last, max_steps - 1); // last step to take
     std::vector<Interval> &intervals = interval_scratch(1);
     medium_.intersect(shadow, 0.0, std::min(D, double(k_end + 1) * ds), intervals);

@@ -3,6 +3,7 @@
 // lights with self-shadowing Q (RayMarchWithLights, EvaluateQ).
 #pragma once
 
+#include "pyroclast/light.h"
 #include "pyroclast/light_cache.h"
 #include "pyroclast/medium.h"
 
@@ -121,17 +122,18 @@ class RayMarcher {
     // with ρ read from the displacement maps (the light lies beyond the hop).
     double hop_depth(const Ray &shadow, MarchStats &stats) const;
 
-    // ∫ρ ds' from ws_x towards ws_light over at most max_steps midpoint steps of length ds.
-    double optical_depth(const V3d &ws_x, const V3d &ws_light, double ds, int64_t max_steps, bool mapped,
+    // Q towards lights_[light] at ws_x, every shadow step marched (the format's Δs').
+    double marched_transmittance(size_t light, const V3d &ws_x, MarchStats &stats) const;
+
+    // ∫ρ ds' from ws_x along the unit vector omega towards a light D away (∞: at infinity, the
+    // march ending past the last bounding sphere) over at most max_steps midpoint steps of ds,
+    // the last one clipped at a finite D.
+    double optical_depth(const V3d &ws_x, const V3d &omega, double D, double ds, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
 
-    struct PointLight {
-        V3d position; // x_l, world space
-        Color color;  // F
-    };
     Cancel cancel_;
     Medium medium_;
-    std::vector<PointLight> lights_;
+    std::vector<std::unique_ptr<LightSource>> lights_; // those that add light, in scene order
     LightCachePlan plan_;               // the cache's layout per light (empty without a cache)
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
     double near_step_ = 0;              // the step of a march where the cache disagrees

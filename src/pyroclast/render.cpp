@@ -1,6 +1,7 @@
 #include "pyroclast/render.h"
 
 #include "pyroclast/camera.h"
+#include "pyroclast/light.h"
 #include "pyroclast/memory.h"
 #include "pyroclast/scene_warnings.h"
 
@@ -193,6 +194,10 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
     const int nx = std::min(width, 100), ny = std::min(height, 100);
     const double rays_per_probe = double(width) * height * scene.image.samples / (double(nx) * ny);
 
+    std::vector<std::unique_ptr<LightSource>> lights;
+    for (const Light &light : scene.lights)
+        if (auto source = make_light(light))
+            lights.push_back(std::move(source));
     WorkEstimate est;
     std::vector<Interval> intervals, shadow_intervals;
     for (int j = 0; j < ny; ++j)
@@ -214,13 +219,12 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
                 for (double q = 0; q < m; ++q) {
                     const double s = iv.t0 + (q + 0.5) * (iv.t1 - iv.t0) / m;
                     const V3d ws_x = ray.origin + s * ray.dir;
-                    for (const Light &light : scene.lights) {
-                        const V3d to_light = light.position - ws_x;
-                        const double D = to_light.length();
-                        if (D <= 0)
+                    for (const auto &light : lights) {
+                        const LightArrival a = light->at(ws_x);
+                        if (a.D <= 0 || a.V <= 0)
                             continue;
                         shadow_intervals.clear();
-                        medium.intersect({ws_x, to_light / D}, 0.0, D, shadow_intervals);
+                        medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow_intervals);
                         for (const Interval &sv : shadow_intervals)
                             est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
                     }

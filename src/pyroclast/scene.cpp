@@ -17,5 +17,9 @@ const char *to_string(BackgroundBlend v) { return v == BackgroundBlend::Over ? "
 const char *to_string(Lighting v) { return v == Lighting::Emissive ? "emissive" : "lit"; }
 const char *to_string(Shadows v) { return v == Shadows::Cached ? "cached" : "exact"; }
 const char *to_string(Ease v) { return v == Ease::Linear ? "linear" : "smooth"; }
+const char *to_string(LightType v) {
+    return v == LightType::Point ? "point" : v == LightType::Directional ? "directional" : "spot";
+}
+const char *to_string(Falloff v) { return v == Falloff::None ? "none" : "inverse_square"; }
 
 } // namespace pyroclast

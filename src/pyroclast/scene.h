@@ -18,9 +18,12 @@ using Color = Imath::V3f;
 using Rgb = Imath::V3d;
 
 /// The newest scene format this renderer reads. Format 2 adds [[volume]], format 3 animation
-/// ([animation], keyframes, evolving noise), format 4 [[points]]; an older file means what it
-/// always meant.
-inline constexpr int kSceneFormat = 4;
+/// ([animation], keyframes, evolving noise), format 4 [[points]], format 5 the looks (light
+/// types, phase, sky, emission); an older file means what it always meant.
+inline constexpr int kSceneFormat = 5;
+
+/// The first scene format with the looks: light types, phase, sky, emission.
+inline constexpr int kLooksFormat = 5;
 
 /// The first scene format with [[points]] entries.
 inline constexpr int kPointsFormat = 4;
@@ -34,6 +37,8 @@ inline constexpr int kVolumeFormat = 2;
 enum class BackgroundBlend { Over, Add };
 enum class Lighting { Emissive, Lit };
 enum class Shadows { Cached, Exact };
+enum class LightType { Point, Directional, Spot };
+enum class Falloff { None, InverseSquare };
 
 struct ImageSettings {
     int width = 300;                                    ///< pixels
@@ -60,10 +65,26 @@ struct MarchSettings {
     uint32_t seed = 0;   ///< seed of the jitter
 };
 
+/// A [[light]] entry. Each type reads its own keys (scene format 5): point (position,
+/// falloff), directional (direction), spot (position, look_at, cone, cone_softness, falloff).
 struct Light {
-    V3d position{0, 0, 0}; ///< x_l, world space
-    Rgb color{1, 1, 1};    ///< F
+    LightType type = LightType::Point;
+    V3d position{0, 0, 0};    ///< x_l, world space (point and spot)
+    V3d direction{0, 1, 0};   ///< from the scene toward the light, world space (directional); any length > 0
+    V3d look_at{0, 0, -1};    ///< the spot's axis runs from position to here, world space
+    double cone = 30;         ///< the spot's half-angle θ_o, degrees, in (0, 90]
+    double cone_softness = 5; ///< degrees inwards from θ_o over which the spot's edge fades, in [0, cone]
+    Falloff falloff = Falloff::None; ///< point and spot: inverse_square divides F by D²
+    Rgb color{1, 1, 1};       ///< F
 };
+
+/// A point light at ws_position (world space) of colour F, without falloff.
+inline Light point_light(const V3d &ws_position, const Rgb &F = {1, 1, 1}) {
+    Light l;
+    l.position = ws_position;
+    l.color = F;
+    return l;
+}
 
 struct Puff {
     V3d center{0, 0, 0};     ///< x_s, world space
@@ -162,5 +183,9 @@ const char *to_string(Lighting v);
 const char *to_string(Shadows v);
 /// Name of an enum value as written in a scene file.
 const char *to_string(Ease v);
+/// Name of an enum value as written in a scene file.
+const char *to_string(LightType v);
+/// Name of an enum value as written in a scene file.
+const char *to_string(Falloff v);
 
 } // namespace pyroclast

@@ -26,7 +26,14 @@ const Names kTrackKeys = {"keys", "ease"};
 const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
 const Names kCameraKeys = {"position", "look_at", "up", "fov"};
 const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "jitter", "seed"};
-const Names kLightKeys = {"position", "color"};
+const Names kLightKeys = {"type", "position", "direction", "look_at", "cone", "cone_softness", "falloff", "color"};
+// The keys of each light type (scene format 5), in the order of LightType, and those that need
+// format 5 (every key but position and color).
+const Names kLightTypes = {"point", "directional", "spot"};
+const std::vector<Names> kLightTypeKeys = {{"type", "position", "falloff", "color"},
+                                           {"type", "direction", "color"},
+                                           {"type", "position", "look_at", "cone", "cone_softness", "falloff", "color"}};
+const Names kLooksLightKeys = {"type", "direction", "look_at", "cone", "cone_softness", "falloff"};
 const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness", "amplitude",
                          "frequency", "octaves",   "softness", "seed",    "evolve",    "loop"};
 const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
@@ -480,7 +487,31 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         TableReader r(*t, "[[light]] " + std::to_string(scene.lights.size() + 1), kLightKeys);
         r.allow_keyframes(&scene.tracks, Track::Entity::Light, scene.lights.size(), scene.format);
         Light light;
-        light.position = r.required_animated_vec3("position");
+        for (std::string_view key : kLooksLightKeys)
+            if (const toml::node *n = r.find(key))
+                require_format(n->source(), scene.format, kLooksFormat, r.name(key));
+        const size_t type = r.choice("type", 0, kLightTypes);
+        light.type = LightType(type);
+        const Names &allowed = kLightTypeKeys[type];
+        for (auto &&[key, node] : *t)
+            if (std::find(allowed.begin(), allowed.end(), key.str()) == allowed.end())
+                fail(key.source(), r.name(key.str()) + ": not a key of a " + std::string(kLightTypes[type]) +
+                                       " light (its keys: " + join(allowed) + ")");
+        if (light.type == LightType::Directional) {
+            light.direction = r.required_animated_vec3("direction");
+            if (!(light.direction.length() > 0))
+                fail(r.find("direction")->source(), r.name("direction") + ": must not be [0, 0, 0]");
+        } else {
+            light.position = r.required_animated_vec3("position");
+            light.falloff = Falloff(r.choice("falloff", 0, {"none", "inverse_square"}));
+        }
+        if (light.type == LightType::Spot) {
+            light.look_at = r.required_animated_vec3("look_at");
+            light.cone = r.animated_number("cone", light.cone, Range{0, 90, true, false});
+            light.cone_softness = r.animated_number("cone_softness", std::min(5.0, light.cone), Range{0, light.cone});
+            if (!((light.look_at - light.position).length() > 0))
+                fail(r.find("look_at")->source(), r.name("look_at") + ": must differ from position");
+        }
         light.color = r.animated_vec3("color", light.color, kNonNegative);
         scene.lights.push_back(light);
     }
@@ -654,8 +685,29 @@ toml::array to_array(const V3d &v) { return toml::array{v.x, v.y, v.z}; }
 
 toml::table to_table(const Scene &s) {
     toml::array lights, puffs, points;
-    for (const Light &l : s.lights)
-        lights.push_back(toml::table{{"position", to_array(l.position)}, {"color", to_array(l.color)}});
+    for (const Light &l : s.lights) {
+        toml::table t;
+        // Format 5's keys where the file has them, or where the light needs them (a format-4
+        // scene made in Python with a sun: reading it back then says to write format 5).
+        if (s.format >= kLooksFormat || l.type != LightType::Point || l.falloff != Falloff::None) {
+            t.insert("type", to_string(l.type));
+            if (l.type == LightType::Directional) {
+                t.insert("direction", to_array(l.direction));
+            } else {
+                t.insert("position", to_array(l.position));
+                t.insert("falloff", to_string(l.falloff));
+            }
+            if (l.type == LightType::Spot) {
+                t.insert("look_at", to_array(l.look_at));
+                t.insert("cone", l.cone);
+                t.insert("cone_softness", l.cone_softness);
+            }
+        } else {
+            t.insert("position", to_array(l.position));
+        }
+        t.insert("color", to_array(l.color));
+        lights.push_back(std::move(t));
+    }
     // The keys [[puff]] and [[points]] share (all but center and seed).
     auto puff_keys = [&s](const Puff &p) {
         toml::table t{{"radius", p.radius},       {"color", to_array(p.color)},   {"density", p.density},

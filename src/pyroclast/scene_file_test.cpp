@@ -144,7 +144,7 @@ TEST(SceneFile, OutOfRangeValues) {
         {"[[puff]]\ncenter = [0,0,0]\nsoftness = 0\n", "softness: must be > 0"},
         {"[[puff]]\ncenter = [0,0,0]\ndensity = -0.5\n", "density: must be >= 0"},
         {"[[puff]]\ncenter = [0,0,0]\ncolor = [1, -1, 0]\n", "each component must be >= 0, got -1"},
-        {"format = 5\n", "format 5 is newer than this Pyroclast reads (4)"},
+        {"format = 6\n", "format 6 is newer than this Pyroclast reads (5)"},
     };
     for (const Case &c : cases) {
         const SceneError e = error_of(c.text);
@@ -223,6 +223,86 @@ TEST(SceneFile, ResolvedTomlReadsBackTheSame) {
     EXPECT_EQ(t.march.lighting, Lighting::Lit);
     EXPECT_NE(text.find("[[puff]]"), std::string::npos);
     EXPECT_NE(to_json(s).find("\"background_blend\""), std::string::npos);
+}
+
+TEST(SceneFile, LightTypesReadTheirOwnKeys) {
+    const Scene s = parse_scene(R"(format = 5
+[[light]]
+type = "directional"
+direction = [0, 2, 0]
+color = [1, 0.9, 0.8]
+[[light]]
+type = "spot"
+position = [0, 4, 0]
+look_at = [0, 0, 0]
+cone = 20
+falloff = "inverse_square"
+[[light]]
+position = [1, 1, 1]
+[[puff]]
+center = [0, 0, 0]
+)",
+                                "s.toml");
+    ASSERT_EQ(s.lights.size(), 3u);
+    EXPECT_EQ(s.lights[0].type, LightType::Directional);
+    EXPECT_EQ(s.lights[0].direction, V3d(0, 2, 0));
+    EXPECT_EQ(s.lights[1].type, LightType::Spot);
+    EXPECT_EQ(s.lights[1].cone, 20);
+    EXPECT_EQ(s.lights[1].cone_softness, 5) << "min(5, cone)";
+    EXPECT_EQ(s.lights[1].falloff, Falloff::InverseSquare);
+    EXPECT_EQ(s.lights[2].type, LightType::Point) << "the default type";
+    EXPECT_EQ(s.lights[2].falloff, Falloff::None);
+    EXPECT_EQ(parse_scene("format = 5\n[[light]]\ntype = \"spot\"\nposition = [0,1,0]\nlook_at = [0,0,0]\ncone = 3\n",
+                          "s.toml")
+                  .lights[0]
+                  .cone_softness,
+              3)
+        << "min(5, cone) for a narrow cone";
+    // Written out and read back: the same scene, each light with its type's keys.
+    const std::string text = to_toml(s);
+    EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
+    EXPECT_NE(text.find("type = 'directional'"), std::string::npos) << text;
+}
+
+TEST(SceneFile, LightKeysOfAnotherTypeAndBadLightsAreErrors) {
+    struct Case {
+        const char *text;
+        const char *expect;
+        unsigned line;
+    };
+    const Case cases[] = {
+        {"format = 5\n[[light]]\nposition = [0,1,0]\ncone = 10\n",
+         "[[light]] 1 cone: not a key of a point light (its keys: type, position, falloff, color)", 4},
+        {"format = 5\n[[light]]\ntype = \"directional\"\ndirection = [0,1,0]\nposition = [0,1,0]\n",
+         "[[light]] 1 position: not a key of a directional light", 5},
+        {"format = 5\n[[light]]\ntype = \"directional\"\ndirection = [0,1,0]\nfalloff = \"none\"\n",
+         "not a key of a directional light", 5},
+        {"format = 5\n[[light]]\ntype = \"directional\"\ndirection = [0,0,0]\n",
+         "[[light]] 1 direction: must not be [0, 0, 0]", 4},
+        {"format = 5\n[[light]]\ntype = \"directional\"\n", "missing required key 'direction'", 2},
+        {"format = 5\n[[light]]\ntype = \"spot\"\nposition = [0,1,0]\nlook_at = [0,1,0]\n",
+         "[[light]] 1 look_at: must differ from position", 5},
+        {"format = 5\n[[light]]\ntype = \"spot\"\nposition = [0,1,0]\nlook_at = [0,0,0]\ncone = 95\n",
+         "cone: must be in (0, 90], got 95", 6},
+        {"format = 5\n[[light]]\ntype = \"spot\"\nposition = [0,1,0]\nlook_at = [0,0,0]\ncone = 10\n"
+         "cone_softness = 12\n",
+         "cone_softness: must be in [0, 10], got 12", 7},
+        {"format = 5\n[[light]]\ntype = \"sun\"\n",
+         "unknown value 'sun' in [[light]] 1 type (expected one of: point, directional, spot)", 3},
+        {"format = 5\n[[light]]\nposition = [0,1,0]\nfalloff = \"quadratic\"\n",
+         "(expected one of: none, inverse_square)", 4},
+        {"format = 4\n[[light]]\ntype = \"point\"\nposition = [0,1,0]\n",
+         "[[light]] 1 type needs scene format 5: write format = 5", 3},
+    };
+    for (const Case &c : cases) {
+        const SceneError e = error_of(c.text);
+        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
+        EXPECT_EQ(e.line(), c.line) << c.text;
+    }
+    // --set reaches the new keys, and checks them as the file would.
+    const std::string sun = "format = 5\n[[light]]\ntype = \"directional\"\ndirection = [0,1,0]\n";
+    EXPECT_EQ(parse_scene(sun, "s.toml", {"light.1.direction=[1,0,0]"}).lights[0].direction, V3d(1, 0, 0));
+    EXPECT_NE(error_of(sun, {"light.1.cone=10"}).message().find("not a key of a directional light"), std::string::npos);
 }
 
 TEST(SceneFile, MissingFileIsASceneError) {

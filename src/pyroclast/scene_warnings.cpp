@@ -64,6 +64,11 @@ std::vector<std::string> preview_warnings(const Scene &scene) {
     const Camera camera(scene.camera, scene.image.width, scene.image.height);
     for (size_t i = 0; i < scene.lights.size(); ++i) {
         const V3d &p = scene.lights[i].position;
+        if (scene.lights[i].type == LightType::Directional) {
+            const V3d &w = scene.lights[i].direction;
+            out.push_back("light " + std::to_string(i + 1) + format(" is directional (towards [%g, %g, %g]): the preview does not draw it", w.x, w.y, w.z));
+            continue;
+        }
         double x = 0, y = 0;
         const bool front = camera.project(p, x, y);
         if (front && x >= 0 && y >= 0 && x < scene.image.width && y < scene.image.height)

@@ -64,8 +64,8 @@ TEST(SceneWarnings, AStepFarBelowTheFinestDetailOrAbovePuffsSays) {
 
 TEST(SceneWarnings, LightsThePreviewCannotDrawAreNamed) {
     Scene s = two_puffs();
-    s.lights.push_back({V3d(0, 0, 20), {1, 1, 1}});  // behind the camera
-    s.lights.push_back({V3d(40, 0, 0), {1, 1, 1}});  // far off to the side
+    s.lights.push_back(point_light(V3d(0, 0, 20)));  // behind the camera
+    s.lights.push_back(point_light(V3d(40, 0, 0)));  // far off to the side
     const std::vector<std::string> w = preview_warnings(s);
     ASSERT_EQ(w.size(), 2u);
     EXPECT_TRUE(any_has(w, "light 2 at [0, 0, 20] is behind the camera"));
