@@ -351,10 +351,16 @@ double frustum_rays(const V3d &light, const V3d &center, double radius, double h
     return 6 * n * n;
 }
 
-// Rays of a directional light's window over a sphere of `radius`: parallel, h apart. `fits` as
-// for frustum_rays.
+// A directional light's rays lie this fraction of the spacing h apart: a point light's frustum
+// is h wide at the far side of its sphere and finer on the lit side, where the surface's detail
+// shows most (0.8 h there for the demo's key light), while parallel rays keep one spacing. At h
+// a sun lighting the demo put the cache 1.09% of the brightest value from "exact".
+constexpr double kParallelSpacing = 0.75;
+
+// Rays of a directional light's window over a sphere of `radius`: parallel, kParallelSpacing·h
+// apart. `fits` as for frustum_rays.
 double parallel_rays(double radius, double h, bool &fits) {
-    const double n = std::ceil(std::min(2 * radius / h, 1e6)) + 1;
+    const double n = std::ceil(std::min(2 * radius / (kParallelSpacing * h), 1e6)) + 1;
     if (n > kMaxResolution)
         fits = false;
     const double side = std::clamp(n, 2.0, double(kMaxResolution));
@@ -583,7 +589,8 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
             const double dist = (o.center - x_l).length();
             if (lights[l].directional) {
                 const double start = parallel_start(reach, x_l, o.center, o.radius);
-                views.push_back(ShadowFrustum::toward(medium, x_l, o.center, o.radius, start, o.h, step, kappa, cancel));
+                views.push_back(ShadowFrustum::toward(medium, x_l, o.center, o.radius, start, kParallelSpacing * o.h,
+                                                      step, kappa, cancel));
             } else if (dist >= kOmniDistance * o.radius) {
                 views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel);
             } else {

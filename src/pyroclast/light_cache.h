@@ -120,15 +120,14 @@ class ShadowFrustum {
 };
 
 /// Largest spread of the four cached rays around a point for which their blend is taken, at the
-/// front of a camera ray (LightCache::agreement and the raymarcher tighten it for dense puffs
-/// and bright lights and share it out between lights, the raymarcher widens it as 1/√T deeper
-/// in); beyond it a shadow edge lies between them and Q is marched (unless the ray's error
-/// budget, kLightCacheBudget, covers it). The blend's real error is mostly a small part of the
-/// spread (a median of 6% where the rays disagree on the demo), the more so the closer the
-/// rays: with them 0.8 of a feature apart (kRaysPerFeature) and the agreement shared out
-/// between the demo's two lights, 0.055 kept it within 0.82% of "exact" at Δs = 0.02, 0.01
-/// and 0.005 (0.816%, 0.798%, 0.698%, with kLightCacheBudget 0.002).
-inline constexpr double kLightCacheAgreement = 0.055;
+/// front of a camera ray (the raymarcher tightens it for bright lights and shares it out
+/// between lights, and widens it as 1/√T deeper in); beyond it a shadow edge lies between them
+/// and Q is marched (unless the ray's error budget, kLightCacheBudget, covers it). Measured on
+/// the demo at 640×360, Δs 0.01, against "exact" (docs/light-cache.md): 0.055 kept the two
+/// lights together within 0.80%, but each light alone is one light's whole error on a pixel:
+/// its key light as a sun 1.28%, its fill at F = 1.1 1.53%. 0.025 gives 0.57% and 0.90%, a
+/// point light 1000 units off 0.71%, the demo at 1280×720 0.60%, for 4% more time there.
+inline constexpr double kLightCacheAgreement = 0.025;
 
 /// The cache's rays lie this fraction of the puffs' finest feature apart (light_cache_spacing):
 /// finer rays cost more to build (with the area seen from the light and, below Δs′, the steps

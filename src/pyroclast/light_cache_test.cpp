@@ -136,6 +136,58 @@ TEST(LightCache, WithinOnePercentOfExactForASunAndASpot) {
     std::printf("sun and spot: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
 }
 
+TEST(LightCache, WithinOnePercentOfExactForASunAlone) {
+    // One light's errors all fall on its own pixels (with two they spread): the agreement is
+    // set for this (0.055 put a lone sun on the demo 1.28% off; this scene 1.03% at 128×80).
+    Scene s = three_puffs(0.01);
+    s.format = kLooksFormat;
+    s.image.width = 128;
+    s.image.height = 80;
+    s.lights.resize(1);
+    s.lights[0].type = LightType::Directional;
+    s.lights[0].direction = {5, 6, 4};
+    const ImageDifference d = cached_against_exact(s);
+    EXPECT_GT(d.brightest, 0.3);
+    EXPECT_LT(d.relative(), 0.01);
+    std::printf("sun alone: max diff %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
+}
+
+TEST(LightCache, ASpotThatReachesOnlyARaysTailIsLookedUpThere) {
+    // A narrow spot from the side lights a slab deep in a dense puff, where camera rays are past
+    // T = 0.002 (their tail keeps the last Q found) and no earlier sample of theirs was in its
+    // cone: the tail must find a Q of its own (it once read "none yet", a NaN, into the pixel).
+    Scene s = parse_scene(R"(format = 5
+[image]
+width = 48
+height = 48
+[camera]
+position = [0, 0, 6]
+look_at = [0, 0, 0]
+fov = 24
+[[light]]
+type = "directional"
+direction = [0.3, 1, 1]
+[[light]]
+type = "spot"
+position = [5, 0, -0.1]
+look_at = [0, 0, -0.1]
+cone = 3
+cone_softness = 1
+color = [3, 3, 3]
+[[puff]]
+center = [0, 0, 0]
+[march]
+step = 0.01
+)",
+                          "tail.toml");
+    s.march.shadows = Shadows::Cached;
+    const Image cached = render(s);
+    for (float v : cached.data())
+        ASSERT_TRUE(std::isfinite(v));
+    const ImageDifference d = cached_against_exact(s);
+    EXPECT_LT(d.relative(), 0.01);
+}
+
 TEST(LightCache, MemoryDoesNotFollowTheStep) {
     // Sized from the puffs' features, not the step: halving Δs leaves the cache about the same
     // (its rays keep their spacing, and their steps are at least half of it).

@@ -351,6 +351,12 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         }
         if (head > 0)
             Q_last[l] = Q[head - 1];
+        // A tail whose ray has no Q yet towards this light (the light reached none of its
+        // earlier samples: a spot's cone) finds one at its first sample.
+        if (head < count && std::isnan(Q_last[l])) {
+            const size_t i = lit[head];
+            Q_last[l] = light_transmittance(l, ws_x[i], T_cam[i], T_cam[i] * (1 - dT[i]), budget[l], stats);
+        }
         for (size_t a = head; a < count; ++a)
             Q[a] = Q_last[l];
         // F·V·Q; V is exactly 1 for a point light without falloff, which keeps earlier images' bits.

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace pyroclast {
 
@@ -31,7 +32,9 @@ inline ImageDifference image_difference(const Image &reference, const Image &ima
     for (size_t i = 0; i < reference.data().size(); ++i) {
         if (i % 4 != 3)
             d.brightest = std::max(d.brightest, double(reference.data()[i]));
-        d.largest = std::max(d.largest, std::abs(double(reference.data()[i]) - double(image.data()[i])));
+        const double diff = std::abs(double(reference.data()[i]) - double(image.data()[i]));
+        // A NaN or infinite pixel is as far off as can be (std::max would pass over a NaN).
+        d.largest = std::isfinite(diff) ? std::max(d.largest, diff) : std::numeric_limits<double>::infinity();
     }
     return d;
 }
