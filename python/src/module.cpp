@@ -437,6 +437,9 @@ NB_MODULE(_pyroclast, m) {
         .key("seed", &Puff::seed, "noise permutation seed")
         .key("evolve", &Puff::evolve, "speed of the noise's evolution, lattice cells per second (format 3)")
         .key("loop", &Puff::loop, "frames after which the evolution repeats (format 3; 0: never)")
+        .key("anisotropy", &Puff::anisotropy, "g1 of the phase's first Henyey-Greenstein lobe, in (-1, 1) (format 5)")
+        .key("anisotropy2", &Puff::anisotropy2, "g2 of its second lobe, in (-1, 1) (format 5)")
+        .key("lobe_mix", &Puff::lobe_mix, "w, the second lobe's weight, in [0, 1] (format 5)")
         .init([] { return Puff{}; },
               {"center", "radius", "color", "density", "thickness", "amplitude", "frequency", "octaves", "softness",
                "seed"})

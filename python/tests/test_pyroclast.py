@@ -420,3 +420,26 @@ def test_light_types_of_format_5():
     old.lights.append(sun)
     with pytest.raises(pyroclast.SceneError, match="needs scene format 5"):
         old.validate()
+
+
+def test_forward_scattering_lights_a_back_lit_puff():
+    text = """format = 5
+[image]
+width = 32
+height = 24
+[camera]
+position = [0, 0, 4]
+[[light]]
+type = "directional"
+direction = [0.3, 0.3, -1]
+[[puff]]
+center = [0, 0, -1]
+"""
+    iso = pyroclast.Scene.from_toml(text)
+    forward = pyroclast.Scene.from_toml(text)
+    forward.puffs[0].anisotropy = 0.8
+    assert "anisotropy = 0.8" in forward.to_toml()
+    # Back-lit: a forward lobe sends more of the light on towards the camera.
+    assert forward.render()[..., 0].sum() > 1.5 * iso.render()[..., 0].sum()
+    with pytest.raises(pyroclast.SceneError, match="anisotropy: must be in \\(-1, 1\\)"):
+        pyroclast.Scene.from_toml(text + "anisotropy = 1\n")

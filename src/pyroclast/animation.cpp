@@ -43,6 +43,12 @@ void set_key(Puff &p, const std::string &key, const V3d &v) {
         p.frequency = v.x;
     else if (key == "softness")
         p.softness = v.x;
+    else if (key == "anisotropy")
+        p.anisotropy = v.x;
+    else if (key == "anisotropy2")
+        p.anisotropy2 = v.x;
+    else if (key == "lobe_mix")
+        p.lobe_mix = v.x;
 }
 
 void set_key(Light &l, const std::string &key, const V3d &v) {

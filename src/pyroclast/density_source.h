@@ -5,6 +5,7 @@
 
 #include "pyroclast/camera.h"
 #include "pyroclast/cancel.h"
+#include "pyroclast/phase.h"
 #include "pyroclast/sphere_bvh.h"
 
 #include <cstdint>
@@ -81,6 +82,8 @@ class DensitySource {
     virtual double support_volume() const = 0;
     /// ∫ρ dV, world units³ times density units (an estimate, for the light cache's plan).
     virtual double mass() const = 0;
+    /// How the source scatters (scene format 5, "Phase"): isotropic unless it says otherwise.
+    virtual Phase phase() const { return {}; }
     /// The finest length over which ρ changes, world units: what a light cache must resolve
     /// (a puff: its ramp or its finest noise octave at the boundary; a grid: a voxel).
     virtual double finest_feature() const = 0;

@@ -116,7 +116,8 @@ double ball_depth(const Puff &p, const V3d &x, const V3d &w, double D) {
 }
 
 // The lit integral of one ball and one light along a camera ray, by a fine midpoint rule with
-// the closed-form ρ, T and Q: L = ∫ c·F·V·Q·ρ·T ds, and the pixel's alpha.
+// the closed-form ρ, T and Q: L = ∫ c·F·V·Q·P(ω_l·n̂)·ρ·T ds with the ball's phase P, and the
+// pixel's alpha.
 Color reference_pixel(const Puff &p, const LightSource &light, double kappa, const Ray &ray, double &alpha) {
     const V3d to_c = p.center - ray.origin;
     const double t_c = to_c.dot(ray.dir), b2 = (to_c - t_c * ray.dir).length2(), r2 = p.radius * p.radius;
@@ -124,6 +125,7 @@ Color reference_pixel(const Puff &p, const LightSource &light, double kappa, con
     if (b2 >= r2)
         return {0, 0, 0};
     const double h = std::sqrt(r2 - b2);
+    const Phase P{p.anisotropy, p.anisotropy2, p.lobe_mix};
     constexpr int kSteps = 4000; // the rule's error ~(2h/4000)²: far below the 1% compared
     const double ds = 2 * h / kSteps;
     double L = 0, tau = 0;
@@ -134,7 +136,7 @@ Color reference_pixel(const Puff &p, const LightSource &light, double kappa, con
         const LightArrival a = light.at(x);
         const double Q = std::exp(-kappa * ball_depth(p, x, a.omega, a.D));
         const double T = std::exp(-kappa * (tau + 0.5 * rho * ds));
-        L += a.V * Q * rho * T * ds;
+        L += a.V * Q * P(a.omega.dot(ray.dir)) * rho * T * ds;
         tau += rho * ds;
     }
     alpha = 1 - std::exp(-kappa * tau);
@@ -143,7 +145,7 @@ Color reference_pixel(const Puff &p, const LightSource &light, double kappa, con
 
 // How far the render of one ball lit by `light` lies from reference_pixel, over every pixel
 // and channel, as a fraction of the reference's brightest value.
-double lit_ball_error(const Light &light, Shadows shadows) {
+double lit_ball_error(const Light &light, Shadows shadows, const Phase &phase = {}) {
     Scene s;
     s.format = kLooksFormat;
     s.image.width = 40;
@@ -156,6 +158,9 @@ double lit_ball_error(const Light &light, Shadows shadows) {
     s.march.lighting = Lighting::Lit;
     s.march.shadows = shadows;
     s.puffs.push_back(smooth_ball({0, 0, 0}, 1.0, 2.0));
+    s.puffs[0].anisotropy = phase.g1;
+    s.puffs[0].anisotropy2 = phase.g2;
+    s.puffs[0].lobe_mix = phase.w;
     s.lights.push_back(light);
     const Image image = render(s);
     const auto source = make_light(light);
@@ -202,6 +207,22 @@ TEST(Light, SpotWhoseConeCutsTheBallMatchesTheIntegral) {
     s.color = {2, 2, 2};
     for (Shadows shadows : {Shadows::Exact, Shadows::Cached})
         EXPECT_LT(lit_ball_error(s, shadows), 0.01) << to_string(shadows);
+}
+
+// The phase against the same integral: a sun behind the ball (forward scattering lights its
+// rim, a silver lining) and one in front (back scattering), with one lobe and with two.
+TEST(Phase, AnisotropicBallMatchesTheIntegral) {
+    Light behind;
+    behind.type = LightType::Directional;
+    behind.direction = {0.5, 0.4, -1}; // towards the light: behind the ball, seen from the camera
+    Light front = behind;
+    front.direction = {0.5, 0.4, 1};
+    for (const Phase &phase : {Phase{0.7, 0, 0}, Phase{0.8, -0.3, 0.35}})
+        for (const Light &sun : {behind, front})
+            for (Shadows shadows : {Shadows::Exact, Shadows::Cached})
+                EXPECT_LT(lit_ball_error(sun, shadows, phase), 0.01)
+                    << "g1 " << phase.g1 << " g2 " << phase.g2 << " w " << phase.w << " sun z " << sun.direction.z
+                    << " " << to_string(shadows);
 }
 
 } // namespace

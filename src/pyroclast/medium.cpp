@@ -61,6 +61,14 @@ Medium::Medium(DensitySources sources, const SampleEstimate &samples, const Canc
     bvh_ = SphereBvh(spheres_, kRadiusMargin, kRadiusSlack); // its boxes hold every safe_radius
     for (uint32_t i = 0; i < uint32_t(sources_.size()); ++i)
         all_.push_back(i);
+    for (const auto &s : sources_) {
+        phases_.push_back(s->phase());
+        anisotropic_ = anisotropic_ || !phases_.back().isotropic();
+    }
+    if (!phases_.empty())
+        phase_ = phases_.front();
+    for (const Phase &p : phases_)
+        uniform_ = uniform_ && p.g1 == phase_.g1 && p.g2 == phase_.g2 && p.w == phase_.w;
 }
 
 const std::vector<uint32_t> &Medium::sources_near(const V3d &lo, const V3d &hi) const {
@@ -113,6 +121,41 @@ void Medium::sample_along(const V3d *ws_p, size_t n, MediumSample *out) const {
     for (uint32_t s : sources_near(box.lo, box.hi))
         if (!misses(spheres_[s].center, safe_radius_[s], box))
             sources_[s]->add_sample_batch(ws_p, n, out);
+}
+
+void Medium::sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, size_t m, const CosinesOf &cosines,
+                                 Color *scatter) const {
+    if (n == 0)
+        return;
+    thread_local std::vector<double> mu;
+    mu.resize(n * m);
+    bool asked[kMaxBatch] = {};
+    for (size_t i = 0; i < n; ++i)
+        out[i] = MediumSample{};
+    std::fill(scatter, scatter + n * m, Color(0, 0, 0));
+    const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
+    for (uint32_t s : sources_near(box.lo, box.hi)) {
+        if (misses(spheres_[s].center, safe_radius_[s], box))
+            continue;
+        // The source alone first: adding its one term to zero and then to the sums gives the
+        // same floats as adding it in place, so ρ and ρc keep sample_along's bits.
+        MediumSample own[kMaxBatch];
+        sources_[s]->add_sample_batch(ws_p, n, own);
+        const Phase &P = phases_[s];
+        const bool isotropic = P.isotropic();
+        for (size_t i = 0; i < n; ++i) {
+            if (!(own[i].rho > 0))
+                continue;
+            out[i].rho += own[i].rho;
+            out[i].rho_c += own[i].rho_c;
+            if (!asked[i]) {
+                cosines(i, &mu[i * m]);
+                asked[i] = true;
+            }
+            for (size_t j = 0; j < m; ++j)
+                scatter[i * m + j] += isotropic ? own[i].rho_c : own[i].rho_c * float(P(mu[i * m + j]));
+        }
+    }
 }
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {

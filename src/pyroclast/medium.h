@@ -40,6 +40,25 @@ class Medium {
     /// from the first and the last point alone.
     void sample_along(const V3d *ws_p, size_t n, MediumSample *out) const;
 
+    /// Whether some source scatters anisotropically (its phase is not P ≡ 1).
+    bool anisotropic() const { return anisotropic_; }
+    /// Whether every source has the same phase (uniform_phase()): then a sample's scattered
+    /// colour is P(μ)·ρc, with no mixture to find.
+    bool uniform_phase() const { return uniform_; }
+    /// The phase every source has, where uniform_phase() (else the first source's).
+    const Phase &phase() const { return phase_; }
+
+    /// Fills mu[j], j < m, for point i: the cosines at which it is asked for its phase.
+    using CosinesOf = std::function<void(size_t i, double *mu)>;
+
+    /// sample_along, and for each point i and each of `m` directions j the phase-weighted
+    /// colour scatter[i·m + j] = Σ_s ρ_s·c_s·P_s(μ_ij) over the sources s (the density-weighted
+    /// mixture of their phases, scene format 5), μ_ij the cosine between the direction towards
+    /// light j and the ray's, asked of `cosines` once per point with density (the others'
+    /// scatter stays 0).
+    void sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, size_t m, const CosinesOf &cosines,
+                             Color *scatter) const;
+
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 
@@ -96,6 +115,10 @@ class Medium {
     std::vector<double> safe_radius_; // safe_radius of each sphere
     SphereBvh bvh_; // over the bounding spheres
     std::vector<uint32_t> all_; // 0, 1, … n − 1: the answer for a scene of one leaf
+    std::vector<Phase> phases_; // per source
+    bool anisotropic_ = false;  // some phase is not isotropic
+    bool uniform_ = true;       // every phase is phase_
+    Phase phase_;
 };
 
 } // namespace pyroclast

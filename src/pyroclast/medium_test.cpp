@@ -85,6 +85,67 @@ TEST(Medium, SampleAlongARayIsTheBatch) {
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
 }
 
+TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
+    // Three overlapping puffs, one isotropic, one forward and one two-lobed: ρ and ρc keep
+    // sample_along's bits, and the scattered colour is Σ ρ_i·c_i·P_i(μ) over the puffs, each
+    // found alone (a one-puff medium) at the same points.
+    std::vector<Puff> puffs = demo_puffs();
+    puffs[1].anisotropy = 0.7;
+    puffs[2].anisotropy = 0.5;
+    puffs[2].anisotropy2 = -0.4;
+    puffs[2].lobe_mix = 0.3;
+    puffs[1].color = {0.2, 0.5, 1.0};
+    puffs[1].center = {-0.9, 0.1, -0.3}; // overlapping the first and the third
+    puffs[2].center = {-1.0, 0.9, -0.4};
+    const Medium medium(scene_of(puffs));
+    ASSERT_TRUE(medium.anisotropic());
+    EXPECT_FALSE(Medium(scene_of(demo_puffs())).anisotropic());
+    std::vector<std::unique_ptr<Medium>> alone;
+    for (const Puff &p : puffs)
+        alone.push_back(std::make_unique<Medium>(scene_of({p})));
+    std::mt19937 rng(41);
+    std::normal_distribution<double> g;
+    std::uniform_real_distribution<double> u(-2.5, 2.5), c(-1, 1);
+    size_t mixed = 0;
+    for (int r = 0; r < 300; ++r) {
+        const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
+        constexpr size_t n = 24, m = 2;
+        V3d ws_p[n];
+        double mu[n * m];
+        for (size_t k = 0; k < n; ++k) {
+            ws_p[k] = ray.origin + ((double(k) + 0.5) * 0.05) * ray.dir;
+            for (size_t j = 0; j < m; ++j)
+                mu[k * m + j] = c(rng);
+        }
+        MediumSample along[n], phased[n];
+        Color scatter[n * m];
+        medium.sample_along(ws_p, n, along);
+        medium.sample_along_phased(ws_p, n, phased, m, [&](size_t i, double *out) {
+            for (size_t j = 0; j < m; ++j)
+                out[j] = mu[i * m + j];
+        }, scatter);
+        for (size_t k = 0; k < n; ++k) {
+            ASSERT_EQ(std::memcmp(&along[k], &phased[k], sizeof(MediumSample)), 0);
+            int inside = 0;
+            for (size_t j = 0; j < m; ++j) {
+                Color expected(0, 0, 0);
+                inside = 0;
+                for (size_t i = 0; i < puffs.size(); ++i) {
+                    const MediumSample own = alone[i]->sample(ws_p[k]);
+                    const Phase P{puffs[i].anisotropy, puffs[i].anisotropy2, puffs[i].lobe_mix};
+                    expected += own.rho_c * float(P(mu[k * m + j]));
+                    inside += own.rho > 0;
+                }
+                // Float sums in the same order: within a few ulps of the largest term.
+                for (int ch = 0; ch < 3; ++ch)
+                    EXPECT_NEAR(scatter[k * m + j][ch], expected[ch], 1e-5f * (1 + std::abs(expected[ch])));
+            }
+            mixed += inside > 1;
+        }
+    }
+    EXPECT_GT(mixed, 50u) << "points where the puffs overlap";
+}
+
 // A kind of source that only this test knows: a homogeneous ball, ρ = D inside radius R.
 class UniformBall final : public DensitySource {
   public:

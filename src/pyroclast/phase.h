@@ -2,6 +2,8 @@
 // scatters towards the camera, as a function of μ = ω_l · n̂ (n̂ the camera ray's direction).
 #pragma once
 
+#include <cmath>
+
 namespace pyroclast {
 
 /// Henyey–Greenstein's phase function times 4π: HG(μ; g) = (1 − g²) / (1 + g² − 2gμ)^{3/2}, so
@@ -23,6 +25,29 @@ struct Phase {
     bool isotropic() const;
     /// The mean cosine ∫ μ·P(μ) dω/4π = (1 − w)·g₁ + w·g₂ (each lobe's is its g).
     double mean_cosine() const { return (1 - w) * g1 + w * g2; }
+};
+
+/// A Phase for the march's inner loop: its lobes' constants found once and P(μ) inlined, the
+/// same value as Phase::operator() up to the rounding of (1 + g²) and 2g (~10⁻¹⁶ relative).
+class PhaseEvaluator {
+  public:
+    explicit PhaseEvaluator(const Phase &p)
+        : lobes_{{1 - p.g1 * p.g1, 1 + p.g1 * p.g1, 2 * p.g1, 1 - p.w}, {1 - p.g2 * p.g2, 1 + p.g2 * p.g2, 2 * p.g2, p.w}} {}
+
+    /// P(μ).
+    double operator()(double mu) const { return lobe(lobes_[0], mu) + (lobes_[1].weight != 0 ? lobe(lobes_[1], mu) : 0.0); }
+
+  private:
+    struct Lobe {
+        double k, a, b, weight; // weight·(1 − g²) / (1 + g² − 2gμ)^{3/2} = weight·k/(a − bμ)^{3/2}
+    };
+    static double lobe(const Lobe &l, double mu) {
+        if (l.weight == 0)
+            return 0;
+        const double d = l.a - l.b * mu;
+        return l.weight * l.k / (d * std::sqrt(d));
+    }
+    Lobe lobes_[2];
 };
 
 } // namespace pyroclast

@@ -105,6 +105,7 @@ class PuffDensity final : public DensitySource {
     void add_cache_density_along(const Ray &ray, int64_t k0, double ds, size_t n, float *rho) const override;
     Sphere layout_sphere() const override { return {center_, radius_}; }
     Color layout_color() const override { return color_; }
+    Phase phase() const override { return {puff_.anisotropy, puff_.anisotropy2, puff_.lobe_mix}; }
 
   private:
     // fBm of n unit directions on the SIMD unit: fbm for still noise, fbm4 at this frame's w

@@ -158,6 +158,13 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             cache_ = std::make_unique<LightCache>(medium_, places, shadow_step_, kappa_, &plan_, cancel);
         }
     }
+    // The phase: none to apply (isotropic, the default), one the sources share (P(μ) per sample
+    // and light), or their density-weighted mixture (Medium::sample_along_phased).
+    if (lit_ && !lights_.empty() && medium_.anisotropic()) {
+        uniform_phase_ = medium_.uniform_phase();
+        mixed_phases_ = !uniform_phase_;
+        phase_ = PhaseEvaluator(medium_.phase());
+    }
     if (cache_) {
         // The cache resolves nothing finer than its spacing, so the march between lookups need
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
@@ -266,8 +273,8 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
 }
 
 void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT,
-                                  size_t n, double *Q_last, double *budget, Color *in_scatter,
-                                  MarchStats &stats) const {
+                                  size_t n, double *Q_last, double *budget, Color *in_scatter, MarchStats &stats,
+                                  const V3d &dir, const Phased *phased) const {
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
     // Q agree within kKnotAgreement of what the cache is asked to agree there takes their
@@ -301,8 +308,17 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         // all needs no Q.
         double V[kCameraBatch];
         bool reached = false;
+        const size_t L = lights_.size();
+        double P[kCameraBatch]; // the shared phase towards the light (uniform_phase_ only)
         for (size_t a = 0; a < count; ++a) {
-            V[a] = lights_[l]->at(ws_x[lit[a]]).V;
+            if (phased) {
+                V[a] = phased->arrivals[lit[a] * L + l].V;
+            } else {
+                const LightArrival arrival = lights_[l]->at(ws_x[lit[a]]);
+                V[a] = arrival.V;
+                if (uniform_phase_)
+                    P[a] = phase_(arrival.omega.dot(dir));
+            }
             reached = reached || V[a] > 0;
         }
         if (!reached)
@@ -360,8 +376,19 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         for (size_t a = head; a < count; ++a)
             Q[a] = Q_last[l];
         // F·V·Q; V is exactly 1 for a point light without falloff, which keeps earlier images' bits.
-        for (size_t a = 0; a < count; ++a)
-            in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a]);
+        if (phased) {
+            // The density-weighted mixture of the phases: F·V·Q ⊙ Σ_i ρ_i·c_i·P_i(μ) / ρ.
+            for (size_t a = 0; a < count; ++a) {
+                const size_t k = lit[a];
+                in_scatter[k] += lights_[l]->color() * phased->scatter[k * L + l] * float(V[a] * Q[a] / double(m[k].rho));
+            }
+        } else if (uniform_phase_) {
+            for (size_t a = 0; a < count; ++a)
+                in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a] * P[a]);
+        } else {
+            for (size_t a = 0; a < count; ++a)
+                in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a]);
+        }
     }
 }
 
@@ -374,6 +401,9 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     // The last Q found towards each light along this ray (NaN: none yet), for its tail, and
     // what is left of its error budget towards each light.
     thread_local std::vector<double> Q_last, budget;
+    thread_local std::vector<LightArrival> arrivals;
+    thread_local std::vector<Color> scatter;
+    const bool phased = mixed_phases_;
     Q_last.assign(std::max<size_t>(1, lights_.size()), std::numeric_limits<double>::quiet_NaN());
     budget.assign(budget_.begin(), budget_.end());
     int64_t next = 0; // first sample index not yet taken
@@ -389,7 +419,22 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             MediumSample m[kCameraBatch];
             for (size_t k = 0; k < n; ++k)
                 ws_x[k] = ray.origin + ((double(b0 + int64_t(k)) + zeta) * step_) * ray.dir;
-            medium_.sample_along(ws_x, n, m);
+            if (phased) {
+                // Where some source is anisotropic, each sample's colour is weighted by the
+                // phase towards each light: μ = ω_l · n̂ from where the lights lie, found for
+                // the samples with density (the others need no light).
+                const size_t L = lights_.size();
+                arrivals.resize(n * L);
+                scatter.resize(n * L);
+                medium_.sample_along_phased(ws_x, n, m, L, [&](size_t k, double *mu) {
+                    for (size_t l = 0; l < L; ++l) {
+                        arrivals[k * L + l] = lights_[l]->at(ws_x[k]);
+                        mu[l] = arrivals[k * L + l].omega.dot(ray.dir);
+                    }
+                }, scatter.data());
+            } else {
+                medium_.sample_along(ws_x, n, m);
+            }
             stats.camera_samples += n;
             // T before each sample depends on ρ alone: find it, and where the ray stops, first.
             double T_before[kCameraBatch], dT[kCameraBatch];
@@ -414,17 +459,21 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 }
             }
             Color in_scatter[kCameraBatch];
+            const Phased phase_terms{arrivals.data(), scatter.data()};
             if (lit_)
-                in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats);
+                in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats, ray.dir,
+                                 phased ? &phase_terms : nullptr);
             for (size_t k = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;
                 // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T
                 // before the step; T *= ΔT.
                 const double w = (1.0 - dT[k]) * inv_kappa_ * T;
-                // c(x) = ρc/ρ, with one division.
+                // c(x) = ρc/ρ, with one division; lit, c ⊙ Σ F·V·Q (or the phased sum itself).
                 Color c = m[k].rho_c * (1.0f / m[k].rho);
-                if (lit_)
+                if (phased)
+                    c = in_scatter[k];
+                else if (lit_)
                     c *= in_scatter[k];
                 out.L += float(w) * c;
                 out.s_alpha += (double(b0 + int64_t(k)) + zeta) * step_ * T * (1.0 - dT[k]);

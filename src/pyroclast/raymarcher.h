@@ -112,11 +112,20 @@ class RayMarcher {
     double from_cache(size_t light, const V3d &ws_x, bool inside, double Q, double spread, double T_cam, double w,
                       double &budget, MarchStats &stats) const;
 
-    // Σ_l F_l·Q_l at each of the n samples with density, T_cam the camera transmittance before
-    // each, dT its step's transmittance. Q_last[l]: the last Q found towards light l along the
-    // ray (NaN: none), budget[l]: what is left of the ray's budget towards it; both updated.
+    // Σ_l F_l·V_l·Q_l at each of the n samples with density, T_cam the camera transmittance
+    // before each, dT its step's transmittance. Q_last[l]: the last Q found towards light l
+    // along the ray (NaN: none), budget[l]: what is left of the ray's budget towards it; both
+    // updated. With `phased` (anisotropic media: arrivals[k·L + l] and the phase-weighted
+    // colours scatter[k·L + l] of Medium::sample_along_phased, L lights) each term is instead
+    // F_l·V_l·Q_l ⊙ scatter/ρ, the sample's whole scattered colour.
+    struct Phased {
+        const LightArrival *arrivals;
+        const Color *scatter;
+    };
+    // `dir`: the camera ray's direction n̂, for a phase the sources share (uniform_phase_).
     void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT, size_t n,
-                          double *Q_last, double *budget, Color *in_scatter, MarchStats &stats) const;
+                          double *Q_last, double *budget, Color *in_scatter, MarchStats &stats, const V3d &dir,
+                          const Phased *phased = nullptr) const;
 
     // ∫ρ ds' over a hop: hop_steps_ midpoint steps of near_step_ along `shadow` from its origin,
     // with ρ read from the displacement maps (the light lies beyond the hop).
@@ -141,6 +150,9 @@ class RayMarcher {
     std::vector<double> agreement_;     // per light: the cache's agreement at a ray's front
     std::vector<double> budget_;        // per light: a camera ray's budget (kLightCacheBudget / F)
     size_t knot_stride_ = 1;            // camera samples with density per cached Q found
+    bool mixed_phases_ = false;         // lit, and the sources' phases differ: their mixture per sample
+    bool uniform_phase_ = false;        // lit, and every source has the same anisotropic phase
+    PhaseEvaluator phase_{Phase{}};     // that phase
     double step_, shadow_step_, kappa_, inv_kappa_;
     bool lit_;
 };

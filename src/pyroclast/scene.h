@@ -96,6 +96,9 @@ struct Puff {
     double frequency = 1.7;  ///< f, lacunarity
     int octaves = 6;         ///< L
     double softness = 0.1;   ///< width of the edge ramp, in units of the implicit function
+    double anisotropy = 0;   ///< g₁ of the phase's first Henyey–Greenstein lobe, in (−1, 1) (format 5)
+    double anisotropy2 = 0;  ///< g₂ of its second lobe, in (−1, 1)
+    double lobe_mix = 0;     ///< w, the second lobe's weight, in [0, 1]
     uint32_t seed = 1;       ///< noise permutation seed
     double evolve = 0;       ///< speed of the noise's evolution in time, lattice cells per second (0: still)
     int loop = 0;            ///< frames after which the evolution repeats exactly (0: never)

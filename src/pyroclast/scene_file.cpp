@@ -35,11 +35,15 @@ const std::vector<Names> kLightTypeKeys = {{"type", "position", "falloff", "colo
                                            {"type", "position", "look_at", "cone", "cone_softness", "falloff", "color"}};
 const Names kLooksLightKeys = {"type", "direction", "look_at", "cone", "cone_softness", "falloff"};
 const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness", "amplitude",
-                         "frequency", "octaves",   "softness", "seed",    "evolve",    "loop"};
+                         "frequency", "octaves",   "softness", "seed",    "evolve",    "loop",
+                         "anisotropy", "anisotropy2", "lobe_mix"};
 const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
 // Every [[puff]] key but center, and the file and its placement.
 const Names kPointsKeys = {"file",      "translate", "scale",   "radius",   "color",  "density", "thickness",
-                           "amplitude", "frequency", "octaves", "softness", "seed",   "evolve",  "loop"};
+                           "amplitude", "frequency", "octaves", "softness", "seed",   "evolve",  "loop",
+                           "anisotropy", "anisotropy2", "lobe_mix"};
+// The [[puff]] and [[points]] keys that need format 5.
+const Names kLooksPuffKeys = {"anisotropy", "anisotropy2", "lobe_mix"};
 
 // Overrides are parsed as TOML documents whose source path is this prefix and the option.
 constexpr std::string_view kOverridePrefix = "--set ";
@@ -405,6 +409,13 @@ void read_puff_keys(const TableReader &r, int format, Puff &p) {
             require_format(n->source(), format, kAnimationFormat, r.name(key));
     p.evolve = r.number("evolve", p.evolve, kNonNegative);
     p.loop = int(r.integer("loop", p.loop, 0, 1000000));
+    for (std::string_view key : kLooksPuffKeys)
+        if (const toml::node *n = r.find(key))
+            require_format(n->source(), format, kLooksFormat, r.name(key));
+    const Range g_range{-1, 1, true, true};
+    p.anisotropy = r.animated_number("anisotropy", p.anisotropy, g_range);
+    p.anisotropy2 = r.animated_number("anisotropy2", p.anisotropy2, g_range);
+    p.lobe_mix = r.animated_number("lobe_mix", p.lobe_mix, Range{0, 1});
 }
 
 // The required `file` of a [[volume]] or [[points]] entry, resolved against the scene's folder,
@@ -716,6 +727,13 @@ toml::table to_table(const Scene &s) {
         if (s.format >= kAnimationFormat) {
             t.insert("evolve", p.evolve);
             t.insert("loop", p.loop);
+        }
+        // Format 5's where the file has them, or where the puff needs them (reading a format-4
+        // scene back then says to write format 5).
+        if (s.format >= kLooksFormat || p.anisotropy != 0 || p.anisotropy2 != 0 || p.lobe_mix != 0) {
+            t.insert("anisotropy", p.anisotropy);
+            t.insert("anisotropy2", p.anisotropy2);
+            t.insert("lobe_mix", p.lobe_mix);
         }
         return t;
     };

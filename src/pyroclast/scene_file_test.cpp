@@ -305,6 +305,25 @@ TEST(SceneFile, LightKeysOfAnotherTypeAndBadLightsAreErrors) {
     EXPECT_NE(error_of(sun, {"light.1.cone=10"}).message().find("not a key of a directional light"), std::string::npos);
 }
 
+TEST(SceneFile, PhaseKeysOfFormat5) {
+    const Scene s = parse_scene("format = 5\n[[puff]]\ncenter = [0,0,0]\nanisotropy = 0.6\nanisotropy2 = -0.3\n"
+                                "lobe_mix = 0.25\n",
+                                "s.toml");
+    EXPECT_EQ(s.puffs[0].anisotropy, 0.6);
+    EXPECT_EQ(s.puffs[0].anisotropy2, -0.3);
+    EXPECT_EQ(s.puffs[0].lobe_mix, 0.25);
+    const std::string text = to_toml(s);
+    EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
+    EXPECT_NE(error_of("format = 4\n[[puff]]\ncenter = [0,0,0]\nanisotropy = 0.5\n")
+                  .message()
+                  .find("[[puff]] 1 anisotropy needs scene format 5"),
+              std::string::npos);
+    EXPECT_NE(error_of("format = 5\n[[puff]]\ncenter = [0,0,0]\nanisotropy2 = -1\n").message().find("must be in (-1, 1)"),
+              std::string::npos);
+    EXPECT_NE(error_of("format = 5\n[[puff]]\ncenter = [0,0,0]\nlobe_mix = 1.5\n").message().find("must be in [0, 1]"),
+              std::string::npos);
+}
+
 TEST(SceneFile, MissingFileIsASceneError) {
     try {
         load_scene("no/such/scene.toml");
