@@ -440,6 +440,27 @@ NB_MODULE(_pyroclast, m) {
         .key("anisotropy", &Puff::anisotropy, "g1 of the phase's first Henyey-Greenstein lobe, in (-1, 1) (format 5)")
         .key("anisotropy2", &Puff::anisotropy2, "g2 of its second lobe, in (-1, 1) (format 5)")
         .key("lobe_mix", &Puff::lobe_mix, "w, the second lobe's weight, in [0, 1] (format 5)")
+        .key("emission", &Puff::emission, "e, light emitted per unit density, linear RGB (format 5)")
+        .key(
+            "temperature",
+            [](const Puff &p) -> nb::object {
+                if (!p.blackbody)
+                    return nb::none();
+                return nb::make_tuple(p.temperature_edge, p.temperature_core);
+            },
+            [](Puff &p, nb::handle h) {
+                if (h.is_none()) {
+                    p.blackbody = false;
+                    return;
+                }
+                const auto T = key_value<std::pair<double, double>>("Puff", "temperature", h);
+                p.blackbody = true;
+                p.temperature_edge = T.first;
+                p.temperature_core = T.second;
+            },
+            "(T_edge, T_core) in kelvin, each in [0, 40000], or None: no blackbody (format 5)")
+        .key("temperature_falloff", &Puff::temperature_falloff, "k > 0: T = T_edge + (T_core - T_edge)·u^k")
+        .key("blackbody_intensity", &Puff::blackbody_intensity, "I >= 0, the blackbody's brightness")
         .init([] { return Puff{}; },
               {"center", "radius", "color", "density", "thickness", "amplitude", "frequency", "octaves", "softness",
                "seed"})

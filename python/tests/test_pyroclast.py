@@ -443,3 +443,20 @@ center = [0, 0, -1]
     assert forward.render()[..., 0].sum() > 1.5 * iso.render()[..., 0].sum()
     with pytest.raises(pyroclast.SceneError, match="anisotropy: must be in \\(-1, 1\\)"):
         pyroclast.Scene.from_toml(text + "anisotropy = 1\n")
+
+
+def test_a_hot_puff_glows_without_light():
+    scene = pyroclast.Scene.from_toml("format = 5\n[image]\nwidth = 24\nheight = 24\n[camera]\nposition = [0, 0, 4]\n"
+                                      "[[puff]]\ncenter = [0, 0, -1]\ncolor = [0, 0, 0]\n")
+    assert scene.puffs[0].temperature is None
+    assert scene.render()[..., :3].max() == 0
+    scene.puffs[0].temperature = (1000, 6000)
+    scene.puffs[0].emission = (0.1, 0, 0)
+    assert "temperature = [ 1000.0, 6000.0 ]" in scene.to_toml()
+    glow = scene.render()
+    assert glow[12, 12, 0] > 0.05 and glow[12, 12, 2] > 0.01
+    scene.puffs[0].temperature = (1000, 90000)
+    with pytest.raises(pyroclast.SceneError, match="two numbers of kelvin in \\[0, 40000\\]"):
+        scene.validate()
+    scene.puffs[0].temperature = None
+    assert "temperature =" not in scene.to_toml()

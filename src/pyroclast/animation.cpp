@@ -2,6 +2,7 @@
 
 #include "pyroclast/error.h"
 #include "pyroclast/points.h"
+#include "pyroclast/smoothstep.h"
 
 #include <algorithm>
 #include <charconv>
@@ -20,7 +21,7 @@ V3d track_value(const Track &track, double frame) {
     const size_t i = size_t(std::upper_bound(f.begin(), f.end(), frame) - f.begin()) - 1;
     double u = (frame - f[i]) / (f[i + 1] - f[i]);
     if (track.ease == Ease::Smooth)
-        u = u * u * (3.0 - 2.0 * u);
+        u = smoothstep(0, 1, u);
     return track.values[i] + (track.values[i + 1] - track.values[i]) * u;
 }
 
@@ -49,6 +50,12 @@ void set_key(Puff &p, const std::string &key, const V3d &v) {
         p.anisotropy2 = v.x;
     else if (key == "lobe_mix")
         p.lobe_mix = v.x;
+    else if (key == "emission")
+        p.emission = v;
+    else if (key == "temperature_falloff")
+        p.temperature_falloff = v.x;
+    else if (key == "blackbody_intensity")
+        p.blackbody_intensity = v.x;
 }
 
 void set_key(Light &l, const std::string &key, const V3d &v) {

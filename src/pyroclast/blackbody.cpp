@@ -1,9 +1,11 @@
 #include "pyroclast/blackbody.h"
 
 #include "pyroclast/cie1931_table.h"
+#include "pyroclast/smoothstep.h"
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace pyroclast {
 
@@ -11,11 +13,6 @@ namespace {
 
 // Planck's second radiation constant c₂ = h·c/k_B, metre kelvin (CODATA 2018, exact).
 constexpr double kC2 = 1.438776877e-2;
-
-double smoothstep(double e0, double e1, double t) {
-    const double s = std::clamp((t - e0) / (e1 - e0), 0.0, 1.0);
-    return s * s * (3 - 2 * s);
-}
 
 Imath::M33d derive_xyz_to_rec709() {
     // RGB → XYZ: the primaries' XYZ at Y = 1 as rows, each scaled so that RGB (1, 1, 1) is the
@@ -57,6 +54,21 @@ Imath::V3d blackbody_xyz(double T) {
         xyz += w * B * Imath::V3d(kCie1931[i][0], kCie1931[i][1], kCie1931[i][2]);
     }
     return xyz;
+}
+
+Color blackbody_lookup(double T) {
+    constexpr double kStep = 5; // kelvin: the error (5 K)²/8·|B''| stays under 10⁻³ of the red plateau (test)
+    constexpr int kEntries = int(kMaxTemperature / kStep) + 1;
+    static const std::vector<Color> table = [] {
+        std::vector<Color> t(kEntries);
+        for (int i = 0; i < kEntries; ++i)
+            t[size_t(i)] = to_color(blackbody(i * kStep));
+        return t;
+    }();
+    const double x = std::clamp(T, 0.0, kMaxTemperature) / kStep;
+    const int i = std::min(int(x), kEntries - 2);
+    const float w = float(x - i);
+    return table[size_t(i)] + w * (table[size_t(i) + 1] - table[size_t(i)]);
 }
 
 Rgb blackbody(double T) {

@@ -22,4 +22,11 @@ Imath::V3d blackbody_xyz(double T);
 /// smoothstep(500 K, 800 K, T). Below about 1000 K pure red, (4.70, 0, 0); 0 at and below 500 K.
 Rgb blackbody(double T);
 
+/// The temperatures blackbody_lookup tabulates: 0 to this, kelvin (the scene format's range).
+inline constexpr double kMaxTemperature = 40000;
+
+/// B(T) from a table of blackbody() every 5 K from 0 to kMaxTemperature, linear between (built
+/// once, on first use): what a march reads per sample. T is clamped to the table.
+Color blackbody_lookup(double T);
+
 } // namespace pyroclast

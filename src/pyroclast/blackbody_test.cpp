@@ -79,4 +79,21 @@ TEST(Blackbody, ColourHasLuminanceOneAndFadesInBelow800K) {
 }
 
 } // namespace
+TEST(Blackbody, LookupTableIsWithinAThousandthOfTheIntegral) {
+    // Every 1 K up to 3000 K (the fade-in and the fast red-to-white change) and every 37 K
+    // beyond: the linear table's error is (5 K)²/8·|B''|; under 10⁻³ of B's largest component
+    // keeps a fire's pixels far inside the format's 1%.
+    double worst = 0;
+    for (double T = 0; T <= kMaxTemperature; T += T < 3000 ? 1 : 37) {
+        const Rgb exact = blackbody(T);
+        const Color table = blackbody_lookup(T);
+        for (int c = 0; c < 3; ++c)
+            worst = std::max(worst, std::abs(double(table[c]) - exact[c]) / 4.7);
+    }
+    EXPECT_LT(worst, 1e-3);
+    std::printf("blackbody table: largest error %.2g of the red plateau\n", worst);
+    EXPECT_EQ(blackbody_lookup(-5), Color(0, 0, 0));
+    EXPECT_EQ(blackbody_lookup(1e6), blackbody_lookup(kMaxTemperature)) << "clamped to the table";
+}
+
 } // namespace pyroclast

@@ -22,10 +22,12 @@ struct Interval {
     double t0, t1;
 };
 
-/// Density and colour at a point: ρ = Σ ρ_i and ρc = Σ ρ_i · c_i over the sources.
+/// Density, colour and emission at a point: ρ = Σ ρ_i, ρc = Σ ρ_i · c_i and ρe = Σ ρ_i · e_i
+/// over the sources, e_i a puff's emission plus its blackbody's I·B(T(x)) (scene format 5).
 struct MediumSample {
     float rho = 0;
     Color rho_c{0, 0, 0};
+    Color rho_e{0, 0, 0};
 
     /// c(x), the density-weighted mean colour (0 where ρ = 0).
     Color color() const { return rho > 0 ? rho_c / rho : Color(0, 0, 0); }
@@ -82,6 +84,8 @@ class DensitySource {
     virtual double support_volume() const = 0;
     /// ∫ρ dV, world units³ times density units (an estimate, for the light cache's plan).
     virtual double mass() const = 0;
+    /// Whether the source emits light of its own (adds to MediumSample::rho_e).
+    virtual bool emits() const { return false; }
     /// How the source scatters (scene format 5, "Phase"): isotropic unless it says otherwise.
     virtual Phase phase() const { return {}; }
     /// The finest length over which ρ changes, world units: what a light cache must resolve

@@ -1,5 +1,7 @@
 #include "pyroclast/light.h"
 
+#include "pyroclast/smoothstep.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -80,13 +82,6 @@ class DirectionalLight final : public LightSource {
 };
 
 } // namespace
-
-double smoothstep(double e0, double e1, double t) {
-    if (!(e1 != e0))
-        return t >= e0 ? 1.0 : 0.0;
-    const double s = std::clamp((t - e0) / (e1 - e0), 0.0, 1.0);
-    return s * s * (3 - 2 * s);
-}
 
 std::unique_ptr<LightSource> make_light(const Light &light) {
     if (light.color == Rgb(0, 0, 0))

@@ -59,8 +59,4 @@ class LightSource {
 /// through zero, a spot's keyframed look_at through its position).
 std::unique_ptr<LightSource> make_light(const Light &light);
 
-/// smoothstep(e0, e1, t) = s²(3 − 2s), s = clamp((t − e0)/(e1 − e0), 0, 1); a step (1 where
-/// t ≥ e0) when e1 = e0.
-double smoothstep(double e0, double e1, double t);
-
 } // namespace pyroclast

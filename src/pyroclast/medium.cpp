@@ -64,6 +64,7 @@ Medium::Medium(DensitySources sources, const SampleEstimate &samples, const Canc
     for (const auto &s : sources_) {
         phases_.push_back(s->phase());
         anisotropic_ = anisotropic_ || !phases_.back().isotropic();
+        emits_ = emits_ || s->emits();
     }
     if (!phases_.empty())
         phase_ = phases_.front();
@@ -148,6 +149,7 @@ void Medium::sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, s
                 continue;
             out[i].rho += own[i].rho;
             out[i].rho_c += own[i].rho_c;
+            out[i].rho_e += own[i].rho_e;
             if (!asked[i]) {
                 cosines(i, &mu[i * m]);
                 asked[i] = true;

@@ -40,6 +40,8 @@ class Medium {
     /// from the first and the last point alone.
     void sample_along(const V3d *ws_p, size_t n, MediumSample *out) const;
 
+    /// Whether some source emits light of its own (MediumSample::rho_e).
+    bool emits() const { return emits_; }
     /// Whether some source scatters anisotropically (its phase is not P ≡ 1).
     bool anisotropic() const { return anisotropic_; }
     /// Whether every source has the same phase (uniform_phase()): then a sample's scattered
@@ -117,6 +119,7 @@ class Medium {
     std::vector<uint32_t> all_; // 0, 1, … n − 1: the answer for a scene of one leaf
     std::vector<Phase> phases_; // per source
     bool anisotropic_ = false;  // some phase is not isotropic
+    bool emits_ = false;        // some source emits
     bool uniform_ = true;       // every phase is phase_
     Phase phase_;
 };

@@ -1,5 +1,6 @@
 #include "pyroclast/puff.h"
 
+#include "pyroclast/blackbody.h"
 #include "pyroclast/scene.h"
 
 #include <algorithm>
@@ -32,7 +33,7 @@ void append_puff_sources(const Scene &scene, DensitySources &out) {
 
 PuffDensity::PuffDensity(const Puff &puff, bool bounds)
     : perm_(make_permutation(puff.seed)), fbm_{puff.amplitude, puff.frequency, puff.octaves}, puff_(puff),
-      evolving_(puff.evolve != 0), w_(static_cast<float>(puff.noise_w)), w_period_(puff.noise_period),
+      emits_(pyroclast::emits(puff)), evolving_(puff.evolve != 0), w_(static_cast<float>(puff.noise_w)), w_period_(puff.noise_period),
       batch_tables_(perm_, fbm_), map_resolution_(DisplacementMap::resolution_for(puff)),
       center_(puff.center), color_(float(puff.color.x), float(puff.color.y), float(puff.color.z)), bound_radius_(pyroclast::bounding_radius(puff)),
       radius_(puff.radius), max_density_(puff.density), finest_feature_(finest_feature_of(puff)),
@@ -85,13 +86,31 @@ void PuffDensity::set_up(double samples, const Cancel &cancel) {
 }
 
 void PuffDensity::add_sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
-    float rho[kMaxBatch];
-    density_batch(ws_p, n, rho);
+    float rho[kMaxBatch], f[kMaxBatch];
+    density_batch(ws_p, n, rho, puff_.blackbody ? f : nullptr);
     for (size_t i = 0; i < n; ++i)
         if (rho[i] > 0) {
             out[i].rho += rho[i];
             out[i].rho_c += rho[i] * color_;
         }
+    if (!emits_)
+        return;
+    // Emission per unit density: e, plus I·B(T(x)) with T(x) = T_edge + (T_core − T_edge)·u^k,
+    // u = clamp(f / max(a, softness), 0, 1): hot in the core, cooler at the edge.
+    const Color e = to_color(puff_.emission);
+    const double inv_depth = 1.0 / std::max(puff_.thickness, puff_.softness);
+    for (size_t i = 0; i < n; ++i) {
+        if (!(rho[i] > 0))
+            continue;
+        Color emitted = e;
+        if (puff_.blackbody) {
+            const double u = std::clamp(double(f[i]) * inv_depth, 0.0, 1.0);
+            const double T = puff_.temperature_edge +
+                             (puff_.temperature_core - puff_.temperature_edge) * std::pow(u, puff_.temperature_falloff);
+            emitted += float(puff_.blackbody_intensity) * blackbody_lookup(T);
+        }
+        out[i].rho_e += rho[i] * emitted;
+    }
 }
 
 void PuffDensity::add_density_batch(const V3d *ws_p, size_t n, float *rho) const {
@@ -159,12 +178,16 @@ float PuffDensity::density(const V3d &ws_p) const {
     return density_local(V3f(static_cast<float>(ls_p.x), static_cast<float>(ls_p.y), static_cast<float>(ls_p.z)));
 }
 
-void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
+void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const { density_batch(ws_p, n, rho, nullptr); }
+
+void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho, float *f_out) const {
     // The scalar density_local, split in passes: classify every point and gather the
     // directions that may need noise, look up their bounds together, drop those the bound proves
-    // empty, then one fbm_batch call, then finish those points.
+    // empty, then one fbm_batch call, then finish those points. With f_out the core's points
+    // need their noise too (for f), though their density is saturated without it.
     float nx[kMaxBatch], ny[kMaxBatch], nz[kMaxBatch], q[kMaxBatch], noise[kMaxBatch];
     uint8_t which[kMaxBatch];
+    bool core[kMaxBatch];
     size_t m = 0;
     for (size_t i = 0; i < n; ++i) {
         const V3d d = ws_p[i] - center_;
@@ -174,9 +197,11 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         if (!(d2 < bound_radius2_))
             continue;
         const float qi = d2 * inv_r2_;
-        if (qi <= core2_) {
+        core[m] = qi <= core2_;
+        if (core[m]) {
             rho[i] = density_;
-            continue;
+            if (!f_out)
+                continue;
         }
         const float dist = std::sqrt(d2);
         const V3f ns_p = dist > 0.0f ? ls_p / dist : V3f(0, 0, 1);
@@ -201,6 +226,7 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         nz[kept] = nz[k];
         q[kept] = q[k];
         which[kept] = which[k];
+        core[kept] = core[k];
         ++kept;
     }
     if (kept == 0)
@@ -211,7 +237,10 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho) const {
         std::fill(noise, noise + kept, 0.0f);
     for (size_t k = 0; k < kept; ++k) {
         const float f = std::abs(noise[k]) + thickness_ - q[k];
-        rho[which[k]] = density_ * std::clamp(f * inv_softness_, 0.0f, 1.0f);
+        if (f_out)
+            f_out[which[k]] = f;
+        if (!core[k]) // the core keeps its density_ exactly, as without f_out
+            rho[which[k]] = density_ * std::clamp(f * inv_softness_, 0.0f, 1.0f);
     }
 }
 

@@ -106,15 +106,21 @@ class PuffDensity final : public DensitySource {
     Sphere layout_sphere() const override { return {center_, radius_}; }
     Color layout_color() const override { return color_; }
     Phase phase() const override { return {puff_.anisotropy, puff_.anisotropy2, puff_.lobe_mix}; }
+    bool emits() const override { return emits_; }
 
   private:
+    // density_batch, and with f_out the implicit function f = |fBm| + a − d²/r² at each point
+    // with density (for the blackbody's temperature).
+    void density_batch(const V3d *ws_p, size_t n, float *rho, float *f_out) const;
+
     // fBm of n unit directions on the SIMD unit: fbm for still noise, fbm4 at this frame's w
     // for evolving noise (the same bits as the scalar code on every unit).
     void fbm_of_directions(const float *x, const float *y, const float *z, size_t n, float *out) const;
 
     PermutationTable perm_;
     FbmParams fbm_;
-    Puff puff_;         // the description, for the bound (built later) and messages
+    Puff puff_;         // the description, for the bound (built later), emission and messages
+    bool emits_;        // emission or a blackbody
     bool evolving_;     // evolve ≠ 0: fbm4 at (u, w_)
     float w_;           // the evolving noise's fourth coordinate at this frame
     int w_period_;      // its period in lattice cells, 0 for none

@@ -158,6 +158,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             cache_ = std::make_unique<LightCache>(medium_, places, shadow_step_, kappa_, &plan_, cancel);
         }
     }
+    emits_ = medium_.emits();
     // The phase: none to apply (isotropic, the default), one the sources share (P(μ) per sample
     // and light), or their density-weighted mixture (Medium::sample_along_phased).
     if (lit_ && !lights_.empty() && medium_.anisotropic()) {
@@ -469,12 +470,17 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T
                 // before the step; T *= ΔT.
                 const double w = (1.0 - dT[k]) * inv_kappa_ * T;
-                // c(x) = ρc/ρ, with one division; lit, c ⊙ Σ F·V·Q (or the phased sum itself).
-                Color c = m[k].rho_c * (1.0f / m[k].rho);
+                // c(x) = ρc/ρ, with one division; lit, c ⊙ Σ F·V·Q (or the phased sum itself);
+                // and the emission ρe/ρ in either lighting (format 5: a lit puff's scattered light
+                // and its own, an emissive puff's colour and its own).
+                const float inv_rho = 1.0f / m[k].rho;
+                Color c = m[k].rho_c * inv_rho;
                 if (phased)
                     c = in_scatter[k];
                 else if (lit_)
                     c *= in_scatter[k];
+                if (emits_)
+                    c += m[k].rho_e * inv_rho;
                 out.L += float(w) * c;
                 out.s_alpha += (double(b0 + int64_t(k)) + zeta) * step_ * T * (1.0 - dT[k]);
                 T *= dT[k];

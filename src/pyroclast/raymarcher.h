@@ -152,6 +152,7 @@ class RayMarcher {
     size_t knot_stride_ = 1;            // camera samples with density per cached Q found
     bool mixed_phases_ = false;         // lit, and the sources' phases differ: their mixture per sample
     bool uniform_phase_ = false;        // lit, and every source has the same anisotropic phase
+    bool emits_ = false;                // some source emits (MediumSample::rho_e)
     PhaseEvaluator phase_{Phase{}};     // that phase
     double step_, shadow_step_, kappa_, inv_kappa_;
     bool lit_;

@@ -99,6 +99,11 @@ struct Puff {
     double anisotropy = 0;   ///< g₁ of the phase's first Henyey–Greenstein lobe, in (−1, 1) (format 5)
     double anisotropy2 = 0;  ///< g₂ of its second lobe, in (−1, 1)
     double lobe_mix = 0;     ///< w, the second lobe's weight, in [0, 1]
+    Rgb emission{0, 0, 0};   ///< e, light emitted per unit density, linear RGB (format 5)
+    bool blackbody = false;  ///< whether `temperature` is set: the puff also emits I·B(T(x))
+    double temperature_edge = 0, temperature_core = 0; ///< [T_edge, T_core], kelvin, each in [0, 40000]
+    double temperature_falloff = 1; ///< k > 0: T(x) = T_edge + (T_core − T_edge)·u^k
+    double blackbody_intensity = 1; ///< I ≥ 0
     uint32_t seed = 1;       ///< noise permutation seed
     double evolve = 0;       ///< speed of the noise's evolution in time, lattice cells per second (0: still)
     int loop = 0;            ///< frames after which the evolution repeats exactly (0: never)
@@ -173,6 +178,11 @@ struct Scene {
 
 /// A scene colour in the renderer's precision.
 inline Color to_color(const Rgb &c) { return Color(float(c.x), float(c.y), float(c.z)); }
+
+/// Whether the puff emits light of its own (emission or a blackbody temperature).
+inline bool emits(const Puff &p) {
+    return p.emission != Rgb(0, 0, 0) || (p.blackbody && p.blackbody_intensity > 0);
+}
 
 /// Radius of the sphere outside which a puff's density is zero, in world units:
 /// r·sqrt(max(0, a + B·Σ_ℓ |A|^(ℓ−1))), B = 1.04, or 1.5 for evolving noise.

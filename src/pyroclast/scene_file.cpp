@@ -36,14 +36,17 @@ const std::vector<Names> kLightTypeKeys = {{"type", "position", "falloff", "colo
 const Names kLooksLightKeys = {"type", "direction", "look_at", "cone", "cone_softness", "falloff"};
 const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness", "amplitude",
                          "frequency", "octaves",   "softness", "seed",    "evolve",    "loop",
-                         "anisotropy", "anisotropy2", "lobe_mix"};
+                         "anisotropy", "anisotropy2", "lobe_mix", "emission", "temperature", "temperature_falloff",
+                         "blackbody_intensity"};
 const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
 // Every [[puff]] key but center, and the file and its placement.
 const Names kPointsKeys = {"file",      "translate", "scale",   "radius",   "color",  "density", "thickness",
                            "amplitude", "frequency", "octaves", "softness", "seed",   "evolve",  "loop",
-                           "anisotropy", "anisotropy2", "lobe_mix"};
+                           "anisotropy", "anisotropy2", "lobe_mix", "emission", "temperature",
+                           "temperature_falloff", "blackbody_intensity"};
 // The [[puff]] and [[points]] keys that need format 5.
-const Names kLooksPuffKeys = {"anisotropy", "anisotropy2", "lobe_mix"};
+const Names kLooksPuffKeys = {"anisotropy",  "anisotropy2",         "lobe_mix",           "emission",
+                              "temperature", "temperature_falloff", "blackbody_intensity"};
 
 // Overrides are parsed as TOML documents whose source path is this prefix and the option.
 constexpr std::string_view kOverridePrefix = "--set ";
@@ -416,6 +419,24 @@ void read_puff_keys(const TableReader &r, int format, Puff &p) {
     p.anisotropy = r.animated_number("anisotropy", p.anisotropy, g_range);
     p.anisotropy2 = r.animated_number("anisotropy2", p.anisotropy2, g_range);
     p.lobe_mix = r.animated_number("lobe_mix", p.lobe_mix, Range{0, 1});
+    p.emission = r.animated_vec3("emission", p.emission, kNonNegative);
+    if (const toml::node *n = r.find("temperature")) {
+        const toml::array *a = n->as_array();
+        double T[2];
+        for (size_t i = 0; i < 2; ++i) {
+            const toml::node *e = a && a->size() == 2 ? a->get(i) : nullptr;
+            const std::optional<double> v = e ? e->value<double>() : std::nullopt;
+            if (!v || !std::isfinite(*v) || *v < 0 || *v > 40000)
+                fail((e ? e : n)->source(), r.name("temperature") + ": expected [T_edge, T_core], two numbers of kelvin "
+                                                                   "in [0, 40000]");
+            T[i] = *v;
+        }
+        p.blackbody = true;
+        p.temperature_edge = T[0];
+        p.temperature_core = T[1];
+    }
+    p.temperature_falloff = r.animated_number("temperature_falloff", p.temperature_falloff, kPositive);
+    p.blackbody_intensity = r.animated_number("blackbody_intensity", p.blackbody_intensity, kNonNegative);
 }
 
 // The required `file` of a [[volume]] or [[points]] entry, resolved against the scene's folder,
@@ -730,10 +751,15 @@ toml::table to_table(const Scene &s) {
         }
         // Format 5's where the file has them, or where the puff needs them (reading a format-4
         // scene back then says to write format 5).
-        if (s.format >= kLooksFormat || p.anisotropy != 0 || p.anisotropy2 != 0 || p.lobe_mix != 0) {
+        if (s.format >= kLooksFormat || p.anisotropy != 0 || p.anisotropy2 != 0 || p.lobe_mix != 0 || emits(p)) {
             t.insert("anisotropy", p.anisotropy);
             t.insert("anisotropy2", p.anisotropy2);
             t.insert("lobe_mix", p.lobe_mix);
+            t.insert("emission", to_array(p.emission));
+            if (p.blackbody)
+                t.insert("temperature", toml::array{p.temperature_edge, p.temperature_core});
+            t.insert("temperature_falloff", p.temperature_falloff);
+            t.insert("blackbody_intensity", p.blackbody_intensity);
         }
         return t;
     };

@@ -324,6 +324,44 @@ TEST(SceneFile, PhaseKeysOfFormat5) {
               std::string::npos);
 }
 
+TEST(SceneFile, EmissionKeysOfFormat5) {
+    const Scene s = parse_scene("format = 5\n[[puff]]\ncenter = [0,0,0]\nemission = [1, 0.5, 0]\n"
+                                "temperature = [800, 3000]\ntemperature_falloff = 2\nblackbody_intensity = 0.5\n",
+                                "s.toml");
+    const Puff &p = s.puffs[0];
+    EXPECT_EQ(p.emission, V3d(1, 0.5, 0));
+    EXPECT_TRUE(p.blackbody);
+    EXPECT_EQ(p.temperature_edge, 800);
+    EXPECT_EQ(p.temperature_core, 3000);
+    EXPECT_EQ(p.temperature_falloff, 2);
+    EXPECT_EQ(p.blackbody_intensity, 0.5);
+    EXPECT_FALSE(parse_scene("format = 5\n[[puff]]\ncenter = [0,0,0]\n", "s.toml").puffs[0].blackbody);
+    const std::string text = to_toml(s);
+    EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
+    struct Case {
+        const char *text, *expect;
+        unsigned column;
+    };
+    const Case cases[] = {
+        {"temperature = [800]\n", "temperature: expected [T_edge, T_core], two numbers of kelvin in [0, 40000]", 15},
+        {"temperature = [800, 50000]\n", "two numbers of kelvin in [0, 40000]", 21},
+        {"temperature = [800, 'hot']\n", "two numbers of kelvin", 21},
+        {"temperature_falloff = 0\n", "temperature_falloff: must be > 0", 23},
+        {"blackbody_intensity = -1\n", "blackbody_intensity: must be >= 0", 23},
+        {"emission = [1, -1, 0]\n", "emission: each component must be >= 0", 16},
+    };
+    for (const Case &c : cases) {
+        const SceneError e = error_of(std::string("format = 5\n[[puff]]\ncenter = [0,0,0]\n") + c.text);
+        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
+        EXPECT_EQ(e.line(), 4u) << c.text;
+        EXPECT_EQ(e.column(), c.column) << c.text;
+    }
+    EXPECT_NE(error_of("format = 4\n[[puff]]\ncenter = [0,0,0]\ntemperature = [800, 3000]\n")
+                  .message()
+                  .find("temperature needs scene format 5"),
+              std::string::npos);
+}
+
 TEST(SceneFile, MissingFileIsASceneError) {
     try {
         load_scene("no/such/scene.toml");
