@@ -32,13 +32,17 @@ constexpr double kAbsent = std::numeric_limits<double>::quiet_NaN(); // a value 
 
 // The values a point may carry, in the order of the CSV columns that hold them.
 enum Field { kX, kY, kZ, kRadius, kR, kG, kB, kDensity, kThickness, kAmplitude, kFrequency, kOctaves, kSoftness,
-             kSeed, kFieldCount };
+             kSeed, kTemperature, kAnisotropy, kFieldCount };
+
+// The fields that scene format 5 adds: read from format 5 on, ignored (and named so) before.
+constexpr bool looks_field(int f) { return f == kTemperature || f == kAnisotropy; }
 
 struct FieldInfo {
     const char *name;
     double lo, hi;
     bool lo_open; // lo itself is outside the range
     bool integer;
+    bool hi_open = false; // hi itself is outside the range
 };
 
 // The ranges are those of the [[puff]] keys the fields stand for.
@@ -57,12 +61,16 @@ constexpr std::array<FieldInfo, kFieldCount> kFields = {{
     {"octaves", 0, 16, false, true},
     {"softness", 0, kInf, true, false},
     {"seed", 0, 4294967295.0, false, true},
+    {"temperature", 0, 40000, false, false},
+    {"anisotropy", -1, 1, true, false, true},
 }};
 
 std::string range_text(const FieldInfo &f) {
     char buf[96];
-    if (std::isfinite(f.lo) && std::isfinite(f.hi))
+    if (std::isfinite(f.lo) && std::isfinite(f.hi) && f.integer)
         std::snprintf(buf, sizeof buf, "an integer in [%.0f, %.0f]", f.lo, f.hi);
+    else if (std::isfinite(f.lo) && std::isfinite(f.hi))
+        std::snprintf(buf, sizeof buf, "in %s%g, %g%s", f.lo_open ? "(" : "[", f.lo, f.hi, f.hi_open ? ")" : "]");
     else if (std::isfinite(f.lo))
         std::snprintf(buf, sizeof buf, "%s %g", f.lo_open ? ">" : ">=", f.lo);
     else
@@ -76,7 +84,7 @@ std::string invalid(const FieldInfo &f, double v) {
         return "expected a finite number";
     if (f.integer && v != std::floor(v))
         return std::string("expected an integer (") + f.name + " is " + range_text(f) + ")";
-    if ((f.lo_open ? v <= f.lo : v < f.lo) || v > f.hi)
+    if ((f.lo_open ? v <= f.lo : v < f.lo) || (f.hi_open ? v >= f.hi : v > f.hi))
         return std::string(f.name) + " must be " + range_text(f);
     return {};
 }
@@ -111,6 +119,15 @@ Puff make_puff(const Points &e, const double *v, uint64_t index) {
     take(kSoftness, p.softness);
     if (!std::isnan(v[kOctaves]))
         p.octaves = int(v[kOctaves]);
+    // A point's temperature is its T_core: the entry's T_edge, or its own where the entry has
+    // no temperature (then it burns evenly).
+    if (!std::isnan(v[kTemperature])) {
+        if (!p.blackbody)
+            p.temperature_edge = v[kTemperature];
+        p.blackbody = true;
+        p.temperature_core = v[kTemperature];
+    }
+    take(kAnisotropy, p.anisotropy);
     // Seeds wrap modulo 2³², as the offset added to an index may pass it.
     p.seed = std::isnan(v[kSeed]) ? uint32_t((index + e.seed_offset) & 0xffffffffu) : uint32_t(v[kSeed]);
     return p;
@@ -191,7 +208,7 @@ void read_csv(const Points &e, const std::string &path, PointsFile &out) {
             if (cells[d].text == cells[c].text)
                 throw SceneError(path, line_no, cells[c].column, "column '" + name + "' appears twice in the header");
         for (int f = 0; f < kFieldCount; ++f)
-            if (name == kFields[size_t(f)].name) {
+            if (name == kFields[size_t(f)].name && (e.format >= kLooksFormat || !looks_field(f))) {
                 field_of[c] = f;
                 column_of[size_t(f)] = int(c);
             }
@@ -203,7 +220,8 @@ void read_csv(const Points &e, const std::string &path, PointsFile &out) {
             throw SceneError(path, line_no, 1,
                              std::string("the header has no column '") + kFields[size_t(f)].name +
                                  "': a points file needs x, y and z (and may have radius, r, g, b, density, "
-                                 "thickness, amplitude, frequency, octaves, softness, seed)");
+                                 "thickness, amplitude, frequency, octaves, softness, seed, and from format 5 "
+                                 "temperature, anisotropy)");
     const int colours = int(column_of[kR] >= 0) + int(column_of[kG] >= 0) + int(column_of[kB] >= 0);
     if (colours != 0 && colours != 3)
         throw SceneError(path, line_no, 1, "the colour needs all three columns r, g, b, or none of them");
@@ -303,7 +321,9 @@ void read_vdb_file(const Points &e, const std::string &path, PointsFile &out) {
         throw SceneError(path, 0, 0, "no PointDataGrid in this OpenVDB file (it has " + names + ")");
     check_point_memory(path, count);
 
-    const std::vector<std::string> read = {"P", "pscale", "Cd", "density", "id"};
+    std::vector<std::string> read = {"P", "pscale", "Cd", "density", "id"};
+    if (e.format >= kLooksFormat)
+        read.push_back("temperature");
     uint64_t index = 0;
     for (const PointDataGrid::Ptr &grid : point_grids) {
         const openvdb::math::Transform &xform = grid->transform();
@@ -325,6 +345,8 @@ void read_vdb_file(const Points &e, const std::string &path, PointsFile &out) {
             const auto radius = attribute<float>(*leaf, "pscale", "floats", path);
             const auto density = attribute<float>(*leaf, "density", "floats", path);
             const auto color = attribute<openvdb::Vec3f>(*leaf, "Cd", "vec3s colours", path);
+            const auto temperature =
+                e.format >= kLooksFormat ? attribute<float>(*leaf, "temperature", "floats", path) : nullptr;
             std::unique_ptr<AttributeHandle<int32_t>> id32;
             std::unique_ptr<AttributeHandle<int64_t>> id64;
             if (const size_t id_i = leaf->attributeSet().descriptor().find("id"); id_i != AttributeSet::INVALID_POS) {
@@ -361,6 +383,8 @@ void read_vdb_file(const Points &e, const std::string &path, PointsFile &out) {
                     set(kG, c.y(), "Cd");
                     set(kB, c.z(), "Cd");
                 }
+                if (temperature)
+                    set(kTemperature, temperature->get(*it), "temperature");
                 if (id64)
                     set(kSeed, double(id64->get(*it)), "id");
                 if (id32)

@@ -168,6 +168,49 @@ TEST_F(PointsFileTest, ReadsColumnsAndReportsTheIgnoredOnes) {
     EXPECT_EQ(f.ws_min, V3d(11, 2, 3));
 }
 
+TEST_F(PointsFileTest, Format5ReadsTemperatureAndAnisotropyColumns) {
+    write("t.csv", "x,y,z,temperature,anisotropy\n"
+                   "0,0,0,3000,0.6\n"
+                   "1,0,0,,\n");
+    Points e;
+    e.path = (dir_ / "t.csv").string();
+    e.format = kLooksFormat;
+    PointsFile f = read_points(e, 1);
+    ASSERT_EQ(f.puffs.size(), 2u);
+    EXPECT_TRUE(f.ignored.empty());
+    // Without a temperature on the entry a point burns evenly at its own.
+    EXPECT_TRUE(f.puffs[0].blackbody);
+    EXPECT_EQ(f.puffs[0].temperature_core, 3000);
+    EXPECT_EQ(f.puffs[0].temperature_edge, 3000);
+    EXPECT_EQ(f.puffs[0].anisotropy, 0.6);
+    EXPECT_FALSE(f.puffs[1].blackbody) << "an empty cell: the entry's (none)";
+    // With one, the point's temperature is its core's and the entry keeps the edge's.
+    e.puff.blackbody = true;
+    e.puff.temperature_edge = 800;
+    e.puff.temperature_core = 1500;
+    f = read_points(e, 1);
+    EXPECT_EQ(f.puffs[0].temperature_edge, 800);
+    EXPECT_EQ(f.puffs[0].temperature_core, 3000);
+    EXPECT_EQ(f.puffs[1].temperature_core, 1500);
+    // Format 4 has neither column: both are ignored, and named.
+    e.format = kPointsFormat;
+    f = read_points(e, 1);
+    EXPECT_EQ(f.ignored, (std::vector<std::string>{"temperature", "anisotropy"}));
+    EXPECT_EQ(f.puffs[0].anisotropy, 0);
+    // Out of range, with the file, line and column.
+    write("bad.csv", "x,y,z,anisotropy\n0,0,0,1\n");
+    e.path = (dir_ / "bad.csv").string();
+    e.format = kLooksFormat;
+    try {
+        read_points(e, 1);
+        ADD_FAILURE() << "no error";
+    } catch (const SceneError &err) {
+        EXPECT_EQ(err.line(), 2u);
+        EXPECT_EQ(err.column(), 7u);
+        EXPECT_NE(err.message().find("anisotropy must be in (-1, 1)"), std::string::npos) << err.what();
+    }
+}
+
 TEST_F(PointsFileTest, FrameNumberFillsTheHashRun) {
     write("burst.0007.csv", "x,y,z\n0,0,0\n1,1,1\n");
     write("burst.0008.csv", "x,y,z\n0,0,0\n");

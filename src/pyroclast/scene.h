@@ -135,6 +135,7 @@ struct Points {
     std::string path;       ///< `file` resolved against the scene's folder (its '#' run kept)
     Puff puff;              ///< the values of points that do not carry their own (center unused)
     uint32_t seed_offset = 0; ///< a point without a seed takes its index in the file (from 1) plus this
+    int format = kPointsFormat; ///< the scene's format: the columns of format 5 are read from 5 on
     V3d translate{0, 0, 0}; ///< world units
     double scale = 1;       ///< uniform scale about the file's origin
     std::string source;     ///< the scene file, for errors about the points file

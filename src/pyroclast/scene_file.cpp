@@ -567,6 +567,7 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         locate_file(r, base_dir, "the path of a .csv or .vdb points file", e);
         read_puff_keys(r, scene.format, e.puff);
         e.seed_offset = uint32_t(r.integer("seed", 0, 0, 0xffffffffLL));
+        e.format = scene.format;
         e.translate = r.vec3("translate", e.translate);
         e.scale = r.number("scale", e.scale, kPositive);
         scene.points.push_back(e);
