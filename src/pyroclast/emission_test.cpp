@@ -13,33 +13,12 @@
 namespace pyroclast {
 namespace {
 
-// A smooth ball (octaves 0, thickness 1, softness 1): f = 1 − d²/r², ρ = density·f inside,
-// u = clamp(f / max(a, softness)) = f, so T(x) = T_edge + (T_core − T_edge)·f^k.
+// A smooth ball (smooth_puff): f = 1 − d²/r², ρ = density·f inside, u = clamp(f / max(a,
+// softness)) = f, so T(x) = T_edge + (T_core − T_edge)·f^k. Black: its emission alone shows.
 Puff smooth_ball() {
-    Puff p;
-    p.center = {0, 0, 0};
-    p.radius = 1;
-    p.density = 2;
-    p.octaves = 0;
-    p.thickness = 1;
-    p.softness = 1;
-    p.color = {0, 0, 0}; // emission alone
+    Puff p = smooth_puff({0, 0, 0}, 1, 2);
+    p.color = {0, 0, 0};
     return p;
-}
-
-Scene ball_scene(const Puff &p, Lighting lighting) {
-    Scene s;
-    s.format = kLooksFormat;
-    s.image.width = 40;
-    s.image.height = 32;
-    s.camera.position = {0, 0, 4};
-    s.camera.look_at = {0, 0, 0};
-    s.camera.fov = 40;
-    s.march.step = s.march.shadow_step = 0.01;
-    s.march.kappa = 1.2;
-    s.march.lighting = lighting;
-    s.puffs.push_back(p);
-    return s;
 }
 
 // The emission integral L = ∫ e(x)·ρ·T ds along each pixel's ray through the ball (midpoint

@@ -17,16 +17,22 @@ double falloff_of(Falloff falloff, double D) {
     return 1.0 / std::max(D * D, 1e-12);
 }
 
+// ω_l and D from ws_x to a light at ws_light, V = 1.
+LightArrival toward(const V3d &ws_light, const V3d &ws_x) {
+    LightArrival a;
+    const V3d to = ws_light - ws_x;
+    a.D = to.length();
+    if (a.D > 0)
+        a.omega = to * (1.0 / a.D); // one reciprocal, as the shadow march has always found it
+    return a;
+}
+
 class PointLight final : public LightSource {
   public:
     PointLight(const Light &l) : LightSource(to_color(l.color)), position_(l.position), falloff_(l.falloff) {}
 
     LightArrival at(const V3d &ws_x) const override {
-        LightArrival a;
-        const V3d to = position_ - ws_x;
-        a.D = to.length();
-        if (a.D > 0)
-            a.omega = to * (1.0 / a.D); // one reciprocal, as the shadow march has always found it
+        LightArrival a = toward(position_, ws_x);
         a.V = falloff_of(falloff_, a.D);
         return a;
     }
@@ -50,11 +56,7 @@ class SpotLight final : public LightSource {
     }
 
     LightArrival at(const V3d &ws_x) const override {
-        LightArrival a;
-        const V3d to = position_ - ws_x;
-        a.D = to.length();
-        if (a.D > 0)
-            a.omega = to * (1.0 / a.D); // one reciprocal, as the shadow march has always found it
+        LightArrival a = toward(position_, ws_x);
         // θ is the angle between the axis and the way from the light to x, −ω_l.
         const double cos_theta = a.D > 0 ? -axis_.dot(a.omega) : 1.0;
         a.V = falloff_of(falloff_, a.D) * smoothstep(cos_outer_, cos_inner_, cos_theta);

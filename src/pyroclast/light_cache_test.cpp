@@ -46,18 +46,6 @@ radius = 0.8
     return s;
 }
 
-// A smooth ball of radius 1 at the origin with ρ = density·(1 − d²) (no noise, a = 1,
-// softness 1): its transmittance has a closed form along any line.
-Puff smooth_ball(double density) {
-    Puff p;
-    p.center = {0, 0, 0};
-    p.octaves = 0;
-    p.thickness = 1;
-    p.softness = 1;
-    p.density = density;
-    return p;
-}
-
 // The scene rendered with shadows "exact" and with "cached": how far apart the two images are.
 ImageDifference cached_against_exact(Scene s, RenderStats *exact_stats = nullptr, RenderStats *cached_stats = nullptr) {
     s.march.shadows = Shadows::Exact;
@@ -208,7 +196,7 @@ TEST(LightCache, MemoryDoesNotFollowTheStep) {
 TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     // A light looking at a smooth dense ball: the near side of the ball sees Q = 1 just outside,
     // the far side Q ≈ 0.
-    const std::vector<Puff> puffs = {smooth_ball(50)};
+    const std::vector<Puff> puffs = {smooth_puff({0, 0, 0}, 1, 50)};
     Medium medium(scene_of(puffs));
     medium.build_cache_tables();
     const ShadowFrustum f(medium, {0, 0, 5}, puffs[0].center, 1.0, 0.02, 0.01, 1.0);
@@ -229,7 +217,7 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
 TEST(LightCache, CubeMapAroundALightInsideABall) {
     // A smooth ball of ρ = D·(1 − d²/r²) with the light at its centre: along any direction
     // Q(t) = exp(−κ·D·(t − t³/3)), on every face of the cube map and across its edges.
-    const std::vector<Puff> puffs = {smooth_ball(3)};
+    const std::vector<Puff> puffs = {smooth_puff({0, 0, 0}, 1, 3)};
     Medium medium(scene_of(puffs));
     medium.build_cache_tables();
     const LightCache cache(medium, {V3d(0, 0, 0)}, 0.01, 1.0);

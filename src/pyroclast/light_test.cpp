@@ -85,16 +85,10 @@ TEST(Light, SpotFallsOffWithDistanceToo) {
     EXPECT_DOUBLE_EQ(make_light(s)->at({0, 0, -4}).V, 1.0 / 16);
 }
 
-// A smooth ball of radius r at c with ρ = density·(1 − d²/r²) inside (octaves 0, thickness 1,
-// softness 1): its optical depth along any segment has a closed form.
+// A smooth ball (smooth_puff) of a warm colour: its optical depth along any segment has a
+// closed form.
 Puff smooth_ball(const V3d &c, double r, double density) {
-    Puff p;
-    p.center = c;
-    p.radius = r;
-    p.density = density;
-    p.octaves = 0;
-    p.thickness = 1;
-    p.softness = 1;
+    Puff p = smooth_puff(c, r, density);
     p.color = {0.9, 0.7, 0.5};
     return p;
 }
@@ -146,18 +140,8 @@ Color reference_pixel(const Puff &p, const LightSource &light, double kappa, con
 // How far the render of one ball lit by `light` lies from reference_pixel, over every pixel
 // and channel, as a fraction of the reference's brightest value.
 double lit_ball_error(const Light &light, Shadows shadows, const Phase &phase = {}) {
-    Scene s;
-    s.format = kLooksFormat;
-    s.image.width = 40;
-    s.image.height = 32;
-    s.camera.position = {0, 0, 4};
-    s.camera.look_at = {0, 0, 0};
-    s.camera.fov = 40;
-    s.march.step = s.march.shadow_step = 0.01;
-    s.march.kappa = 1.2;
-    s.march.lighting = Lighting::Lit;
+    Scene s = ball_scene(smooth_ball({0, 0, 0}, 1.0, 2.0), Lighting::Lit);
     s.march.shadows = shadows;
-    s.puffs.push_back(smooth_ball({0, 0, 0}, 1.0, 2.0));
     s.puffs[0].anisotropy = phase.g1;
     s.puffs[0].anisotropy2 = phase.g2;
     s.puffs[0].lobe_mix = phase.w;

@@ -3,6 +3,7 @@
 #include "pyroclast/camera.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/render.h"
+#include "pyroclast/test_images.h"
 
 #include <gtest/gtest.h>
 
@@ -11,19 +12,6 @@
 
 namespace pyroclast {
 namespace {
-
-// A puff whose density has a closed form: with octaves = 0, thickness = 1 and softness = 1,
-// ρ = density · (1 − d²/r²) inside r and 0 outside (bounding radius r·sqrt(1 + 0) = r).
-Puff smooth_puff(const V3d &center, double radius, double density = 1) {
-    Puff p;
-    p.center = center;
-    p.radius = radius;
-    p.density = density;
-    p.octaves = 0;
-    p.thickness = 1;
-    p.softness = 1;
-    return p;
-}
 
 // Optical depth ∫ρ ds of a chord at distance b from the centre: with h² = r² − b²,
 // ∫_{−h}^{h} (h² − t²)/r² dt = 4h³/(3r²).

@@ -11,6 +11,36 @@
 
 namespace pyroclast {
 
+/// A puff whose density has a closed form: with octaves = 0, thickness = 1 and softness = 1,
+/// ρ = density·(1 − d²/r²) inside r and 0 outside (bounding radius r), f = 1 − d²/r².
+inline Puff smooth_puff(const V3d &center, double radius = 1, double density = 1) {
+    Puff p;
+    p.center = center;
+    p.radius = radius;
+    p.density = density;
+    p.octaves = 0;
+    p.thickness = 1;
+    p.softness = 1;
+    return p;
+}
+
+/// One puff, format 5, seen from 4 units away on +z by a 40×32 camera with a 40° view, at
+/// Δs = Δs′ = 0.01 and κ = 1.2 in `lighting`: the scene the closed-form tests of the looks use.
+inline Scene ball_scene(const Puff &p, Lighting lighting) {
+    Scene s;
+    s.format = kLooksFormat;
+    s.image.width = 40;
+    s.image.height = 32;
+    s.camera.position = {0, 0, 4};
+    s.camera.look_at = {0, 0, 0};
+    s.camera.fov = 40;
+    s.march.step = s.march.shadow_step = 0.01;
+    s.march.kappa = 1.2;
+    s.march.lighting = lighting;
+    s.puffs.push_back(p);
+    return s;
+}
+
 /// A scene of these puffs and the defaults of everything else.
 inline Scene scene_of(std::vector<Puff> puffs) {
     Scene s;
