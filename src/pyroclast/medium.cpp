@@ -63,6 +63,7 @@ Medium::Medium(DensitySources sources, const SampleEstimate &samples, const Canc
         all_.push_back(i);
     for (const auto &s : sources_) {
         phases_.push_back(s->phase());
+        evaluators_.emplace_back(phases_.back());
         anisotropic_ = anisotropic_ || !phases_.back().isotropic();
         emits_ = emits_ || s->emits();
     }
@@ -140,10 +141,11 @@ void Medium::sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, s
             continue;
         // The source alone first: adding its one term to zero and then to the sums gives the
         // same floats as adding it in place, so ρ and ρc keep sample_along's bits.
-        MediumSample own[kMaxBatch];
-        sources_[s]->add_sample_batch(ws_p, n, own);
-        const Phase &P = phases_[s];
-        const bool isotropic = P.isotropic();
+        thread_local std::vector<MediumSample> own(kMaxBatch);
+        std::fill_n(own.begin(), n, MediumSample{});
+        sources_[s]->add_sample_batch(ws_p, n, own.data());
+        const PhaseEvaluator &P = evaluators_[s];
+        const bool isotropic = phases_[s].isotropic();
         for (size_t i = 0; i < n; ++i) {
             if (!(own[i].rho > 0))
                 continue;

@@ -118,6 +118,7 @@ class Medium {
     SphereBvh bvh_; // over the bounding spheres
     std::vector<uint32_t> all_; // 0, 1, … n − 1: the answer for a scene of one leaf
     std::vector<Phase> phases_; // per source
+    std::vector<PhaseEvaluator> evaluators_; // per source, for sample_along_phased
     bool anisotropic_ = false;  // some phase is not isotropic
     bool emits_ = false;        // some source emits
     bool uniform_ = true;       // every phase is phase_
