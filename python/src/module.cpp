@@ -81,7 +81,8 @@ using SeedArray = nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::devi
 // Scene.add_points: one puff per row, as a [[points]] entry makes them from a file's rows.
 void add_points(Scene &scene, Vec3Array positions, std::optional<ValueArray> radius, std::optional<Vec3Array> color,
                 std::optional<ValueArray> density, std::optional<SeedArray> seed, const std::optional<Puff> &puff,
-                uint32_t seed_offset, const Imath::V3d &translate, double scale) {
+                uint32_t seed_offset, const Imath::V3d &translate, double scale, std::optional<ValueArray> temperature,
+                std::optional<ValueArray> anisotropy) {
     const size_t n = positions.shape(0);
     auto check = [n](size_t rows, const char *name) {
         if (rows != n)
@@ -107,6 +108,14 @@ void add_points(Scene &scene, Vec3Array positions, std::optional<ValueArray> rad
     if (seed) {
         check(seed->shape(0), "seed");
         a.seed = seed->data();
+    }
+    if (temperature) {
+        check(temperature->shape(0), "temperature");
+        a.temperature = temperature->data();
+    }
+    if (anisotropy) {
+        check(anisotropy->shape(0), "anisotropy");
+        a.anisotropy = anisotropy->data();
     }
     if (!(scale > 0) || !std::isfinite(scale))
         throw SceneError("add_points", 0, 0, "scale: must be > 0, got " + std::to_string(scale));
@@ -544,10 +553,12 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("points", &Scene::points, "the [[points]] entries, indexed from 0 (read into puffs at render)")
         .def("add_points", &add_points, "positions"_a, "radius"_a = nb::none(), "color"_a = nb::none(),
              "density"_a = nb::none(), "seed"_a = nb::none(), "puff"_a = nb::none(), "seed_offset"_a = 0,
-             "translate"_a = Imath::V3d(0, 0, 0), "scale"_a = 1.0,
+             "translate"_a = Imath::V3d(0, 0, 0), "scale"_a = 1.0, "temperature"_a = nb::none(),
+             "anisotropy"_a = nb::none(),
              "Appends one puff per point, as a [[points]] entry does for a file's rows: positions (N, 3) "
              "are x, y, z in world units (right-handed, y up) before scale and translate; radius (N,), "
-             "color (N, 3) linear RGB, density (N,) and seed (N,) integers are optional per point; "
+             "color (N, 3) linear RGB, density (N,), seed (N,) integers, and from scene format 5 "
+             "temperature (N,) kelvin (each point's T_core) and anisotropy (N,) are optional per point; "
              "puff gives every other key (and the values of points without their own); a point "
              "without a seed takes its index from 1 plus seed_offset")
         .def("render", &render_scene, "threads"_a = 0, "progress"_a = nb::none(), "frame"_a = nb::none(),

@@ -460,3 +460,13 @@ def test_a_hot_puff_glows_without_light():
         scene.validate()
     scene.puffs[0].temperature = None
     assert "temperature =" not in scene.to_toml()
+
+
+def test_points_from_numpy_carry_temperature_and_anisotropy():
+    import numpy as np
+    scene = pyroclast.Scene.from_toml("format = 5\n")
+    scene.add_points(np.array([[0.0, 0, -3], [1, 0, -3]]), temperature=np.array([2500.0, 900.0]),
+                     anisotropy=np.array([0.5, -0.2]))
+    assert scene.puffs[0].temperature == (2500.0, 2500.0) and scene.puffs[1].anisotropy == -0.2
+    with pytest.raises(pyroclast.SceneError, match=r"anisotropy\[0\]: anisotropy must be in \(-1, 1\)"):
+        scene.add_points(np.array([[0.0, 0, 0]]), anisotropy=np.array([1.0]))

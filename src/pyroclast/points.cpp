@@ -434,6 +434,10 @@ void append_points(const Points &entry, const PointArrays &a, const std::string 
             set(kDensity, a.density[i], "density");
         if (a.seed)
             set(kSeed, double(a.seed[i]), "seed");
+        if (a.temperature)
+            set(kTemperature, a.temperature[i], "temperature");
+        if (a.anisotropy)
+            set(kAnisotropy, a.anisotropy[i], "anisotropy");
         puffs.push_back(make_puff(entry, v, i + 1));
     }
 }

@@ -33,8 +33,9 @@ PointsFile read_points(const Points &entry, double frame);
 
 /// Per-point values held in arrays, as a particle system or numpy holds them: positions x, y, z
 /// interleaved (3 per point, in the points' own space, before translate and scale), and
-/// optional radius, colour (r, g, b interleaved), density and seed; nullptr for values the
-/// points do not carry.
+/// optional radius, colour (r, g, b interleaved), density, seed, and (scene format 5)
+/// temperature (T_core, as the CSV column) and anisotropy; nullptr for values the points do
+/// not carry.
 struct PointArrays {
     size_t count = 0;
     const double *xyz = nullptr;
@@ -42,6 +43,8 @@ struct PointArrays {
     const double *rgb = nullptr;
     const double *density = nullptr;
     const int64_t *seed = nullptr;
+    const double *temperature = nullptr;
+    const double *anisotropy = nullptr;
 };
 
 /// Appends one puff per point to `puffs`, exactly as a [[points]] entry makes them from a
