@@ -37,6 +37,7 @@ class PointLight final : public LightSource {
         return a;
     }
     LightPlace place() const override { return LightPlace(position_); }
+    bool unit_V() const override { return falloff_ == Falloff::None; }
 
   private:
     V3d position_;
@@ -78,6 +79,7 @@ class DirectionalLight final : public LightSource {
         return {omega_, std::numeric_limits<double>::infinity(), 1.0};
     }
     LightPlace place() const override { return LightPlace::toward(omega_); }
+    bool unit_V() const override { return true; }
 
   private:
     V3d omega_;

@@ -44,6 +44,8 @@ class LightSource {
     virtual LightArrival at(const V3d &ws_x) const = 0;
     /// Where its shadow rays end.
     virtual LightPlace place() const = 0;
+    /// Whether V ≡ 1 everywhere (no falloff, no cone): then a march need not ask at() for it.
+    virtual bool unit_V() const { return false; }
     /// F, linear RGB.
     const Color &color() const { return color_; }
 

@@ -311,9 +311,14 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         bool reached = false;
         const size_t L = lights_.size();
         double P[kCameraBatch]; // the shared phase towards the light (uniform_phase_ only)
+        // A point light without falloff or a sun has V ≡ 1: nothing to ask per sample (but ω
+        // for a shared phase).
+        const bool unit_V = !phased && !uniform_phase_ && lights_[l]->unit_V();
         for (size_t a = 0; a < count; ++a) {
             if (phased) {
                 V[a] = phased->arrivals[lit[a] * L + l].V;
+            } else if (unit_V) {
+                V[a] = 1;
             } else {
                 const LightArrival arrival = lights_[l]->at(ws_x[lit[a]]);
                 V[a] = arrival.V;
