@@ -88,6 +88,8 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/blackbody.cpp
   src/pyroclast/phase.cpp
   src/pyroclast/light.cpp
+  src/pyroclast/sky.cpp
+  src/pyroclast/sky_cache.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")

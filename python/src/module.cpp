@@ -517,6 +517,23 @@ NB_MODULE(_pyroclast, m) {
 
     nb::bind_vector<std::vector<Light>, nb::rv_policy::reference_internal>(m, "LightList");
     nb::bind_vector<std::vector<Points>, nb::rv_policy::reference_internal>(m, "PointsList");
+    EntryBinding<SkySettings>(m, "SkySettings", "The [sky] table (format 5): light from every direction, self-shadowed")
+        .key("color", &SkySettings::color, "K above the horizon (y > 0), linear RGB; black: no sky")
+        .key(
+            "ground",
+            [](const SkySettings &s) -> nb::object {
+                if (!s.ground)
+                    return nb::none();
+                return nb::cast(*s.ground);
+            },
+            [](SkySettings &s, nb::handle h) {
+                if (h.is_none())
+                    s.ground.reset();
+                else
+                    s.ground = key_value<Imath::V3d>("SkySettings", "ground", h);
+            },
+            "K below the horizon (y < 0), linear RGB, or None: the same as color");
+
     nb::bind_vector<std::vector<Puff>, nb::rv_policy::reference_internal>(m, "PuffList");
     nb::bind_vector<std::vector<Volume>, nb::rv_policy::reference_internal>(m, "VolumeList");
 
@@ -548,6 +565,7 @@ NB_MODULE(_pyroclast, m) {
         .def_rw("camera", &Scene::camera)
         .def_rw("march", &Scene::march)
         .def_rw("lights", &Scene::lights, "the [[light]] entries, indexed from 0")
+        .def_rw("sky", &Scene::sky, "the [sky] table (format 5)")
         .def_rw("puffs", &Scene::puffs, "the [[puff]] entries, indexed from 0")
         .def_rw("volumes", &Scene::volumes, "the [[volume]] entries, indexed from 0")
         .def_rw("points", &Scene::points, "the [[points]] entries, indexed from 0 (read into puffs at render)")

@@ -445,6 +445,23 @@ center = [0, 0, -1]
         pyroclast.Scene.from_toml(text + "anisotropy = 1\n")
 
 
+def test_a_sky_lights_a_puff_from_above_and_below():
+    scene = pyroclast.Scene.from_toml("format = 5\n[image]\nwidth = 24\nheight = 24\n[camera]\nposition = [0, 0, 4]\n"
+                                      "[march]\nlighting = \"lit\"\n[sky]\ncolor = [0.2, 0.4, 0.8]\n"
+                                      "[[puff]]\ncenter = [0, 0, -1]\n")
+    assert scene.sky.color == (0.2, 0.4, 0.8) and scene.sky.ground is None
+    blue = scene.render()
+    assert blue[12, 12, 2] > 1.5 * blue[12, 12, 0] > 0, "lit by the sky's colour"
+    # A dark ground: the lower half of the puff, which sees it more, darkens more.
+    scene.sky.ground = (0, 0, 0)
+    assert "ground = [ 0.0, 0.0, 0.0 ]" in scene.to_toml()
+    dark = scene.render()
+    assert dark[18, 12, 2] < 0.7 * blue[18, 12, 2] and dark[6, 12, 2] > dark[18, 12, 2]
+    scene.sky.color = (-1, 0, 0)
+    with pytest.raises(pyroclast.SceneError, match="\\[sky\\] color"):
+        scene.validate()
+
+
 def test_a_hot_puff_glows_without_light():
     scene = pyroclast.Scene.from_toml("format = 5\n[image]\nwidth = 24\nheight = 24\n[camera]\nposition = [0, 0, 4]\n"
                                       "[[puff]]\ncenter = [0, 0, -1]\ncolor = [0, 0, 0]\n")

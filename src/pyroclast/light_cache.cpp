@@ -402,6 +402,16 @@ double length_in_medium(const Medium &medium, const Ray &ray, double t_far, doub
 
 } // namespace
 
+double directional_start(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius) {
+    return parallel_start(reach_toward(medium, ws_omega), ws_omega, ws_center, radius);
+}
+
+double cache_step(const Medium &medium, double h, double shadow_step, double kappa) {
+    const double rho_max = medium.max_density();
+    return cache_step_for(h, shadow_step,
+                          rho_max > 0 ? kExtinctionSteps / (kappa * rho_max) : std::numeric_limits<double>::infinity());
+}
+
 double estimated_opaque_length(const Medium &medium, double kappa) {
     double volume = 0, mass = 0;
     for (const auto &s : medium.sources()) {

@@ -265,6 +265,15 @@ class LightCache {
     uint64_t samples_ = 0;
 };
 
+/// Where a directional light's rays over the sphere (ws_center, radius) start: this far from
+/// the centre towards the unit vector ws_omega, on the plane past which no source lies.
+double directional_start(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius);
+
+/// The step along a cache's rays whose spacing is h, world units: the shadow step, or half a
+/// spacing where that is coarser (the rays resolve nothing finer), but never more than a tenth
+/// of the densest source's extinction length 1/(κ·ρ_max).
+double cache_step(const Medium &medium, double h, double shadow_step, double kappa);
+
 /// The light cache's ray spacing for the medium, world units: kRaysPerFeature of its sources'
 /// finest feature (a puff: the smaller of the edge ramp's width and the period of the finest
 /// noise octave that still moves the boundary by a tenth of the ramp, finest_noise_frequency;

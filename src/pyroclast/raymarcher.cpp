@@ -158,14 +158,36 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             cache_ = std::make_unique<LightCache>(medium_, places, shadow_step_, kappa_, &plan_, cancel);
         }
     }
+    if (lit_ && scene.sky.lights()) {
+        // The sky: its quadrature's channels, their mean Q cached on grids over the sources
+        // (their maps built for it where no light's cache built them) or marched.
+        // A phase needs the sky's directions apart: each its own when every one is marched.
+        // A shared phase is baked into the cache (every camera ray leaves the eye); a mixture
+        // of phases reads channels of directions.
+        const bool cached = scene.march.shadows == Shadows::Cached && !medium_.spheres().empty();
+        baked_phase_ = cached && medium_.anisotropic() && medium_.uniform_phase();
+        sky_ = std::make_unique<SkyQuadrature>(scene.sky, !medium_.anisotropic() || baked_phase_ ? 1
+                                                          : cached ? kSkyChannelsPerHemisphere
+                                                                   : kSkyDirectionsPerHemisphere);
+        if (cached) {
+            if (!cache_)
+                medium_.build_cache_tables({}, cancel);
+            const SkyView view{scene.camera.position, medium_.phase()};
+            sky_cache_ = std::make_unique<SkyCache>(medium_, *sky_, sky_cache_spacing(medium_, kappa_), shadow_step_,
+                                                    kappa_, cancel, baked_phase_ ? &view : nullptr);
+        }
+        sky_W_.resize(sky_->channels().size());
+        sky_->weights(V3d(0, 0, 1), nullptr, sky_W_.data());
+    }
     emits_ = medium_.emits();
     // The phase: none to apply (isotropic, the default), one the sources share (P(μ) per sample
     // and light), or their density-weighted mixture (Medium::sample_along_phased).
-    if (lit_ && !lights_.empty() && medium_.anisotropic()) {
+    if (lit_ && (!lights_.empty() || sky_) && medium_.anisotropic()) {
         uniform_phase_ = medium_.uniform_phase();
         mixed_phases_ = !uniform_phase_;
         phase_ = PhaseEvaluator(medium_.phase());
     }
+    phase_dirs_ = lights_.size() + (sky_ ? sky_->channels().size() : 0);
     if (cache_) {
         // The cache resolves nothing finer than its spacing, so the march between lookups need
         // not either: half a spacing, or the shadow step where that is coarser. Its cost per
@@ -275,7 +297,7 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
 
 void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT,
                                   size_t n, double *Q_last, double *budget, Color *in_scatter, MarchStats &stats,
-                                  const V3d &dir, const Phased *phased) const {
+                                  const V3d &dir, const Phased *phased, const Color *sky_W) const {
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
     // Q agree within kKnotAgreement of what the cache is asked to agree there takes their
@@ -309,7 +331,7 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         // all needs no Q.
         double V[kCameraBatch];
         bool reached = false;
-        const size_t L = lights_.size();
+        const size_t L = phase_dirs_; // the phased arrays' stride
         double P[kCameraBatch]; // the shared phase towards the light (uniform_phase_ only)
         // A point light without falloff or a sun has V ≡ 1: nothing to ask per sample (but ω
         // for a shared phase).
@@ -396,6 +418,45 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
                 in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a]);
         }
     }
+    if (sky_)
+        sky_batch(ws_x, m, lit, count, in_scatter, stats, sky_W, phased);
+}
+
+void RayMarcher::sky_batch(const V3d *ws_x, const MediumSample *m, const size_t *lit, size_t n, Color *in_scatter,
+                           MarchStats &stats, const Color *sky_W, const Phased *phased) const {
+    const std::vector<SkyChannel> &channels = sky_->channels();
+    const size_t C = channels.size();
+    float Q[2 * kSkyDirectionsPerHemisphere];
+    for (size_t a = 0; a < n; ++a) {
+        const size_t k = lit[a];
+        if (!(sky_cache_ && sky_cache_->channels(ws_x[k], Q)))
+            marched_sky(ws_x[k], Q, stats);
+        Color S(0, 0, 0);
+        if (phased) {
+            // The mixture of the sources' phases towards each channel's mean direction.
+            const Color *scatter = phased->scatter + k * phase_dirs_ + lights_.size();
+            for (size_t c = 0; c < C; ++c)
+                S += channels[c].K * scatter[c] * Q[c];
+            S *= 1.0f / m[k].rho;
+        } else {
+            for (size_t c = 0; c < C; ++c)
+                S += sky_W[c] * Q[c];
+        }
+        in_scatter[k] += S;
+    }
+}
+
+void RayMarcher::marched_sky(const V3d &ws_x, float *Q, MarchStats &stats) const {
+    const std::vector<V3d> &omega = sky_->directions();
+    const std::vector<uint32_t> &channel_of = sky_->channel_of();
+    const size_t C = sky_->channels().size();
+    std::fill(Q, Q + C, 0.0f);
+    for (size_t i = 0; i < omega.size(); ++i)
+        Q[channel_of[i]] += float(std::exp(-kappa_ * optical_depth(ws_x, omega[i], std::numeric_limits<double>::infinity(),
+                                                                   shadow_step_, std::numeric_limits<int64_t>::max(),
+                                                                   false, stats)));
+    for (size_t c = 0; c < C; ++c)
+        Q[c] /= float(sky_->members(c));
 }
 
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {
@@ -408,8 +469,15 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     // what is left of its error budget towards each light.
     thread_local std::vector<double> Q_last, budget;
     thread_local std::vector<LightArrival> arrivals;
-    thread_local std::vector<Color> scatter;
+    thread_local std::vector<Color> scatter, sky_W;
     const bool phased = mixed_phases_;
+    // The sky's channel weights for this ray: with a shared phase P(ω_i·n̂) summed per channel.
+    const Color *sky_weights = sky_W_.data();
+    if (sky_ && uniform_phase_ && !baked_phase_) {
+        sky_W.resize(sky_W_.size());
+        sky_->weights(ray.dir, &phase_, sky_W.data());
+        sky_weights = sky_W.data();
+    }
     Q_last.assign(std::max<size_t>(1, lights_.size()), std::numeric_limits<double>::quiet_NaN());
     budget.assign(budget_.begin(), budget_.end());
     int64_t next = 0; // first sample index not yet taken
@@ -429,14 +497,16 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 // Where some source is anisotropic, each sample's colour is weighted by the
                 // phase towards each light: μ = ω_l · n̂ from where the lights lie, found for
                 // the samples with density (the others need no light).
-                const size_t L = lights_.size();
-                arrivals.resize(n * L);
-                scatter.resize(n * L);
-                medium_.sample_along_phased(ws_x, n, m, L, [&](size_t k, double *mu) {
+                const size_t L = lights_.size(), M = phase_dirs_;
+                arrivals.resize(n * M);
+                scatter.resize(n * M);
+                medium_.sample_along_phased(ws_x, n, m, M, [&](size_t k, double *mu) {
                     for (size_t l = 0; l < L; ++l) {
-                        arrivals[k * L + l] = lights_[l]->at(ws_x[k]);
-                        mu[l] = arrivals[k * L + l].omega.dot(ray.dir);
+                        arrivals[k * M + l] = lights_[l]->at(ws_x[k]);
+                        mu[l] = arrivals[k * M + l].omega.dot(ray.dir);
                     }
+                    for (size_t c = L; c < M; ++c)
+                        mu[c] = sky_->channels()[c - L].omega.dot(ray.dir);
                 }, scatter.data());
             } else {
                 medium_.sample_along(ws_x, n, m);
@@ -468,7 +538,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             const Phased phase_terms{arrivals.data(), scatter.data()};
             if (lit_)
                 in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats, ray.dir,
-                                 phased ? &phase_terms : nullptr);
+                                 phased ? &phase_terms : nullptr, sky_weights);
             for (size_t k = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;

@@ -6,6 +6,8 @@
 #include "pyroclast/light.h"
 #include "pyroclast/light_cache.h"
 #include "pyroclast/medium.h"
+#include "pyroclast/sky.h"
+#include "pyroclast/sky_cache.h"
 
 #include <cstdint>
 #include <memory>
@@ -97,6 +99,8 @@ class RayMarcher {
     const Medium &medium() const { return medium_; }
     /// The light cache, or nullptr (emissive, shadows "exact", or every light cheaper marched).
     const LightCache *light_cache() const { return cache_.get(); }
+    /// The sky's occlusion cache, or nullptr (no sky, emissive, or shadows "exact").
+    const SkyCache *sky_cache() const { return sky_cache_.get(); }
     /// How the light cache was laid out per light, and its cost estimates (empty without one).
     const LightCachePlan &light_cache_plan() const { return plan_; }
 
@@ -118,6 +122,8 @@ class RayMarcher {
     // updated. With `phased` (anisotropic media: arrivals[k·L + l] and the phase-weighted
     // colours scatter[k·L + l] of Medium::sample_along_phased, L lights) each term is instead
     // F_l·V_l·Q_l ⊙ scatter/ρ, the sample's whole scattered colour.
+    // With a sky, the phased arrays hold phase_dirs_ entries per sample: the lights', then the
+    // sky's channels' (scatter only).
     struct Phased {
         const LightArrival *arrivals;
         const Color *scatter;
@@ -125,7 +131,16 @@ class RayMarcher {
     // `dir`: the camera ray's direction n̂, for a phase the sources share (uniform_phase_).
     void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT, size_t n,
                           double *Q_last, double *budget, Color *in_scatter, MarchStats &stats, const V3d &dir,
-                          const Phased *phased = nullptr) const;
+                          const Phased *phased = nullptr, const Color *sky_W = nullptr) const;
+
+    // Adds the sky's S to in_scatter at the n samples lit[a] of ws_x: Σ_c W_c·Q̄_c with the
+    // camera ray's channel weights sky_W (SkyQuadrature::weights), or with `phased` the
+    // mixture Σ_c K_c·Q̄_c ⊙ scatter/ρ. Q̄_c from the sky cache, or marched.
+    void sky_batch(const V3d *ws_x, const MediumSample *m, const size_t *lit, size_t n, Color *in_scatter,
+                   MarchStats &stats, const Color *sky_W, const Phased *phased) const;
+
+    // The mean Q of each sky channel at ws_x, every direction's shadow ray marched.
+    void marched_sky(const V3d &ws_x, float *Q, MarchStats &stats) const;
 
     // ∫ρ ds' over a hop: hop_steps_ midpoint steps of near_step_ along `shadow` from its origin,
     // with ρ read from the displacement maps (the light lies beyond the hop).
@@ -145,6 +160,11 @@ class RayMarcher {
     std::vector<std::unique_ptr<LightSource>> lights_; // those that add light, in scene order
     LightCachePlan plan_;               // the cache's layout per light (empty without a cache)
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to
+    std::unique_ptr<SkyQuadrature> sky_;    // lit with a sky that is not black
+    std::unique_ptr<SkyCache> sky_cache_;   // its occlusion, with shadows "cached"
+    std::vector<Color> sky_W_;              // its channels' weights for an isotropic phase
+    size_t phase_dirs_ = 0;                 // entries per sample of the phased arrays
+    bool baked_phase_ = false;              // the sky cache holds the shared phase already
     double near_step_ = 0;              // the step of a march where the cache disagrees
     int64_t hop_steps_ = 1;             // its steps before the cache is asked again (kNearMarchSpacings)
     std::vector<double> agreement_;     // per light: the cache's agreement at a ray's front

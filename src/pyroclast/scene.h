@@ -4,6 +4,7 @@
 #include <Imath/ImathVec.h>
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,18 @@ struct Light {
     double cone_softness = 5; ///< degrees inwards from θ_o over which the spot's edge fades, in [0, cone]
     Falloff falloff = Falloff::None; ///< point and spot: inverse_square divides F by D²
     Rgb color{1, 1, 1};       ///< F
+};
+
+/// The [sky] table (scene format 5): light arriving from every direction ω, `color` where
+/// ω_y > 0 and `ground` where ω_y < 0, self-shadowed by the medium. Not seen directly.
+struct SkySettings {
+    Rgb color{0, 0, 0};         ///< K above the horizon, linear RGB (black: no sky)
+    std::optional<Rgb> ground;  ///< K below it; unset: `color`
+
+    /// K below the horizon.
+    Rgb ground_color() const { return ground.value_or(color); }
+    /// Whether the sky adds light (some K is not black).
+    bool lights() const { return color != Rgb(0, 0, 0) || ground_color() != Rgb(0, 0, 0); }
 };
 
 /// A point light at ws_position (world space) of colour F, without falloff.
@@ -169,6 +182,7 @@ struct Scene {
     CameraSettings camera;
     MarchSettings march;
     std::vector<Light> lights;
+    SkySettings sky; ///< format 5
     std::vector<Puff> puffs;
     std::vector<Volume> volumes;
     /// [[points]] entries, read into `puffs` (after the explicit ones, in order) by scene_at_frame.

@@ -20,11 +20,12 @@ namespace {
 using namespace std::string_view_literals;
 using Names = std::vector<std::string_view>;
 
-const Names kTopKeys = {"format", "image", "camera", "march", "light", "puff", "volume", "points", "animation"};
+const Names kTopKeys = {"format", "image", "camera", "march", "light", "sky", "puff", "volume", "points", "animation"};
 const Names kAnimationKeys = {"start", "end", "fps"};
 const Names kTrackKeys = {"keys", "ease"};
 const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
 const Names kCameraKeys = {"position", "look_at", "up", "fov"};
+const Names kSkyKeys = {"color", "ground"};
 const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "jitter", "seed"};
 const Names kLightKeys = {"type", "position", "direction", "look_at", "cone", "cone_softness", "falloff", "color"};
 // The keys of each light type (scene format 5), in the order of LightType, and those that need
@@ -60,6 +61,8 @@ const Names *keys_of_table(std::string_view table) {
         return &kMarchKeys;
     if (table == "light")
         return &kLightKeys;
+    if (table == "sky")
+        return &kSkyKeys;
     if (table == "puff")
         return &kPuffKeys;
     if (table == "volume")
@@ -603,6 +606,14 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         a.fps = r.number("fps", a.fps, kPositive);
     }
 
+    if (const toml::table *sky_t = sub_table(root, "sky")) {
+        require_format(sky_t->source(), scene.format, kLooksFormat, "[sky]");
+        const TableReader r(*sky_t, "[sky]", kSkyKeys);
+        scene.sky.color = r.vec3("color", scene.sky.color, kNonNegative);
+        if (r.find("ground"))
+            scene.sky.ground = r.vec3("ground", scene.sky.color, kNonNegative);
+    }
+
     const toml::table *march_t = sub_table(root, "march");
     {
         const TableReader r(march_t ? *march_t : empty_table(), "[march]", kMarchKeys);
@@ -610,10 +621,11 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         m.step = r.number("step", m.step, kPositive);
         m.shadow_step = r.number("shadow_step", m.step, kPositive);
         m.kappa = r.number("kappa", m.kappa, kPositive);
-        m.lighting = r.choice("lighting", scene.lights.empty() ? 0 : 1, {"emissive", "lit"}) == 0 ? Lighting::Emissive
-                                                                                                   : Lighting::Lit;
-        if (m.lighting == Lighting::Lit && scene.lights.empty())
-            fail(r.find("lighting")->source(), "[march] lighting: \"lit\" needs at least one [[light]]");
+        // A sky that is not black counts as a light (scene format 5).
+        const bool lights = !scene.lights.empty() || scene.sky.lights();
+        m.lighting = r.choice("lighting", lights ? 1 : 0, {"emissive", "lit"}) == 0 ? Lighting::Emissive : Lighting::Lit;
+        if (m.lighting == Lighting::Lit && !lights)
+            fail(r.find("lighting")->source(), "[march] lighting: \"lit\" needs at least one [[light]] or a [sky]");
         m.shadows = r.choice("shadows", 0, {"cached", "exact"}) == 0 ? Shadows::Cached : Shadows::Exact;
         m.jitter = r.boolean("jitter", m.jitter);
         m.seed = uint32_t(r.integer("seed", m.seed, 0, 0xffffffffLL));
@@ -818,6 +830,12 @@ toml::table to_table(const Scene &s) {
         root.insert("animation", toml::table{{"start", s.animation.start}, {"end", s.animation.end}, {"fps", s.animation.fps}});
     if (!lights.empty())
         root.insert("light", std::move(lights));
+    if (s.sky.lights() || s.sky.ground) {
+        toml::table sky{{"color", to_array(s.sky.color)}};
+        if (s.sky.ground)
+            sky.insert("ground", to_array(*s.sky.ground));
+        root.insert("sky", std::move(sky));
+    }
     if (!puffs.empty())
         root.insert("puff", std::move(puffs));
     if (!points.empty())

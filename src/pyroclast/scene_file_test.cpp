@@ -88,7 +88,7 @@ TEST(SceneFile, UnknownTableSuggestsClosest) {
     EXPECT_EQ(e.line(), 2u);
     EXPECT_EQ(e.column(), 2u);
     EXPECT_NE(e.message().find("unknown table 'camra'; did you mean 'camera'?"), std::string::npos) << e.what();
-    EXPECT_NE(e.message().find("expected one of: format, image, camera, march, light, puff"), std::string::npos);
+    EXPECT_NE(e.message().find("expected one of: format, image, camera, march, light, sky, puff"), std::string::npos);
 }
 
 TEST(SceneFile, UnknownKeySuggestsClosest) {
@@ -262,6 +262,44 @@ center = [0, 0, 0]
     const std::string text = to_toml(s);
     EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
     EXPECT_NE(text.find("type = 'directional'"), std::string::npos) << text;
+}
+
+TEST(SceneFile, SkyReadsColorAndGroundAndCountsAsALight) {
+    const Scene s = parse_scene("format = 5\n[sky]\ncolor = [0.4, 0.5, 0.7]\n", "s.toml");
+    EXPECT_EQ(s.sky.color, Rgb(0.4, 0.5, 0.7));
+    EXPECT_EQ(s.sky.ground_color(), Rgb(0.4, 0.5, 0.7)) << "ground defaults to color";
+    EXPECT_EQ(s.march.lighting, Lighting::Lit) << "a sky and no [[light]]: lit";
+    const Scene g = parse_scene("format = 5\n[sky]\ncolor = [0.4, 0.5, 0.7]\nground = [0.1, 0.1, 0]\n", "s.toml");
+    EXPECT_EQ(g.sky.ground_color(), Rgb(0.1, 0.1, 0));
+    // Written out and read back: the same scene; an unset ground stays unset.
+    for (const Scene &scene : {s, g}) {
+        const std::string text = to_toml(scene);
+        EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
+        EXPECT_EQ(text.find("\nground = ") != std::string::npos, scene.sky.ground.has_value()) << text;
+    }
+    EXPECT_EQ(parse_scene("format = 5\n[sky]\ncolor = [0, 0, 0]\n", "s.toml").march.lighting, Lighting::Emissive)
+        << "a black sky adds no light";
+    EXPECT_EQ(parse_scene("format = 5\n[sky]\ncolor = [0.1, 0.1, 0.1]\n", "s.toml", {"sky.ground=[0.3, 0.2, 0.1]"}).sky.ground_color(),
+              Rgb(0.3, 0.2, 0.1));
+}
+
+TEST(SceneFile, BadSkiesAreErrors) {
+    struct Case {
+        const char *text;
+        const char *expect;
+        unsigned line;
+    };
+    const Case cases[] = {
+        {"format = 4\n[sky]\ncolor = [1, 1, 1]\n", "[sky] needs scene format 5", 2},
+        {"format = 5\n[sky]\ncolour = [1, 1, 1]\n", "unknown key 'colour' in [sky]", 3},
+        {"format = 5\n[sky]\ncolor = [1, -1, 1]\n", "[sky] color", 3},
+        {"format = 5\n[sky]\ncolor = [0, 0, 0]\n[march]\nlighting = \"lit\"\n", "needs at least one [[light]] or a [sky]", 5},
+    };
+    for (const Case &c : cases) {
+        const SceneError e = error_of(c.text);
+        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
+        EXPECT_EQ(e.line(), c.line) << c.text;
+    }
 }
 
 TEST(SceneFile, LightKeysOfAnotherTypeAndBadLightsAreErrors) {

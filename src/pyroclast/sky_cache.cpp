@@ -1,0 +1,195 @@
+#include "pyroclast/sky_cache.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace pyroclast {
+
+namespace {
+
+// Above this many sources the grids give way to one over the sphere around them all: a grid
+// and a shadow map per source and direction cost their set-up each, and a cloud bank's puffs
+// overlap.
+constexpr size_t kMaxGrids = 64;
+
+// Points per side of a grid of spacing h over a sphere of radius R.
+int points_per_side(double R, double h) { return std::max(2, int(std::ceil(2 * R / h)) + 1); }
+
+} // namespace
+
+double sky_cache_spacing(const Medium &medium, double kappa) {
+    const double rho_max = medium.max_density();
+    const double optical = rho_max > 0 ? kSkyOpticalSpacing / (kappa * rho_max) : std::numeric_limits<double>::infinity();
+    double geometric = std::numeric_limits<double>::infinity();
+    for (const Sphere &s : medium.spheres())
+        if (s.radius > 0)
+            geometric = std::min(geometric, s.radius / kSkyPointsPerRadius);
+    return std::min({kSkySpacing * light_cache_spacing(medium), optical, geometric});
+}
+
+SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacing, double shadow_step, double kappa,
+                   const Cancel &cancel, const SkyView *view)
+    : C_(sky.channels().size()), scale_(view ? float(henyey_greenstein(1, std::max(std::abs(view->phase.g1), std::abs(view->phase.g2)))) : 1.0f) {
+    std::vector<Sphere> spheres;
+    for (const Sphere &s : medium.spheres())
+        if (s.radius > 0)
+            spheres.push_back(s);
+    if (spheres.size() > kMaxGrids) {
+        V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+        for (const Sphere &s : spheres)
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], s.center[a] - s.radius);
+                hi[a] = std::max(hi[a], s.center[a] + s.radius);
+            }
+        const V3d c = 0.5 * (lo + hi);
+        double R = 0;
+        for (const Sphere &s : spheres)
+            R = std::max(R, (s.center - c).length() + s.radius);
+        spheres = {{c, R}};
+    }
+    // Widen the spacing until every grid's points fit the budget.
+    double h = spacing;
+    for (;;) {
+        double points = 0;
+        for (const Sphere &s : spheres)
+            points += std::pow(double(points_per_side(s.radius, h)), 3);
+        if (points <= kSkyCachePoints)
+            break;
+        h *= 1.05 * std::cbrt(points / kSkyCachePoints);
+    }
+    h_ = h;
+    const std::vector<V3d> &omega = sky.directions();
+    const std::vector<uint32_t> &channel_of = sky.channel_of();
+    // Steps of a spacing along the rays (a point's mean over 256 directions averages their
+    // midpoint rule's errors), no longer than kSkyExtinctionSteps extinction lengths.
+    const double rho_max = medium.max_density();
+    const double step = std::max(shadow_step, std::min(h, rho_max > 0 ? kSkyExtinctionSteps / (kappa * rho_max) : h));
+    for (const Sphere &s : spheres) {
+        Grid &g = grids_.emplace_back();
+        g.n = points_per_side(s.radius, h);
+        g.h = 2 * s.radius / (g.n - 1);
+        g.lo = s.center - V3d(s.radius);
+        g.sphere = s;
+        const size_t n = size_t(g.n), points = n * n * n;
+        std::vector<float> acc(points * C_, 0.0f);
+        // With a view, each point's P(ω_i·n̂) per direction is found again per direction; its
+        // normalisation, the mean of P over the directions, first.
+        const PhaseEvaluator P(view ? view->phase : Phase{});
+        auto n_hat = [&](size_t point) {
+            const size_t m = point % n, j = (point / n) % n, k = point / (n * n);
+            return (g.lo + g.h * V3d(double(m), double(j), double(k)) - view->ws_eye).normalized();
+        };
+        std::vector<float> inv_mean_P;
+        if (view) {
+            inv_mean_P.resize(points);
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, points), [&](const tbb::blocked_range<size_t> &r) {
+                for (size_t p = r.begin(); p != r.end(); ++p) {
+                    const V3d d = n_hat(p);
+                    double sum = 0;
+                    for (const V3d &w : omega)
+                        sum += P(w.dot(d));
+                    inv_mean_P[p] = float(double(omega.size()) / sum);
+                }
+            });
+        }
+        for (size_t i = 0; i < omega.size(); ++i) {
+            const ShadowFrustum f = ShadowFrustum::toward(medium, omega[i], s.center, s.radius,
+                                                          directional_start(medium, omega[i], s.center, s.radius),
+                                                          g.h, step, kappa, cancel);
+            samples_ += f.samples();
+            const size_t c = channel_of[i];
+            const float w = 1.0f / float(sky.members(c)); // the channel's mean: Σ Q / n_c
+            // Each row of points along x looked up at once; a point outside the sphere (the
+            // grid's corners, where no sample with density lies) reads Q at the sphere's surface.
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, n * n), [&](const tbb::blocked_range<size_t> &rows) {
+                std::vector<float> x(n), y(n), z(n), Q(n), spread(n);
+                for (size_t row = rows.begin(); row != rows.end(); ++row) {
+                    const size_t j = row % n, k = row / n;
+                    for (size_t m = 0; m < n; ++m) {
+                        V3d os_p = g.lo + g.h * V3d(double(m), double(j), double(k)) - s.center;
+                        const double r = os_p.length(), R_in = s.radius * (1 - 1e-6);
+                        if (r > R_in)
+                            os_p *= R_in / r;
+                        x[m] = float(os_p.x);
+                        y[m] = float(os_p.y);
+                        z[m] = float(os_p.z);
+                    }
+                    f.transmittance_batch(x.data(), y.data(), z.data(), n, Q.data(), spread.data());
+                    float *a = acc.data() + (row * n) * C_ + c;
+                    if (view)
+                        for (size_t m = 0; m < n; ++m)
+                            a[m * C_] += w * Q[m] * float(P(omega[i].dot(n_hat(row * n + m)))) * inv_mean_P[row * n + m];
+                    else
+                        for (size_t m = 0; m < n; ++m)
+                            a[m * C_] += w * Q[m];
+                }
+            });
+        }
+        g.Q.resize(acc.size());
+        for (size_t k = 0; k < acc.size(); ++k)
+            g.Q[k] = uint16_t(std::lround(std::clamp(acc[k] * (1.0f / scale_), 0.0f, 1.0f) * 65535.0f));
+    }
+    std::vector<Sphere> covered;
+    for (const Grid &g : grids_)
+        covered.push_back(g.sphere);
+    bvh_ = SphereBvh(covered);
+}
+
+const SkyCache::Grid *SkyCache::grid(const V3d &ws_x) const {
+    auto holds = [&](uint32_t p) {
+        const Sphere &s = grids_[p].sphere;
+        return (ws_x - s.center).length2() < s.radius * s.radius;
+    };
+    if (grids_.size() <= SphereBvh::kLeafSize) {
+        for (uint32_t p = 0; p < grids_.size(); ++p)
+            if (holds(p))
+                return &grids_[p];
+        return nullptr;
+    }
+    thread_local std::vector<uint32_t> near;
+    near.clear();
+    bvh_.overlapping(ws_x, ws_x, near);
+    for (uint32_t p : near)
+        if (holds(p))
+            return &grids_[p];
+    return nullptr;
+}
+
+bool SkyCache::channels(const V3d &ws_x, float *Q) const {
+    const Grid *g = grid(ws_x);
+    if (!g)
+        return false;
+    // Trilinear between the eight points around ws_x.
+    const V3d gs_x = (ws_x - g->lo) / g->h;
+    size_t i[3];
+    float t[3];
+    for (int a = 0; a < 3; ++a) {
+        const double c = std::clamp(gs_x[a], 0.0, double(g->n - 1));
+        i[a] = std::min(size_t(c), size_t(g->n - 2));
+        t[a] = float(c - double(i[a]));
+    }
+    const size_t n = size_t(g->n);
+    std::fill(Q, Q + C_, 0.0f);
+    for (int corner = 0; corner < 8; ++corner) {
+        const int dx = corner & 1, dy = (corner >> 1) & 1, dz = corner >> 2;
+        const float w = (dx ? t[0] : 1 - t[0]) * (dy ? t[1] : 1 - t[1]) * (dz ? t[2] : 1 - t[2]) * (1.0f / 65535.0f);
+        const uint16_t *q = g->Q.data() + (((i[2] + dz) * n + i[1] + dy) * n + i[0] + dx) * C_;
+        for (size_t c = 0; c < C_; ++c)
+            Q[c] += w * float(q[c]);
+    }
+    for (size_t c = 0; c < C_; ++c)
+        Q[c] *= scale_;
+    return true;
+}
+
+size_t SkyCache::memory_bytes() const {
+    size_t bytes = 0;
+    for (const Grid &g : grids_)
+        bytes += g.Q.size() * sizeof(uint16_t);
+    return bytes;
+}
+
+} // namespace pyroclast
