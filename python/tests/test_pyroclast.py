@@ -456,7 +456,7 @@ def test_a_sky_lights_a_puff_from_above_and_below():
     scene.sky.ground = (0, 0, 0)
     assert "ground = [ 0.0, 0.0, 0.0 ]" in scene.to_toml()
     dark = scene.render()
-    assert dark[18, 12, 2] < 0.7 * blue[18, 12, 2] and dark[6, 12, 2] > dark[18, 12, 2]
+    assert 0 < dark[15, 12, 2] < 0.7 * blue[15, 12, 2] and dark[9, 12, 2] > dark[15, 12, 2]
     scene.sky.color = (-1, 0, 0)
     with pytest.raises(pyroclast.SceneError, match="\\[sky\\] color"):
         scene.validate()
