@@ -178,10 +178,11 @@ ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &outp
     return aovs;
 }
 
-// Density samples per second of a render: camera, shadow and light-cache samples together.
+// Density samples per second of a render: camera, shadow, light- and sky-cache samples together.
 double samples_per_second(const RenderStats &stats) {
     const double samples =
-        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples);
+        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples +
+               stats.sky_cache_samples);
     return stats.seconds > 0 ? samples / stats.seconds : 0.0;
 }
 
@@ -236,9 +237,13 @@ FrameResult render_frame(const Scene &scene, const Scene &loaded, const std::str
             for (const std::string &l : stats.light_cache_layout)
                 layout += (layout.empty() ? "" : "/") + l;
             cache = ", light cache " + layout + " " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
-                    cmd::si(double(stats.light_cache_samples)) + " samples, " +
-                    cmd::duration(stats.light_cache_seconds) + ")";
+                    cmd::si(double(stats.light_cache_samples)) + " samples)";
         }
+        if (stats.sky_cache_bytes > 0)
+            cache += ", sky cache " + cmd::si(double(stats.sky_cache_bytes)) + "B (" +
+                     cmd::si(double(stats.sky_cache_samples)) + " samples)";
+        if (!cache.empty())
+            cache += " in " + cmd::duration(stats.light_cache_seconds);
         std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
                      scene.image.width, scene.image.height, cmd::duration(stats.seconds).c_str(),
                      cmd::si(double(stats.samples.camera_samples)).c_str(),
@@ -271,6 +276,8 @@ toml::table stats_table(const RenderStats &stats) {
         {"light_cache_samples", int64_t(stats.light_cache_samples)},
         {"light_cache_bytes", int64_t(stats.light_cache_bytes)},
         {"light_cache_seconds", stats.light_cache_seconds},
+        {"sky_cache_samples", int64_t(stats.sky_cache_samples)},
+        {"sky_cache_bytes", int64_t(stats.sky_cache_bytes)},
         {"samples_per_second", samples_per_second(stats)},
     };
 }
@@ -363,6 +370,8 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         total.light_cache_samples += r.stats.light_cache_samples;
         total.light_cache_bytes = std::max(total.light_cache_bytes, r.stats.light_cache_bytes);
         total.light_cache_seconds += r.stats.light_cache_seconds;
+        total.sky_cache_samples += r.stats.sky_cache_samples;
+        total.sky_cache_bytes = std::max(total.sky_cache_bytes, r.stats.sky_cache_bytes);
         // The layout and estimates of the last frame rendered (a sequence's frames mostly agree).
         total.light_cache_layout = r.stats.light_cache_layout;
         total.light_cache_cost_per_puff = r.stats.light_cache_cost_per_puff;

@@ -82,6 +82,8 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
     progress.pixels_total = uint64_t(width) * uint64_t(height);
     if (const LightCache *cache = marcher.light_cache())
         progress.light_cache_samples = cache->samples();
+    if (const SkyCache *sky = marcher.sky_cache())
+        progress.light_cache_samples += sky->samples();
     // Each tile's work, estimated from its central ray (what the progress's fraction counts).
     std::vector<double> tile_work(size_t(tiles_x) * size_t(tiles_y));
     {
@@ -170,6 +172,11 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         if (const LightCache *cache = marcher.light_cache()) {
             stats_out->light_cache_samples = cache->samples();
             stats_out->light_cache_bytes = cache->memory_bytes();
+            stats_out->light_cache_seconds = cache_seconds;
+        }
+        if (const SkyCache *sky = marcher.sky_cache()) {
+            stats_out->sky_cache_samples = sky->samples();
+            stats_out->sky_cache_bytes = sky->memory_bytes();
             stats_out->light_cache_seconds = cache_seconds;
         }
     }

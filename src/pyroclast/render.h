@@ -40,7 +40,9 @@ struct RenderStats {
     uint64_t camera_rays = 0;
     uint64_t light_cache_samples = 0; ///< density samples taken to build the light cache
     size_t light_cache_bytes = 0;     ///< memory of the light cache
-    double light_cache_seconds = 0;   ///< time to build it (part of seconds)
+    double light_cache_seconds = 0;   ///< time to build it and the sky cache (part of seconds)
+    uint64_t sky_cache_samples = 0;   ///< density samples taken to build the sky cache
+    size_t sky_cache_bytes = 0;       ///< memory of the sky cache
     /// Per light, how its Q was found: "per_puff", "shared" or "exact" (LightCachePlan); empty
     /// without lights or with shadows "exact".
     std::vector<std::string> light_cache_layout;

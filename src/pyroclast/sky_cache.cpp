@@ -15,6 +15,11 @@ namespace {
 // overlap.
 constexpr size_t kMaxGrids = 64;
 
+// How many grid points around one with density are found: a sample with density lies in a cell
+// whose corners all lie within this of a point with density, unless its density is a wisp finer
+// than the grid in empty surroundings.
+constexpr int kSkyMargin = 2;
+
 // Points per side of a grid of spacing h over a sphere of radius R.
 int points_per_side(double R, double h) { return std::max(2, int(std::ceil(2 * R / h)) + 1); }
 
@@ -74,9 +79,53 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
         g.lo = s.center - V3d(s.radius);
         g.sphere = s;
         const size_t n = size_t(g.n), points = n * n * n;
-        std::vector<float> acc(points * C_, 0.0f);
-        // With a view, each point's P(ω_i·n̂) per direction is found again per direction; its
-        // normalisation, the mean of P over the directions, first.
+        // The points that a sample with density can read: those within kSkyMargin points of
+        // one with density (ρ from the maps). The others see the sky unshadowed: Q = 1 (an
+        // isolated wisp finer than the grid, between points that all miss it, is lit so).
+        std::vector<uint8_t> needed(points, 0);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n * n), [&](const tbb::blocked_range<size_t> &rows) {
+            std::vector<V3d> p(n);
+            std::vector<float> rho(n);
+            for (size_t row = rows.begin(); row != rows.end(); ++row) {
+                for (size_t m = 0; m < n; ++m)
+                    p[m] = g.lo + g.h * V3d(double(m), double(row % n), double(row / n));
+                for (size_t m0 = 0; m0 < n; m0 += Medium::kMaxBatch)
+                    medium.density_mapped_batch(p.data() + m0, std::min(n - m0, Medium::kMaxBatch), rho.data() + m0);
+                for (size_t m = 0; m < n; ++m)
+                    needed[row * n + m] = rho[m] > 0;
+            }
+        });
+        for (size_t axis_stride : {size_t(1), n, n * n}) // dilate along x, y, z in turn
+            for (int pass = 0; pass < kSkyMargin; ++pass) {
+                std::vector<uint8_t> grown = needed;
+                for (size_t q = 0; q < points; ++q) {
+                    const size_t a = (q / axis_stride) % n;
+                    if ((a > 0 && needed[q - axis_stride]) || (a + 1 < n && needed[q + axis_stride]))
+                        grown[q] = 1;
+                }
+                needed = std::move(grown);
+            }
+        // Per row of points along x, its needed ones: their indices and their offsets from the
+        // centre (a point outside the sphere reads Q at the sphere's surface).
+        std::vector<uint32_t> row_start(n * n + 1, 0), index;
+        std::vector<float> ox, oy, oz;
+        for (size_t q = 0; q < points; ++q) {
+            if (q % n == 0)
+                row_start[q / n] = uint32_t(index.size());
+            if (!needed[q])
+                continue;
+            V3d os_p = g.lo + g.h * V3d(double(q % n), double((q / n) % n), double(q / (n * n))) - s.center;
+            const double r = os_p.length(), R_in = s.radius * (1 - 1e-6);
+            if (r > R_in)
+                os_p *= R_in / r;
+            index.push_back(uint32_t(q));
+            ox.push_back(float(os_p.x));
+            oy.push_back(float(os_p.y));
+            oz.push_back(float(os_p.z));
+        }
+        row_start[n * n] = uint32_t(index.size());
+        // With a view, each point's P(ω_i·n̂) per direction is weighed in, normalised by its
+        // mean over the directions.
         const PhaseEvaluator P(view ? view->phase : Phase{});
         auto n_hat = [&](size_t point) {
             const size_t m = point % n, j = (point / n) % n, k = point / (n * n);
@@ -95,6 +144,7 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                 }
             });
         }
+        std::vector<float> acc(points * C_, 0.0f);
         for (size_t i = 0; i < omega.size(); ++i) {
             const ShadowFrustum f = ShadowFrustum::toward(medium, omega[i], s.center, s.radius,
                                                           directional_start(medium, omega[i], s.center, s.radius),
@@ -102,29 +152,19 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             samples_ += f.samples();
             const size_t c = channel_of[i];
             const float w = 1.0f / float(sky.members(c)); // the channel's mean: Σ Q / n_c
-            // Each row of points along x looked up at once; a point outside the sphere (the
-            // grid's corners, where no sample with density lies) reads Q at the sphere's surface.
+            // Each row's needed points looked up at once; the others as unshadowed.
             tbb::parallel_for(tbb::blocked_range<size_t>(0, n * n), [&](const tbb::blocked_range<size_t> &rows) {
-                std::vector<float> x(n), y(n), z(n), Q(n), spread(n);
+                std::vector<float> Q(n), spread(n);
                 for (size_t row = rows.begin(); row != rows.end(); ++row) {
-                    const size_t j = row % n, k = row / n;
-                    for (size_t m = 0; m < n; ++m) {
-                        V3d os_p = g.lo + g.h * V3d(double(m), double(j), double(k)) - s.center;
-                        const double r = os_p.length(), R_in = s.radius * (1 - 1e-6);
-                        if (r > R_in)
-                            os_p *= R_in / r;
-                        x[m] = float(os_p.x);
-                        y[m] = float(os_p.y);
-                        z[m] = float(os_p.z);
+                    const size_t b = row_start[row], count = row_start[row + 1] - b;
+                    if (count > 0)
+                        f.transmittance_batch(ox.data() + b, oy.data() + b, oz.data() + b, count, Q.data(),
+                                              spread.data());
+                    for (size_t m = 0, k = 0; m < n; ++m) {
+                        const size_t q = row * n + m;
+                        const float Qm = needed[q] ? Q[k++] : 1.0f;
+                        acc[q * C_ + c] += view ? w * Qm * float(P(omega[i].dot(n_hat(q)))) * inv_mean_P[q] : w * Qm;
                     }
-                    f.transmittance_batch(x.data(), y.data(), z.data(), n, Q.data(), spread.data());
-                    float *a = acc.data() + (row * n) * C_ + c;
-                    if (view)
-                        for (size_t m = 0; m < n; ++m)
-                            a[m * C_] += w * Q[m] * float(P(omega[i].dot(n_hat(row * n + m)))) * inv_mean_P[row * n + m];
-                    else
-                        for (size_t m = 0; m < n; ++m)
-                            a[m * C_] += w * Q[m];
                 }
             });
         }
