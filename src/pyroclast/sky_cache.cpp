@@ -42,19 +42,25 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
     for (const Sphere &s : medium.spheres())
         if (s.radius > 0)
             spheres.push_back(s);
-    if (spheres.size() > kMaxGrids) {
-        V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
-        for (const Sphere &s : spheres)
-            for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], s.center[a] - s.radius);
-                hi[a] = std::max(hi[a], s.center[a] + s.radius);
-            }
-        const V3d c = 0.5 * (lo + hi);
-        double R = 0;
-        for (const Sphere &s : spheres)
-            R = std::max(R, (s.center - c).length() + s.radius);
-        spheres = {{c, R}};
+    // One grid over the sphere around them all where its shadow maps' rays (its area) are fewer
+    // than the per-sphere grids' together, which each march through their neighbours (puffs
+    // that overlap: a cumulus of 60 took 8·10⁸ samples per sphere, 1·10⁸ shared), or past
+    // kMaxGrids spheres.
+    V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+    double area = 0;
+    for (const Sphere &s : spheres) {
+        area += s.radius * s.radius;
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], s.center[a] - s.radius);
+            hi[a] = std::max(hi[a], s.center[a] + s.radius);
+        }
     }
+    const V3d c = 0.5 * (lo + hi);
+    double R = 0;
+    for (const Sphere &s : spheres)
+        R = std::max(R, (s.center - c).length() + s.radius);
+    if (spheres.size() > 1 && (spheres.size() > kMaxGrids || R * R < area))
+        spheres = {{c, R}};
     // Widen the spacing until every grid's points fit the budget.
     double h = spacing;
     for (;;) {
@@ -124,23 +130,23 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             oz.push_back(float(os_p.z));
         }
         row_start[n * n] = uint32_t(index.size());
-        // With a view, each point's P(ω_i·n̂) per direction is weighed in, normalised by its
-        // mean over the directions.
+        // With a view, each needed point's P(ω_i·n̂) per direction is weighed in, normalised by
+        // its mean over the directions (the others hold 1, as without a phase).
         const PhaseEvaluator P(view ? view->phase : Phase{});
-        auto n_hat = [&](size_t point) {
-            const size_t m = point % n, j = (point / n) % n, k = point / (n * n);
-            return (g.lo + g.h * V3d(double(m), double(j), double(k)) - view->ws_eye).normalized();
-        };
+        std::vector<V3d> n_hat;
         std::vector<float> inv_mean_P;
         if (view) {
-            inv_mean_P.resize(points);
-            tbb::parallel_for(tbb::blocked_range<size_t>(0, points), [&](const tbb::blocked_range<size_t> &r) {
-                for (size_t p = r.begin(); p != r.end(); ++p) {
-                    const V3d d = n_hat(p);
+            n_hat.resize(index.size());
+            inv_mean_P.resize(index.size());
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, index.size()), [&](const tbb::blocked_range<size_t> &r) {
+                for (size_t k = r.begin(); k != r.end(); ++k) {
+                    const size_t q = index[k];
+                    n_hat[k] = (g.lo + g.h * V3d(double(q % n), double((q / n) % n), double(q / (n * n))) - view->ws_eye)
+                                   .normalized();
                     double sum = 0;
                     for (const V3d &w : omega)
-                        sum += P(w.dot(d));
-                    inv_mean_P[p] = float(double(omega.size()) / sum);
+                        sum += P(w.dot(n_hat[k]));
+                    inv_mean_P[k] = float(double(omega.size()) / sum);
                 }
             });
         }
@@ -162,8 +168,13 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                                               spread.data());
                     for (size_t m = 0, k = 0; m < n; ++m) {
                         const size_t q = row * n + m;
-                        const float Qm = needed[q] ? Q[k++] : 1.0f;
-                        acc[q * C_ + c] += view ? w * Qm * float(P(omega[i].dot(n_hat(q)))) * inv_mean_P[q] : w * Qm;
+                        if (!needed[q]) {
+                            acc[q * C_ + c] += w;
+                            continue;
+                        }
+                        const size_t e = b + k; // its entry in index
+                        acc[q * C_ + c] += view ? w * Q[k] * float(P(omega[i].dot(n_hat[e]))) * inv_mean_P[e] : w * Q[k];
+                        ++k;
                     }
                 }
             });
