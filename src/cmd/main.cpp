@@ -10,6 +10,7 @@
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 #include "pyroclast/scene_warnings.h"
+#include "pyroclast/sky.h"
 
 #include <CLI/CLI.hpp>
 #include <toml++/toml.h>
@@ -621,6 +622,10 @@ int run_check(const CommonOptions &common) {
                 scene.march.shadows == Shadows::Cached && est.shadow_samples > 0
                     ? " with shadows = \"exact\" (the light cache takes far fewer)"
                     : "");
+    if (est.sky_cache_points > 0)
+        std::printf("#   sky: %d directions, a shadow map each per grid; grids of %s points (%sB)\n",
+                    2 * kSkyDirectionsPerHemisphere, cmd::si(est.sky_cache_points).c_str(),
+                    cmd::si(est.sky_cache_bytes).c_str());
     const MemoryLimit limit = memory_limit(0);
     std::printf("#   memory: %s at most (%sB for %zu puffs of %zu bytes, the image and its file's pixels), the "
                 "light cache within %s more; %s leaves %s\n",

@@ -4,6 +4,7 @@
 #include "pyroclast/light.h"
 #include "pyroclast/memory.h"
 #include "pyroclast/scene_warnings.h"
+#include "pyroclast/sky_cache.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -238,6 +239,11 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
                 }
             }
         }
+    if (lit && scene.sky.lights() && scene.march.shadows == Shadows::Cached && !medium.spheres().empty()) {
+        est.sky_cache_points = SkyCache::layout(medium, sky_cache_spacing(medium, scene.march.kappa)).points;
+        const bool channels = medium.anisotropic() && !medium.uniform_phase(); // as RayMarcher lays them
+        est.sky_cache_bytes = est.sky_cache_points * (channels ? 2 * kSkyChannelsPerHemisphere : 2) * sizeof(uint16_t);
+    }
     return est;
 }
 

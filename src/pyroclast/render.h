@@ -79,6 +79,8 @@ namespace pyroclast {
 struct WorkEstimate {
     double camera_samples = 0;
     double shadow_samples = 0;
+    double sky_cache_points = 0; ///< points of the sky cache's grids (lit with a sky, shadows cached)
+    double sky_cache_bytes = 0;  ///< their memory
 };
 
 /// See WorkEstimate. Throws Cancelled when `cancel` is raised.

@@ -35,16 +35,14 @@ double sky_cache_spacing(const Medium &medium, double kappa) {
     return std::min({kSkySpacing * light_cache_spacing(medium), optical, geometric});
 }
 
-SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacing, double shadow_step, double kappa,
-                   const Cancel &cancel, const SkyView *view)
-    : C_(sky.channels().size()), scale_(view ? float(henyey_greenstein(1, std::max(std::abs(view->phase.g1), std::abs(view->phase.g2)))) : 1.0f) {
+SkyLayout SkyCache::layout(const Medium &medium, double spacing) {
     std::vector<Sphere> spheres;
     for (const Sphere &s : medium.spheres())
         if (s.radius > 0)
             spheres.push_back(s);
     // One grid over the sphere around them all where its shadow maps' rays (its area) are fewer
     // than the per-sphere grids' together, which each march through their neighbours (puffs
-    // that overlap: a cumulus of 60 took 8·10⁸ samples per sphere, 1·10⁸ shared), or past
+    // that overlap: a cumulus of 60 took 8·10⁸ samples per sphere, 6·10⁷ shared), or past
     // kMaxGrids spheres.
     V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
     double area = 0;
@@ -71,6 +69,18 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             break;
         h *= 1.05 * std::cbrt(points / kSkyCachePoints);
     }
+    SkyLayout out{spheres, h, 0};
+    for (const Sphere &s : spheres)
+        out.points += std::pow(double(points_per_side(s.radius, h)), 3);
+    return out;
+}
+
+SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacing, double shadow_step, double kappa,
+                   const Cancel &cancel, const SkyView *view)
+    : C_(sky.channels().size()), scale_(view ? float(henyey_greenstein(1, std::max(std::abs(view->phase.g1), std::abs(view->phase.g2)))) : 1.0f) {
+    const SkyLayout plan = layout(medium, spacing);
+    const std::vector<Sphere> &spheres = plan.spheres;
+    const double h = plan.spacing;
     h_ = h;
     const std::vector<V3d> &omega = sky.directions();
     const std::vector<uint32_t> &channel_of = sky.channel_of();

@@ -45,8 +45,18 @@ struct SkyView {
     Phase phase; ///< the phase every source shares
 };
 
+/// Where the sky cache lays its grids: over each source's bounding sphere, or one over them all.
+struct SkyLayout {
+    std::vector<Sphere> spheres; ///< a grid over each, world space
+    double spacing = 0;          ///< of their points, world units
+    double points = 0;           ///< in all of them
+};
+
 class SkyCache {
   public:
+    /// The grids a cache of `medium` at `spacing` (widened to kSkyCachePoints) would have.
+    static SkyLayout layout(const Medium &medium, double spacing);
+
     /// The grids over `medium`'s sources (their cache tables built), points about `spacing`
     /// world units apart (wider where kSkyCachePoints would be passed), each direction of
     /// `sky` marched with `shadow_step` and extinction `kappa` from where the medium begins.
