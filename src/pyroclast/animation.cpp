@@ -73,6 +73,13 @@ void set_key(Light &l, const std::string &key, const V3d &v) {
         l.color = v;
 }
 
+void set_key(SkySettings &sky, const std::string &key, const V3d &v) {
+    if (key == "color")
+        sky.color = v;
+    else if (key == "ground")
+        sky.ground = v;
+}
+
 } // namespace
 
 Scene scene_at_frame(const Scene &scene, double frame) {
@@ -83,6 +90,8 @@ Scene scene_at_frame(const Scene &scene, double frame) {
             set_key(s.puffs[t.index], t.key, v);
         else if (t.entity == Track::Entity::Light && t.index < s.lights.size())
             set_key(s.lights[t.index], t.key, v);
+        else if (t.entity == Track::Entity::Sky)
+            set_key(s.sky, t.key, v);
     }
     const double elapsed = frame - double(scene.animation.start); // frames
     for (Puff &p : s.puffs) {

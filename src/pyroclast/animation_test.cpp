@@ -42,6 +42,23 @@ bool same_bits(const Image &a, const Image &b) {
            std::memcmp(a.data().data(), b.data().data(), a.data().size() * sizeof(float)) == 0;
 }
 
+// The sky's colours keyframe like an entry's (format 5): a sunset's sky dims and reddens.
+TEST(Animation, SkyColoursInterpolate) {
+    const Scene s = parse_scene("format = 5\n[animation]\nend = 11\n[sky]\n"
+                                "color = { keys = [[1, [0.2, 0.4, 0.8]], [11, [0.6, 0.3, 0.1]]] }\n"
+                                "ground = { keys = [[1, [0.1, 0.1, 0.1]], [11, [0, 0, 0]]] }\n",
+                                "sky.toml");
+    ASSERT_EQ(s.tracks.size(), 2u);
+    EXPECT_EQ(s.sky.color, V3d(0.2, 0.4, 0.8)) << "the table holds the first key";
+    const Scene mid = scene_at_frame(s, 6);
+    EXPECT_NEAR((mid.sky.color - V3d(0.4, 0.35, 0.45)).length(), 0, 1e-12);
+    EXPECT_NEAR((mid.sky.ground_color() - V3d(0.05, 0.05, 0.05)).length(), 0, 1e-12);
+    // Written with its keyframes and read back the same.
+    const std::string text = to_toml(s);
+    EXPECT_NE(text.find("keys = [ [ 1.0, [ 0.2"), std::string::npos) << text;
+    EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
+}
+
 TEST(Animation, LinearKeysInterpolateAndHoldOutsideTheirRange) {
     const Scene s = parse_scene(kAnimated, "anim.toml");
     ASSERT_EQ(s.tracks.size(), 3u);

@@ -164,10 +164,10 @@ struct Animation {
 
 enum class Ease { Linear, Smooth };
 
-/// A keyframed key of a [[puff]] or [[light]]: its value at frames, interpolated between them
+/// A keyframed key of a [[puff]], a [[light]] or the [sky]: its value at frames, interpolated between them
 /// and held before the first and after the last.
 struct Track {
-    enum class Entity { Puff, Light } entity = Entity::Puff;
+    enum class Entity { Puff, Light, Sky } entity = Entity::Puff;
     size_t index = 0;         ///< the entry, from 0
     std::string key;          ///< as in the file ("radius", "center"…)
     bool vector = false;      ///< a 3-vector key (values' x alone otherwise)

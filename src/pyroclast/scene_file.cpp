@@ -232,7 +232,7 @@ class TableReader {
         return *string(key);
     }
 
-    // Where keyframes go: set for [[puff]] and [[light]] tables of an animated format.
+    // Where keyframes go: set for [[puff]], [[light]] and [sky] tables.
     void allow_keyframes(std::vector<Track> *tracks, Track::Entity entity, size_t index, int format) {
         tracks_ = tracks;
         entity_ = entity;
@@ -281,7 +281,7 @@ class TableReader {
   private:
     const Track &track(std::string_view key, const toml::table &t, bool vector, const Range &range) const {
         if (!tracks_)
-            fail(t.source(), name(key) + ": keyframes are for [[puff]] and [[light]] keys");
+            fail(t.source(), name(key) + ": keyframes are for [[puff]], [[light]] and [sky] keys");
         require_format(t.source(), format_, kAnimationFormat, name(key) + ": keyframes");
         for (auto &&[k, node] : t)
             if (std::find(kTrackKeys.begin(), kTrackKeys.end(), k.str()) == kTrackKeys.end())
@@ -608,10 +608,11 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
 
     if (const toml::table *sky_t = sub_table(root, "sky")) {
         require_format(sky_t->source(), scene.format, kLooksFormat, "[sky]");
-        const TableReader r(*sky_t, "[sky]", kSkyKeys);
-        scene.sky.color = r.vec3("color", scene.sky.color, kNonNegative);
+        TableReader r(*sky_t, "[sky]", kSkyKeys);
+        r.allow_keyframes(&scene.tracks, Track::Entity::Sky, 0, scene.format);
+        scene.sky.color = r.animated_vec3("color", scene.sky.color, kNonNegative);
         if (r.find("ground"))
-            scene.sky.ground = r.vec3("ground", scene.sky.color, kNonNegative);
+            scene.sky.ground = r.animated_vec3("ground", scene.sky.color, kNonNegative);
     }
 
     const toml::table *march_t = sub_table(root, "march");
@@ -790,9 +791,17 @@ toml::table to_table(const Scene &s) {
         t.insert("seed", int64_t(e.seed_offset));
         points.push_back(std::move(t));
     }
+    // The sky, where it lights or says where the ground is.
+    toml::array sky;
+    if (s.sky.lights() || s.sky.ground) {
+        toml::table t{{"color", to_array(s.sky.color)}};
+        if (s.sky.ground)
+            t.insert("ground", to_array(*s.sky.ground));
+        sky.push_back(std::move(t));
+    }
     // Keyframed keys as written: { keys = [[frame, value], ...], ease = "..." }.
     for (const Track &t : s.tracks) {
-        toml::array *entries = t.entity == Track::Entity::Puff ? &puffs : &lights;
+        toml::array *entries = t.entity == Track::Entity::Puff ? &puffs : t.entity == Track::Entity::Light ? &lights : &sky;
         if (t.index >= entries->size())
             continue;
         toml::array keys;
@@ -830,12 +839,8 @@ toml::table to_table(const Scene &s) {
         root.insert("animation", toml::table{{"start", s.animation.start}, {"end", s.animation.end}, {"fps", s.animation.fps}});
     if (!lights.empty())
         root.insert("light", std::move(lights));
-    if (s.sky.lights() || s.sky.ground) {
-        toml::table sky{{"color", to_array(s.sky.color)}};
-        if (s.sky.ground)
-            sky.insert("ground", to_array(*s.sky.ground));
-        root.insert("sky", std::move(sky));
-    }
+    if (!sky.empty())
+        root.insert("sky", std::move(*sky.get(0)->as_table()));
     if (!puffs.empty())
         root.insert("puff", std::move(puffs));
     if (!points.empty())
