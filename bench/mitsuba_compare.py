@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""Pyroclast's single scattering against Mitsuba 3's path tracer on homogeneous balls (issue 14).
+
+For each ball (optical radius sigma_t·R, albedo c/κ) lit by a sun from the front, the side or
+behind, it renders:
+  - Pyroclast (`lighting = "lit"`, single scattering): a puff with octaves = 0 and a small
+    edge softness, a near-homogeneous ball of radius 1 (the edge ramp's middle at r = 1);
+  - Mitsuba's volpath with max_depth = 2 (single scattering: the same integral, an independent
+    renderer) and with every order (max_depth = -1, no Russian roulette).
+and prints, per ball, the ratio of Pyroclast's image mean to Mitsuba's single scattering (1
+where both compute the format's integral) and the share of the light that single scattering
+carries (what scattering = "multiple" is to add).
+
+The mapping: Pyroclast's density ρ = sigma_t with κ = 1, colour c = albedo; a directional light
+of F = 1 is Mitsuba's directional emitter of irradiance 4π (Pyroclast's P ≡ 1 is the phase
+1/4π); a sphere with a null BSDF and a homogeneous isotropic interior; the same pinhole camera.
+
+Usage: bench/mitsuba_setup.sh, then
+  build/mitsuba-venv/bin/python bench/mitsuba_compare.py [--res 48] [--spp 1024] [--quick]
+(after `make`: it runs build/pyroclast). --quick: optical radius 8 only.
+"""
+import argparse
+import os
+import subprocess
+import tempfile
+import time
+
+here = os.path.dirname(os.path.abspath(__file__))
+root = os.path.dirname(here)
+llvm = os.path.join(root, "build", "mitsuba-venv", "llvm", "usr", "lib", "x86_64-linux-gnu", "libLLVM-19.so")
+os.environ.setdefault("DRJIT_LIBLLVM_PATH", llvm)
+
+import mitsuba as mi  # noqa: E402
+import numpy as np  # noqa: E402
+
+mi.set_variant("llvm_ad_rgb")
+
+SUNS = {"front": (0.3, 0.3, 1.0), "side": (1.0, 0.3, 0.0), "behind": (0.3, 0.3, -1.0)}
+SOFTNESS = 0.01  # the puff's edge ramp, in its implicit function's units: about 0.005 world units (--softness)
+
+
+def mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp):
+    scene = mi.load_dict({
+        "type": "scene",
+        "integrator": {"type": "volpath", "max_depth": max_depth, "rr_depth": 1 << 30},
+        "sensor": {"type": "perspective", "fov": 40, "fov_axis": "y",
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
+                   "sampler": {"type": "independent", "sample_count": spp}},
+        "ball": {"type": "sphere", "radius": 1.0, "bsdf": {"type": "null"},
+                 "interior": {"type": "homogeneous", "sigma_t": float(sigma_t), "albedo": float(albedo),
+                              "phase": {"type": "isotropic"}}},
+        "sun": {"type": "directional", "direction": [-d for d in sun], "irradiance": 4 * np.pi},
+    })
+    return np.array(mi.render(scene))[..., 0]
+
+
+def pyroclast_ball(sigma_t, albedo, sun, res, tmp, softness=SOFTNESS, samples=4):
+    # Δs small enough for the ramp (the format's density·Δs/(softness·r) ≤ 0.8).
+    step = min(0.01, 0.8 * softness / sigma_t)
+    scene = os.path.join(tmp, "ball.toml")
+    with open(scene, "w") as f:
+        f.write(f"""format = 5
+[image]
+width = {res}
+height = {res}
+samples = {samples}
+[camera]
+position = [0, 0, 4]
+look_at = [0, 0, 0]
+fov = 40
+[march]
+step = {step}
+lighting = "lit"
+[[light]]
+type = "directional"
+direction = [{sun[0]}, {sun[1]}, {sun[2]}]
+[[puff]]
+center = [0, 0, 0]
+octaves = 0
+thickness = {1 + softness / 2}
+softness = {softness}
+density = {sigma_t}
+color = [{albedo}, {albedo}, {albedo}]
+""")
+    out = os.path.join(tmp, "ball.exr")
+    subprocess.run([os.path.join(root, "build", "pyroclast"), "render", scene, "-q", "-o", out], check=True)
+    return np.array(mi.Bitmap(out))[..., 0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--res", type=int, default=48)
+    ap.add_argument("--spp", type=int, default=1024)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--softness", type=float, default=SOFTNESS, help="the Pyroclast ball's edge ramp")
+    ap.add_argument("--samples", type=int, default=4, help="Pyroclast's rays per pixel, a square")
+    ap.add_argument("--only", help="one ball: RADIUS,ALBEDO,SUN (e.g. 32,0.99,behind)")
+    args = ap.parse_args()
+    radii = [8] if args.quick else [2, 8, 32]
+    balls = [(r, a, n) for r in radii for a in (0.8, 0.99, 0.999) for n in SUNS]
+    if args.only:
+        r, a, n = args.only.split(",")
+        balls = [(float(r), float(a), n)]
+    print("| optical radius | albedo | sun | Pyroclast / Mitsuba single | single / all orders | s |")
+    print("|---|---|---|---|---|---|")
+    fractions = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for sigma_t, albedo, name in balls:
+            sun = SUNS[name]
+            t = time.time()
+            p = pyroclast_ball(sigma_t, albedo, sun, args.res, tmp, args.softness, args.samples)
+            single = mitsuba_ball(sigma_t, albedo, sun, 2, args.res, args.spp)
+            every = mitsuba_ball(sigma_t, albedo, sun, -1, args.res, args.spp)
+            fractions.append(single.mean() / every.mean())
+            print(f"| {sigma_t:g} | {albedo:g} | {name} | {p.mean() / single.mean():.3f} | "
+                  f"{single.mean() / every.mean():.3f} | {time.time() - t:.0f} |", flush=True)
+    print(f"single scattering carries {min(fractions):.1%} to {max(fractions):.1%} of the light, "
+          f"{np.mean(fractions):.1%} on average")
+
+
+if __name__ == "__main__":
+    main()
