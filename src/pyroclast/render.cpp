@@ -240,9 +240,10 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
             }
         }
     if (lit && scene.sky.lights() && scene.march.shadows == Shadows::Cached && !medium.spheres().empty()) {
-        est.sky_cache_points = SkyCache::layout(medium, sky_cache_spacing(medium, scene.march.kappa)).points;
-        const bool channels = medium.anisotropic() && !medium.uniform_phase(); // as RayMarcher lays them
-        est.sky_cache_bytes = est.sky_cache_points * (channels ? 2 * kSkyChannelsPerHemisphere : 2) * sizeof(uint16_t);
+        // Channels as RayMarcher lays them: of directions where the phases differ.
+        const size_t channels = medium.anisotropic() && !medium.uniform_phase() ? 2 * kSkyChannelsPerHemisphere : 2;
+        est.sky_cache_points = SkyCache::layout(medium, sky_cache_spacing(medium, scene.march.kappa), channels).points;
+        est.sky_cache_bytes = est.sky_cache_points * double(channels * sizeof(uint16_t));
     }
     return est;
 }

@@ -35,7 +35,7 @@ double sky_cache_spacing(const Medium &medium, double kappa) {
     return std::min({kSkySpacing * light_cache_spacing(medium), optical, geometric});
 }
 
-SkyLayout SkyCache::layout(const Medium &medium, double spacing) {
+SkyLayout SkyCache::layout(const Medium &medium, double spacing, size_t channels) {
     std::vector<Sphere> spheres;
     for (const Sphere &s : medium.spheres())
         if (s.radius > 0)
@@ -59,15 +59,16 @@ SkyLayout SkyCache::layout(const Medium &medium, double spacing) {
         R = std::max(R, (s.center - c).length() + s.radius);
     if (spheres.size() > 1 && (spheres.size() > kMaxGrids || R * R < area))
         spheres = {{c, R}};
-    // Widen the spacing until every grid's points fit the budget.
+    // Widen the spacing until every grid's points fit the budgets.
+    const double budget = std::min(kSkyCachePoints, kSkyCacheBytes / (double(channels) * sizeof(uint16_t)));
     double h = spacing;
     for (;;) {
         double points = 0;
         for (const Sphere &s : spheres)
             points += std::pow(double(points_per_side(s.radius, h)), 3);
-        if (points <= kSkyCachePoints)
+        if (points <= budget)
             break;
-        h *= 1.05 * std::cbrt(points / kSkyCachePoints);
+        h *= 1.05 * std::cbrt(points / budget);
     }
     SkyLayout out{spheres, h, 0};
     for (const Sphere &s : spheres)
@@ -78,7 +79,7 @@ SkyLayout SkyCache::layout(const Medium &medium, double spacing) {
 SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacing, double shadow_step, double kappa,
                    const Cancel &cancel, const SkyView *view)
     : C_(sky.channels().size()), scale_(view ? float(henyey_greenstein(1, std::max(std::abs(view->phase.g1), std::abs(view->phase.g2)))) : 1.0f) {
-    const SkyLayout plan = layout(medium, spacing);
+    const SkyLayout plan = layout(medium, spacing, C_);
     const std::vector<Sphere> &spheres = plan.spheres;
     const double h = plan.spacing;
     h_ = h;

@@ -13,9 +13,13 @@
 
 namespace pyroclast {
 
-/// Most grid points of the sky cache, over all its grids: memory is this times the channels
-/// times 2 bytes (2 channels: 16 MB).
+/// Most grid points of the sky cache, over all its grids (each costs a lookup per direction to
+/// build): 2 channels take 16 MB.
 inline constexpr double kSkyCachePoints = 4e6;
+
+/// Most memory of the sky cache, bytes (16 bits per point and channel): 64 channels, where
+/// phases differ, fit 1 million points.
+inline constexpr double kSkyCacheBytes = 128e6;
 
 /// The sky cache's grid spacing, in light-cache ray spacings (light_cache_spacing). Against
 /// every direction marched, on the demo's puffs under a sky alone at 64×36 (one ray a pixel):
@@ -54,11 +58,12 @@ struct SkyLayout {
 
 class SkyCache {
   public:
-    /// The grids a cache of `medium` at `spacing` (widened to kSkyCachePoints) would have.
-    static SkyLayout layout(const Medium &medium, double spacing);
+    /// The grids a cache of `medium` with `channels` channels at `spacing` (widened to fit
+    /// kSkyCachePoints and kSkyCacheBytes) would have.
+    static SkyLayout layout(const Medium &medium, double spacing, size_t channels);
 
     /// The grids over `medium`'s sources (their cache tables built), points about `spacing`
-    /// world units apart (wider where kSkyCachePoints would be passed), each direction of
+    /// world units apart (wider where the budgets would be passed: layout()), each direction of
     /// `sky` marched with `shadow_step` and extinction `kappa` from where the medium begins.
     /// Runs in parallel and gives the same grids whatever the thread count. Throws Cancelled
     /// when `cancel` is raised. With a `view`, each channel holds instead the mean of

@@ -123,13 +123,23 @@ Color reference_pixel(const Puff &p, const SkySettings &sky, double kappa, const
 // The rendered rays through the ball's middle row and column against reference_pixel, as a
 // fraction of the brightest reference value: shadows cached (the sky cache) and exact (every
 // direction marched).
-double sky_ball_error(Shadows shadows, const Phase &phase, double density, int stride = 2) {
+// With `halves`, the ball is two coincident puffs of half the density each, one with each of
+// the phase's lobes at full weight (g₁ and g₂): their density-weighted mixture is the phase
+// (1 − w)·HG(g₁) + w·HG(g₂) at w = ½, which `phase` must then be.
+double sky_ball_error(Shadows shadows, const Phase &phase, double density, int stride = 2, bool halves = false) {
     Puff ball = smooth_puff({0, 0, 0}, 1.0, density);
     ball.color = {0.9, 0.8, 0.7};
     ball.anisotropy = phase.g1;
     ball.anisotropy2 = phase.g2;
     ball.lobe_mix = phase.w;
     Scene s = ball_scene(ball, Lighting::Lit);
+    if (halves) {
+        s.puffs[0].density = density / 2;
+        s.puffs[0].anisotropy2 = 0;
+        s.puffs[0].lobe_mix = 0;
+        s.puffs.push_back(s.puffs[0]);
+        s.puffs[1].anisotropy = phase.g2;
+    }
     s.march.shadows = shadows;
     s.sky = sky_of({0.5, 0.7, 1.0}, {0.3, 0.2, 0.1});
     const RayMarcher marcher(s);
@@ -137,7 +147,7 @@ double sky_ball_error(Shadows shadows, const Phase &phase, double density, int s
     double brightest = 0, largest = 0;
     auto compare = [&](int x, int y) {
         const Ray ray = camera.ray(x + 0.5, y + 0.5);
-        const Color ref = reference_pixel(s.puffs[0], s.sky, s.march.kappa, ray, phase);
+        const Color ref = reference_pixel(ball, s.sky, s.march.kappa, ray, phase);
         MarchStats stats;
         const Color L = marcher.march(ray, 0.5, stats).L;
         brightest = std::max({brightest, double(ref.x), double(ref.y), double(ref.z)});
@@ -168,12 +178,23 @@ TEST(Sky, ForwardScatteringBallMatchesTheIntegral) {
     EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{0.3, 0, 0}, 2.0), 0.01);
 }
 
+// Puffs whose phases differ read 2×32 channels of directions, each weighted by the mixture of
+// the phases at its mean direction: a ball of two coincident halves (g = 0.5 and −0.3) holds
+// the 1% thin (0.71%), and with every direction marched dense (0.52%).
+TEST(Sky, MixedPhasesBallMatchesTheIntegral) {
+    const Phase mixture{0.5, -0.3, 0.5};
+    EXPECT_LT(sky_ball_error(Shadows::Cached, mixture, 2.0, 2, true), 0.01);
+    EXPECT_LT(sky_ball_error(Shadows::Exact, mixture, 10.0, 8, true), 0.01);
+}
+
 // Not yet within the 1% (issue 14, docs/sky.md): the dense ball under g = 0.3 is 1.02% off,
-// under g = 0.6 2.2% (1.05% with every direction marched): 256 directions resolve too little
-// of P·Q where the lobe narrows and Q's edge sharpens. Run with --gtest_also_run_disabled_tests.
+// under g = 0.6 2.2% (1.05% with every direction marched), the mixture above 2.1%: 256
+// directions, or 64 channels of them, resolve too little of P·Q where the lobe narrows and Q's
+// edge sharpens. Run with --gtest_also_run_disabled_tests.
 TEST(Sky, DISABLED_DenseForwardScatteringBallMatchesTheIntegral) {
     for (double g : {0.3, 0.6})
         EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{g, 0, 0}, 10.0), 0.01) << "g " << g;
+    EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{0.5, -0.3, 0.5}, 10.0, 2, true), 0.01) << "mixture";
 }
 
 } // namespace
