@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <vector>
 
 namespace pyroclast {
 namespace {
@@ -17,6 +18,21 @@ SceneError error_of(const std::string &text, const std::vector<std::string> &ove
     }
     ADD_FAILURE() << "no error for:\n" << text;
     return SceneError("", 0, 0, "");
+}
+
+// A scene text, the part of the error it must raise, and the line it must name.
+struct ErrorCase {
+    const char *text;
+    const char *expect;
+    unsigned line;
+};
+
+void expect_errors(const std::vector<ErrorCase> &cases) {
+    for (const ErrorCase &c : cases) {
+        const SceneError e = error_of(c.text);
+        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
+        EXPECT_EQ(e.line(), c.line) << c.text;
+    }
 }
 
 constexpr const char *kMinimal = "[[puff]]\ncenter = [0, 0, -3]\n";
@@ -284,31 +300,16 @@ TEST(SceneFile, SkyReadsColorAndGroundAndCountsAsALight) {
 }
 
 TEST(SceneFile, BadSkiesAreErrors) {
-    struct Case {
-        const char *text;
-        const char *expect;
-        unsigned line;
-    };
-    const Case cases[] = {
+    expect_errors({
         {"format = 4\n[sky]\ncolor = [1, 1, 1]\n", "[sky] needs scene format 5", 2},
         {"format = 5\n[sky]\ncolour = [1, 1, 1]\n", "unknown key 'colour' in [sky]", 3},
         {"format = 5\n[sky]\ncolor = [1, -1, 1]\n", "[sky] color", 3},
         {"format = 5\n[sky]\ncolor = [0, 0, 0]\n[march]\nlighting = \"lit\"\n", "needs at least one [[light]] or a [sky]", 5},
-    };
-    for (const Case &c : cases) {
-        const SceneError e = error_of(c.text);
-        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
-        EXPECT_EQ(e.line(), c.line) << c.text;
-    }
+    });
 }
 
 TEST(SceneFile, LightKeysOfAnotherTypeAndBadLightsAreErrors) {
-    struct Case {
-        const char *text;
-        const char *expect;
-        unsigned line;
-    };
-    const Case cases[] = {
+    expect_errors({
         {"format = 5\n[[light]]\nposition = [0,1,0]\ncone = 10\n",
          "[[light]] 1 cone: not a key of a point light (its keys: type, position, falloff, color)", 4},
         {"format = 5\n[[light]]\ntype = \"directional\"\ndirection = [0,1,0]\nposition = [0,1,0]\n",
@@ -331,12 +332,7 @@ TEST(SceneFile, LightKeysOfAnotherTypeAndBadLightsAreErrors) {
          "(expected one of: none, inverse_square)", 4},
         {"format = 4\n[[light]]\ntype = \"point\"\nposition = [0,1,0]\n",
          "[[light]] 1 type needs scene format 5: write format = 5", 3},
-    };
-    for (const Case &c : cases) {
-        const SceneError e = error_of(c.text);
-        EXPECT_NE(e.message().find(c.expect), std::string::npos) << c.text << " gave: " << e.what();
-        EXPECT_EQ(e.line(), c.line) << c.text;
-    }
+    });
     // --set reaches the new keys, and checks them as the file would.
     const std::string sun = "format = 5\n[[light]]\ntype = \"directional\"\ndirection = [0,1,0]\n";
     EXPECT_EQ(parse_scene(sun, "s.toml", {"light.1.direction=[1,0,0]"}).lights[0].direction, V3d(1, 0, 0));
