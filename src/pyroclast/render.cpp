@@ -206,6 +206,15 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
     for (const Light &light : scene.lights)
         if (auto source = make_light(light))
             lights.push_back(std::move(source));
+    // The sky's shadow rays as "exact" marches them: each of its directions per sample (an
+    // eighth of them probed, standing for the rest).
+    std::vector<V3d> sky_probes;
+    if (lit && scene.sky.lights()) {
+        const SkyQuadrature sky(scene.sky, 1);
+        for (size_t i = 0; i < sky.directions().size(); i += 8)
+            sky_probes.push_back(sky.directions()[i]);
+    }
+    const double sky_weight = sky_probes.empty() ? 0.0 : 2.0 * kSkyDirectionsPerHemisphere / double(sky_probes.size());
     WorkEstimate est;
     std::vector<Interval> intervals, shadow_intervals;
     for (int j = 0; j < ny; ++j)
@@ -235,6 +244,13 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
                         medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow_intervals);
                         for (const Interval &sv : shadow_intervals)
                             est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
+                    }
+                    for (const V3d &w : sky_probes) {
+                        shadow_intervals.clear();
+                        medium.intersect({ws_x, w}, 0.0, std::numeric_limits<double>::infinity(), shadow_intervals);
+                        for (const Interval &sv : shadow_intervals)
+                            est.shadow_samples +=
+                                ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe * sky_weight;
                     }
                 }
             }

@@ -218,6 +218,27 @@ TEST(Render, EstimateBoundsTheWork) {
     EXPECT_LT(est.camera_samples, 1.5 * double(stats.samples.camera_samples));
 }
 
+// With a sky and every shadow ray marched, each sample marches 256 of them: the estimate says
+// so (check warns of a render a thousand times dearer), and bounds the sky cache's grids.
+TEST(Render, EstimateCountsTheSkysShadowRays) {
+    Scene s = small_scene();
+    s.format = kLooksFormat;
+    s.lights.clear();
+    s.sky.color = {0.3, 0.4, 0.6};
+    s.image.width = 8;
+    s.image.height = 6;
+    s.march.step = s.march.shadow_step = 0.1;
+    s.march.shadows = Shadows::Exact;
+    RenderStats stats;
+    render(s, {}, &stats);
+    const WorkEstimate est = estimate_work(s);
+    EXPECT_GT(est.shadow_samples, 0.9 * double(stats.samples.shadow_samples));
+    EXPECT_LT(est.shadow_samples, 10 * double(stats.samples.shadow_samples));
+    EXPECT_EQ(est.sky_cache_points, 0) << "no cache when every ray is marched";
+    s.march.shadows = Shadows::Cached;
+    EXPECT_GT(estimate_work(s).sky_cache_points, 0);
+}
+
 } // namespace
 } // namespace pyroclast
 
