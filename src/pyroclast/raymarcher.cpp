@@ -160,10 +160,10 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
     }
     if (lit_ && scene.sky.lights()) {
         // The sky: its quadrature's channels, their mean Q cached on grids over the sources
-        // (their maps built for it where no light's cache built them) or marched.
-        // A phase needs the sky's directions apart: each its own when every one is marched.
-        // A shared phase is baked into the cache (every camera ray leaves the eye); a mixture
-        // of phases reads channels of directions.
+        // (their maps built for it where no light's cache built them) or marched. Channels:
+        // above and below the horizon where the phase is isotropic, or shared and baked into
+        // the cache (every camera ray leaves the eye); else groups of directions in the cache,
+        // and every direction its own where each one is marched.
         const bool cached = scene.march.shadows == Shadows::Cached && !medium_.spheres().empty();
         baked_phase_ = cached && medium_.anisotropic() && medium_.uniform_phase();
         sky_ = std::make_unique<SkyQuadrature>(scene.sky, !medium_.anisotropic() || baked_phase_ ? 1
