@@ -78,7 +78,8 @@ SkyLayout SkyCache::layout(const Medium &medium, double spacing, size_t channels
 
 SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacing, double shadow_step, double kappa,
                    const Cancel &cancel, const SkyView *view)
-    : C_(sky.channels().size()), scale_(view ? float(henyey_greenstein(1, std::max(std::abs(view->phase.g1), std::abs(view->phase.g2)))) : 1.0f) {
+    : C_(sky.channels().size()),
+      scale_(view ? float(henyey_greenstein(1, std::max(std::abs(view->phase.g1), std::abs(view->phase.g2)))) : 1.0f) {
     const SkyLayout plan = layout(medium, spacing, C_);
     const std::vector<Sphere> &spheres = plan.spheres;
     const double h = plan.spacing;
@@ -150,6 +151,7 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             n_hat.resize(index.size());
             inv_mean_P.resize(index.size());
             tbb::parallel_for(tbb::blocked_range<size_t>(0, index.size()), [&](const tbb::blocked_range<size_t> &r) {
+                cancel.check();
                 for (size_t k = r.begin(); k != r.end(); ++k) {
                     const size_t q = index[k];
                     n_hat[k] = (g.lo + g.h * V3d(double(q % n), double((q / n) % n), double(q / (n * n))) - view->ws_eye)
