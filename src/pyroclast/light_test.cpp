@@ -93,22 +93,6 @@ Puff smooth_ball(const V3d &c, double r, double density) {
     return p;
 }
 
-// ∫ρ ds from x along the unit vector w over [0, D] (D may be ∞) through the ball: on the line
-// x + t·w, with t_c the parameter nearest the centre and h² = r² − b², ρ = density·(h² −
-// (t − t_c)²)/r² for |t − t_c| ≤ h, whose integral is (h²u − u³/3) in u = t − t_c.
-double ball_depth(const Puff &p, const V3d &x, const V3d &w, double D) {
-    const V3d to_c = p.center - x;
-    const double t_c = to_c.dot(w);
-    const double b2 = (to_c - t_c * w).length2();
-    const double r2 = p.radius * p.radius;
-    if (b2 >= r2)
-        return 0;
-    const double h = std::sqrt(r2 - b2);
-    const double u0 = std::clamp(0.0 - t_c, -h, h), u1 = std::clamp(std::min(D, 1e300) - t_c, -h, h);
-    auto F = [&](double u) { return h * h * u - u * u * u / 3; };
-    return p.density * (F(u1) - F(u0)) / r2;
-}
-
 // The lit integral of one ball and one light along a camera ray, by a fine midpoint rule with
 // the closed-form ρ, T and Q: L = ∫ c·F·V·Q·P(ω_l·n̂)·ρ·T ds with the ball's phase P, and the
 // pixel's alpha.
@@ -128,7 +112,7 @@ Color reference_pixel(const Puff &p, const LightSource &light, double kappa, con
         const double rho = p.density * (h * h - u * u) / r2;
         const V3d x = ray.origin + (t_c + u) * ray.dir;
         const LightArrival a = light.at(x);
-        const double Q = std::exp(-kappa * ball_depth(p, x, a.omega, a.D));
+        const double Q = std::exp(-kappa * smooth_puff_depth(p, x, a.omega, a.D));
         const double T = std::exp(-kappa * (tau + 0.5 * rho * ds));
         L += a.V * Q * P(a.omega.dot(ray.dir)) * rho * T * ds;
         tau += rho * ds;

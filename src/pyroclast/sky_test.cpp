@@ -56,20 +56,6 @@ TEST(SkyQuadrature, PhaseWeightsIntegrateToOne) {
     }
 }
 
-// The smooth ball's optical depth from x along the unit w to infinity (closed form, as in
-// light_test.cpp): ρ = density·(1 − d²/r²).
-double ball_depth(const Puff &p, const V3d &x, const V3d &w) {
-    const V3d to_c = p.center - x;
-    const double t_c = to_c.dot(w);
-    const double b2 = (to_c - t_c * w).length2(), r2 = p.radius * p.radius;
-    if (b2 >= r2)
-        return 0;
-    const double h = std::sqrt(r2 - b2);
-    const double u0 = std::clamp(-t_c, -h, h);
-    auto F = [&](double u) { return h * h * u - u * u * u / 3; };
-    return p.density * (F(h) - F(u0)) / r2;
-}
-
 // At a uniform sky's ball's centre every direction sees the same optical depth ∫_0^R ρ =
 // density·2R/3: the mean Q of either channel is exp(−κ·density·2R/3) exactly, whatever the
 // quadrature, and the cache holds it within its 16 bits and its rays' blend (0.2%).
@@ -111,7 +97,7 @@ Color reference_pixel(const Puff &p, const SkySettings &sky, double kappa, const
         const V3d x = ray.origin + (t_c + u) * ray.dir;
         Rgb S(0, 0, 0);
         for (const V3d &w : dirs)
-            S += (w.y > 0 ? sky.color : sky.ground_color()) * (std::exp(-kappa * ball_depth(p, x, w)) * phase(w.dot(ray.dir)));
+            S += (w.y > 0 ? sky.color : sky.ground_color()) * (std::exp(-kappa * smooth_puff_depth(p, x, w)) * phase(w.dot(ray.dir)));
         S /= double(dirs.size());
         const double T = std::exp(-kappa * (tau + 0.5 * rho * ds));
         L += S * (rho * T * ds);

@@ -24,6 +24,23 @@ inline Puff smooth_puff(const V3d &center, double radius = 1, double density = 1
     return p;
 }
 
+/// ∫ρ ds from x along the unit vector w over [0, D] (D may be ∞) through a smooth_puff: on the
+/// line x + t·w, with t_c the parameter nearest the centre and h² = r² − b², ρ = density·(h² −
+/// (t − t_c)²)/r² for |t − t_c| ≤ h, whose integral is (h²u − u³/3) in u = t − t_c.
+inline double smooth_puff_depth(const Puff &p, const V3d &x, const V3d &w,
+                                double D = std::numeric_limits<double>::infinity()) {
+    const V3d to_c = p.center - x;
+    const double t_c = to_c.dot(w);
+    const double b2 = (to_c - t_c * w).length2();
+    const double r2 = p.radius * p.radius;
+    if (b2 >= r2)
+        return 0;
+    const double h = std::sqrt(r2 - b2);
+    const double u0 = std::clamp(0.0 - t_c, -h, h), u1 = std::clamp(std::min(D, 1e300) - t_c, -h, h);
+    auto F = [&](double u) { return h * h * u - u * u * u / 3; };
+    return p.density * (F(u1) - F(u0)) / r2;
+}
+
 /// One puff, format 5, seen from 4 units away on +z by a 40×32 camera with a 40° view, at
 /// Δs = Δs′ = 0.01 and κ = 1.2 in `lighting`: the scene the closed-form tests of the looks use.
 inline Scene ball_scene(const Puff &p, Lighting lighting) {
