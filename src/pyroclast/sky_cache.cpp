@@ -97,6 +97,9 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
         g.lo = s.center - V3d(s.radius);
         g.sphere = s;
         const size_t n = size_t(g.n), points = n * n * n;
+        auto ws_point = [&](size_t q) { // point q, x fastest
+            return g.lo + g.h * V3d(double(q % n), double((q / n) % n), double(q / (n * n)));
+        };
         // The points that a sample with density can read: those within kSkyMargin points of
         // one with density (ρ from the maps). The others see the sky unshadowed: Q = 1 (an
         // isolated wisp finer than the grid, between points that all miss it, is lit so).
@@ -106,7 +109,7 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             std::vector<float> rho(n);
             for (size_t row = rows.begin(); row != rows.end(); ++row) {
                 for (size_t m = 0; m < n; ++m)
-                    p[m] = g.lo + g.h * V3d(double(m), double(row % n), double(row / n));
+                    p[m] = ws_point(row * n + m);
                 for (size_t m0 = 0; m0 < n; m0 += Medium::kMaxBatch)
                     medium.density_mapped_batch(p.data() + m0, std::min(n - m0, Medium::kMaxBatch), rho.data() + m0);
                 for (size_t m = 0; m < n; ++m)
@@ -132,7 +135,7 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                 row_start[q / n] = uint32_t(index.size());
             if (!needed[q])
                 continue;
-            V3d os_p = g.lo + g.h * V3d(double(q % n), double((q / n) % n), double(q / (n * n))) - s.center;
+            V3d os_p = ws_point(q) - s.center;
             const double r = os_p.length(), R_in = s.radius * (1 - 1e-6);
             if (r > R_in)
                 os_p *= R_in / r;
@@ -153,9 +156,7 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             tbb::parallel_for(tbb::blocked_range<size_t>(0, index.size()), [&](const tbb::blocked_range<size_t> &r) {
                 cancel.check();
                 for (size_t k = r.begin(); k != r.end(); ++k) {
-                    const size_t q = index[k];
-                    n_hat[k] = (g.lo + g.h * V3d(double(q % n), double((q / n) % n), double(q / (n * n))) - view->ws_eye)
-                                   .normalized();
+                    n_hat[k] = (ws_point(index[k]) - view->ws_eye).normalized();
                     double sum = 0;
                     for (const V3d &w : omega)
                         sum += P(w.dot(n_hat[k]));
@@ -163,7 +164,11 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                 }
             });
         }
+        // The points not looked up see the sky unshadowed in every channel.
         std::vector<float> acc(points * C_, 0.0f);
+        for (size_t q = 0; q < points; ++q)
+            if (!needed[q])
+                std::fill_n(acc.data() + q * C_, C_, 1.0f);
         for (size_t i = 0; i < omega.size(); ++i) {
             const ShadowFrustum f = ShadowFrustum::toward(medium, omega[i], s.center, s.radius,
                                                           directional_start(medium, omega[i], s.center, s.radius),
@@ -171,23 +176,18 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             samples_ += f.samples();
             const size_t c = channel_of[i];
             const float w = 1.0f / float(sky.members(c)); // the channel's mean: Σ Q / n_c
-            // Each row's needed points looked up at once; the others as unshadowed.
+            // Each row's needed points looked up at once.
             tbb::parallel_for(tbb::blocked_range<size_t>(0, n * n), [&](const tbb::blocked_range<size_t> &rows) {
                 std::vector<float> Q(n), spread(n);
                 for (size_t row = rows.begin(); row != rows.end(); ++row) {
                     const size_t b = row_start[row], count = row_start[row + 1] - b;
-                    if (count > 0)
-                        f.transmittance_batch(ox.data() + b, oy.data() + b, oz.data() + b, count, Q.data(),
-                                              spread.data());
-                    for (size_t m = 0, k = 0; m < n; ++m) {
-                        const size_t q = row * n + m;
-                        if (!needed[q]) {
-                            acc[q * C_ + c] += w;
-                            continue;
-                        }
+                    if (count == 0)
+                        continue;
+                    f.transmittance_batch(ox.data() + b, oy.data() + b, oz.data() + b, count, Q.data(), spread.data());
+                    for (size_t k = 0; k < count; ++k) {
                         const size_t e = b + k; // its entry in index
-                        acc[q * C_ + c] += view ? w * Q[k] * float(P(omega[i].dot(n_hat[e]))) * inv_mean_P[e] : w * Q[k];
-                        ++k;
+                        acc[index[e] * C_ + c] +=
+                            view ? w * Q[k] * float(P(omega[i].dot(n_hat[e]))) * inv_mean_P[e] : w * Q[k];
                     }
                 }
             });
