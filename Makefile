@@ -8,6 +8,8 @@ PYTHON ?= python3
 # refuses `pip install` outside one.
 VENV ?= $(BUILD)/venv
 SANITIZE_BUILD ?= build-sanitize
+# ctest runs this many tests at once: every test is a process of its own with files of its own.
+TEST_JOBS ?= $(shell nproc)
 
 .PHONY: all deps configure build python demo test sanitize fuzz bench clean
 
@@ -38,7 +40,7 @@ python: $(VENV)/bin/pytest
 	$(VENV)/bin/pip install -q --no-build-isolation .
 
 test: build python
-	ctest --test-dir $(BUILD) --output-on-failure
+	ctest --test-dir $(BUILD) -j $(TEST_JOBS) --output-on-failure
 	$(VENV)/bin/pytest -q python/tests
 
 # The C++ suite and the fuzz replays, built with AddressSanitizer and UndefinedBehaviorSanitizer
@@ -49,7 +51,7 @@ sanitize: deps
 	cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DPYROCLAST_SANITIZE=address,undefined -DPYROCLAST_BENCH=OFF
 	cmake --build $(SANITIZE_BUILD)
-	UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
+	UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(SANITIZE_BUILD) -j $(TEST_JOBS) --output-on-failure
 
 # Fuzzes every target 10^6 runs (fuzz/README.md): `make fuzz FUZZ_RUNS=N` for another count.
 FUZZ_RUNS ?= 1000000
