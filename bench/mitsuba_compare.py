@@ -55,7 +55,51 @@ def mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp):
     return np.array(mi.render(scene))[..., 0]
 
 
-def pyroclast_ball(sigma_t, albedo, sun, res, tmp, softness=SOFTNESS, samples=4):
+def mitsuba_matched_ball(sigma_t, albedo, sun, max_depth, res, spp, softness, voxels=256):
+    # Pyroclast's own ball as a heterogeneous medium: ρ = σ_t·clamp((a − d²)/s, 0, 1) with
+    # a = 1 + s/2 (octaves = 0) on a voxels³ grid over its bounding cube, trilinear, so that both
+    # renderers see the same soft edge.
+    a = 1 + softness / 2
+    R = np.sqrt(a)
+    x = (np.arange(voxels) + 0.5) / voxels * 2 * R - R
+    z, y, xx = np.meshgrid(x, x, x, indexing="ij")
+    rho = np.clip((a - (xx * xx + y * y + z * z)) / softness, 0, 1).astype(np.float32)[..., None]
+    medium = {"type": "heterogeneous", "albedo": float(albedo), "scale": float(sigma_t),
+              "sigma_t": {"type": "gridvolume", "grid": mi.VolumeGrid(rho),
+                          "to_world": mi.ScalarTransform4f().translate([-R, -R, -R]).scale([2 * R] * 3)},
+              "phase": {"type": "isotropic"}}
+    scene = mi.load_dict({
+        "type": "scene",
+        "integrator": {"type": "volpath", "max_depth": max_depth, "rr_depth": 1 << 30},
+        "sensor": {"type": "perspective", "fov": 40, "fov_axis": "y",
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
+                   "sampler": {"type": "independent", "sample_count": spp}},
+        "box": {"type": "cube", "to_world": mi.ScalarTransform4f().scale([R] * 3), "bsdf": {"type": "null"},
+                "interior": medium},
+        "sun": {"type": "directional", "direction": [-d for d in sun], "irradiance": 4 * np.pi},
+    })
+    return np.array(mi.render(scene))[..., 0]
+
+
+def cached_mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp, matched=None):
+    # Mitsuba's images take minutes: kept in build/mitsuba-cache by their parameters.
+    folder = os.path.join(root, "build", "mitsuba-cache")
+    os.makedirs(folder, exist_ok=True)
+    key = f"{sigma_t:g}_{albedo:g}_{'_'.join(f'{x:g}' for x in sun)}_{max_depth}_{res}_{spp}"
+    key += f"_matched{matched:g}.npy" if matched else ".npy"
+    path = os.path.join(folder, key)
+    if os.path.exists(path):
+        return np.load(path)
+    if matched:
+        image = mitsuba_matched_ball(sigma_t, albedo, sun, max_depth, res, spp, matched)
+    else:
+        image = mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp)
+    np.save(path, image)
+    return image
+
+
+def pyroclast_ball(sigma_t, albedo, sun, res, tmp, softness=SOFTNESS, samples=4, scattering="single"):
     # Δs small enough for the ramp (the format's density·Δs/(softness·r) ≤ 0.8).
     step = min(0.01, 0.8 * softness / sigma_t)
     scene = os.path.join(tmp, "ball.toml")
@@ -72,6 +116,7 @@ fov = 40
 [march]
 step = {step}
 lighting = "lit"
+scattering = "{scattering}"
 [[light]]
 type = "directional"
 direction = [{sun[0]}, {sun[1]}, {sun[2]}]
@@ -84,7 +129,8 @@ density = {sigma_t}
 color = [{albedo}, {albedo}, {albedo}]
 """)
     out = os.path.join(tmp, "ball.exr")
-    subprocess.run([os.path.join(root, "build", "pyroclast"), "render", scene, "-q", "-o", out], check=True)
+    binary = os.environ.get("PYROCLAST", os.path.join(root, "build", "pyroclast"))
+    subprocess.run([binary, "render", scene, "-q", "-o", out], check=True)
     return np.array(mi.Bitmap(out))[..., 0]
 
 
@@ -96,27 +142,52 @@ def main():
     ap.add_argument("--softness", type=float, default=SOFTNESS, help="the Pyroclast ball's edge ramp")
     ap.add_argument("--samples", type=int, default=4, help="Pyroclast's rays per pixel, a square")
     ap.add_argument("--only", help="one ball: RADIUS,ALBEDO,SUN (e.g. 32,0.99,behind)")
+    ap.add_argument("--scattering", choices=["single", "multiple"], default="single",
+                    help="multiple: Pyroclast's every order against Mitsuba's")
+    ap.add_argument("--matched", action="store_true",
+                    help="give Mitsuba Pyroclast's own soft-edged ball as a 256³ grid (use with --softness 0.1)")
+    ap.add_argument("--save", help="a folder for each ball's images (.npy: Pyroclast, [Mitsuba single,] Mitsuba all orders)")
     args = ap.parse_args()
     radii = [8] if args.quick else [2, 8, 32]
     balls = [(r, a, n) for r in radii for a in (0.8, 0.99, 0.999) for n in SUNS]
     if args.only:
         r, a, n = args.only.split(",")
         balls = [(float(r), float(a), n)]
-    print("| optical radius | albedo | sun | Pyroclast / Mitsuba single | single / all orders | s |")
+    if args.scattering == "multiple":
+        print("| optical radius | albedo | sun | Pyroclast / Mitsuba mean | largest pixel difference / brightest | s |")
+    else:
+        print("| optical radius | albedo | sun | Pyroclast / Mitsuba single | single / all orders | s |")
     print("|---|---|---|---|---|---|")
-    fractions = []
+    fractions, ratios, worst = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for sigma_t, albedo, name in balls:
             sun = SUNS[name]
             t = time.time()
-            p = pyroclast_ball(sigma_t, albedo, sun, args.res, tmp, args.softness, args.samples)
-            single = mitsuba_ball(sigma_t, albedo, sun, 2, args.res, args.spp)
-            every = mitsuba_ball(sigma_t, albedo, sun, -1, args.res, args.spp)
+            p = pyroclast_ball(sigma_t, albedo, sun, args.res, tmp, args.softness, args.samples, args.scattering)
+            every = cached_mitsuba_ball(sigma_t, albedo, sun, -1, args.res, args.spp,
+                                        args.softness if args.matched else None)
+            if args.scattering == "multiple":
+                ratios.append(p.mean() / every.mean())
+                worst.append(np.abs(p - every).max() / every.max())
+                print(f"| {sigma_t:g} | {albedo:g} | {name} | {ratios[-1]:.3f} | {worst[-1]:.3f} | "
+                      f"{time.time() - t:.0f} |", flush=True)
+                if args.save:
+                    np.save(os.path.join(args.save, f"{sigma_t:g}_{albedo:g}_{name}.npy"), np.stack([p, every]))
+                continue
+            single = cached_mitsuba_ball(sigma_t, albedo, sun, 2, args.res, args.spp,
+                                         args.softness if args.matched else None)
             fractions.append(single.mean() / every.mean())
             print(f"| {sigma_t:g} | {albedo:g} | {name} | {p.mean() / single.mean():.3f} | "
                   f"{single.mean() / every.mean():.3f} | {time.time() - t:.0f} |", flush=True)
-    print(f"single scattering carries {min(fractions):.1%} to {max(fractions):.1%} of the light, "
-          f"{np.mean(fractions):.1%} on average")
+            if args.save:
+                np.save(os.path.join(args.save, f"{sigma_t:g}_{albedo:g}_{name}.npy"), np.stack([p, single, every]))
+    if ratios:
+        off = [abs(r - 1) for r in ratios]
+        print(f"mean off by {np.mean(off):.1%} on average, {max(off):.1%} at worst; "
+              f"largest pixel difference {max(worst):.1%} of the brightest")
+    else:
+        print(f"single scattering carries {min(fractions):.1%} to {max(fractions):.1%} of the light, "
+              f"{np.mean(fractions):.1%} on average")
 
 
 if __name__ == "__main__":

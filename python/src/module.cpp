@@ -417,6 +417,8 @@ NB_MODULE(_pyroclast, m) {
         .choice("lighting", &MarchSettings::lighting, {Lighting::Emissive, Lighting::Lit}, "'emissive' or 'lit'")
         .choice("shadows", &MarchSettings::shadows, {Shadows::Cached, Shadows::Exact},
                 "'cached' (the light cache) or 'exact' (a shadow march per sample)")
+        .choice("scattering", &MarchSettings::scattering, {Scattering::Single, Scattering::Multiple},
+                "'single' (the lights' and the sky's first scattering) or 'multiple' (every order; format 5)")
         .key("jitter", &MarchSettings::jitter)
         .key("seed", &MarchSettings::seed, "seed of the jitter");
 

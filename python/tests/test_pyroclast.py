@@ -462,6 +462,23 @@ def test_a_sky_lights_a_puff_from_above_and_below():
         scene.validate()
 
 
+def test_multiple_scattering_brightens_a_white_puff():
+    text = ("format = 5\n[image]\nwidth = 24\nheight = 24\n[camera]\nposition = [0, 0, 4]\n"
+            "[sky]\ncolor = [0.5, 0.5, 0.5]\n[[puff]]\ncenter = [0, 0, -1]\n")
+    scene = pyroclast.Scene.from_toml(text)
+    assert scene.march.scattering == "single"
+    single = scene.render()
+    scene.march.scattering = "multiple"
+    assert "scattering = 'multiple'" in scene.to_toml()
+    multiple = scene.render()
+    # White (c = κ = 1) under a uniform sky: every order brings the puff towards the sky's 0.5.
+    assert multiple[12, 12, 0] > 1.2 * single[12, 12, 0]
+    assert abs(multiple[12, 12, 0] - 0.5 * multiple[12, 12, 3]) < 0.05
+    scene.march.kappa = 0.5
+    with pytest.raises(pyroclast.SceneError, match="exceeds kappa = 0.5"):
+        scene.validate()
+
+
 def test_a_hot_puff_glows_without_light():
     scene = pyroclast.Scene.from_toml("format = 5\n[image]\nwidth = 24\nheight = 24\n[camera]\nposition = [0, 0, 4]\n"
                                       "[[puff]]\ncenter = [0, 0, -1]\ncolor = [0, 0, 0]\n")

@@ -243,6 +243,11 @@ FrameResult render_frame(const Scene &scene, const Scene &loaded, const std::str
         if (stats.sky_cache_bytes > 0)
             cache += ", sky cache " + cmd::si(double(stats.sky_cache_bytes)) + "B (" +
                      cmd::si(double(stats.sky_cache_samples)) + " samples)";
+        if (stats.scattering_walks > 0)
+            cache += ", multiple scattering " + std::to_string(stats.scattering_grid[0]) + "x" +
+                     std::to_string(stats.scattering_grid[1]) + "x" + std::to_string(stats.scattering_grid[2]) +
+                     " grid (" + cmd::si(double(stats.scattering_walks)) + " walks, " +
+                     cmd::si(double(stats.scattering_events)) + " collisions)";
         if (!cache.empty())
             cache += " in " + cmd::duration(stats.light_cache_seconds);
         std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
@@ -279,6 +284,9 @@ toml::table stats_table(const RenderStats &stats) {
         {"light_cache_seconds", stats.light_cache_seconds},
         {"sky_cache_samples", int64_t(stats.sky_cache_samples)},
         {"sky_cache_bytes", int64_t(stats.sky_cache_bytes)},
+        {"scattering_walks", int64_t(stats.scattering_walks)},
+        {"scattering_events", int64_t(stats.scattering_events)},
+        {"scattering_bytes", int64_t(stats.scattering_bytes)},
         {"samples_per_second", samples_per_second(stats)},
     };
 }
@@ -373,6 +381,10 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
         total.light_cache_seconds += r.stats.light_cache_seconds;
         total.sky_cache_samples += r.stats.sky_cache_samples;
         total.sky_cache_bytes = std::max(total.sky_cache_bytes, r.stats.sky_cache_bytes);
+        total.scattering_walks += r.stats.scattering_walks;
+        total.scattering_events += r.stats.scattering_events;
+        total.scattering_bytes = std::max(total.scattering_bytes, r.stats.scattering_bytes);
+        std::copy(r.stats.scattering_grid, r.stats.scattering_grid + 3, total.scattering_grid);
         // The layout and estimates of the last frame rendered (a sequence's frames mostly agree).
         total.light_cache_layout = r.stats.light_cache_layout;
         total.light_cache_cost_per_puff = r.stats.light_cache_cost_per_puff;
@@ -626,6 +638,10 @@ int run_check(const CommonOptions &common) {
         std::printf("#   sky: %d directions, a shadow map each per grid; grids of %s points (%sB)\n",
                     2 * kSkyDirectionsPerHemisphere, cmd::si(est.sky_cache_points).c_str(),
                     cmd::si(est.sky_cache_bytes).c_str());
+    if (est.scattering_bytes > 0)
+        std::printf("#   multiple scattering: random walks on a %dx%dx%d grid (%sB while they run)\n",
+                    est.scattering_grid[0], est.scattering_grid[1], est.scattering_grid[2],
+                    cmd::si(est.scattering_bytes).c_str());
     const MemoryLimit limit = memory_limit(0);
     std::printf("#   memory: %s at most (%sB for %zu puffs of %zu bytes, the image and its file's pixels), the "
                 "light cache within %s more; %s leaves %s\n",

@@ -22,6 +22,7 @@
 #include <fstream>
 #include <limits>
 #include <new>
+#include <sstream>
 
 namespace pyroclast {
 
@@ -487,6 +488,17 @@ Scene with_points(const Scene &scene, double frame, std::vector<PointsFile> *fil
     s.points.clear();
     for (const Points &entry : scene.points) {
         PointsFile f = read_points(entry, frame);
+        // Multiple scattering's albedo c/κ must not pass 1 (it would create light), as the
+        // reader checks the scene's own colours.
+        if (scene.march.scattering == Scattering::Multiple)
+            for (size_t i = 0; i < f.puffs.size(); ++i)
+                if (const Rgb &c = f.puffs[i].color; std::max({c.x, c.y, c.z}) > scene.march.kappa) {
+                    std::ostringstream os;
+                    os << "point " << i + 1 << ": its colour [" << c.x << ", " << c.y << ", " << c.z
+                       << "] exceeds kappa = " << scene.march.kappa
+                       << ": scattering = \"multiple\" needs c <= kappa in every channel";
+                    throw SceneError(f.path, 0, 0, os.str());
+                }
         s.puffs.insert(s.puffs.end(), f.puffs.begin(), f.puffs.end());
         if (files) {
             f.puffs = {};

@@ -139,6 +139,21 @@ seed = 13
     EXPECT_GT(brightest, 0.1f); // the puffs are in view: the comparison compares something
 }
 
+// Multiple scattering's albedo c/κ must stay at most 1 for a point's own colour too.
+TEST_F(PointsFileTest, AColourAboveKappaIsAnErrorWithMultipleScattering) {
+    write("p.csv", "x,y,z,r,g,b\n0,0,0,0.5,0.5,0.5\n1,0,0,0.9,1.3,0.9\n");
+    const std::string text = "format = 5\n[sky]\ncolor = [1, 1, 1]\n[[points]]\nfile = \"p.csv\"\n[march]\n";
+    EXPECT_EQ(with_points(scene(text), 1).puffs.size(), 2u) << "single scattering: any colour";
+    try {
+        with_points(scene(text + "scattering = \"multiple\"\n"), 1);
+        ADD_FAILURE() << "no error";
+    } catch (const SceneError &e) {
+        EXPECT_NE(e.message().find("point 2: its colour [0.9, 1.3, 0.9] exceeds kappa = 1"), std::string::npos)
+            << e.what();
+        EXPECT_NE(e.source().find("p.csv"), std::string::npos) << e.what();
+    }
+}
+
 TEST_F(PointsFileTest, ReadsColumnsAndReportsTheIgnoredOnes) {
     write("p.csv", "x,y,z,density,octaves,seed,vx,softness,thickness,amplitude,frequency\n"
                    "1,2,3,4,5,6,0.5,0.2,0.7,0.4,2.1\n"

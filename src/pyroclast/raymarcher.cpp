@@ -131,6 +131,17 @@ Medium::SampleEstimate camera_samples_of(const Scene &scene) {
 
 } // namespace
 
+double scattering_min_spacing(const Scene &scene, const Medium &medium) {
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const Sphere &s : medium.spheres())
+        nearest = std::min(nearest, (s.center - scene.camera.position).length() - s.radius);
+    if (!std::isfinite(nearest))
+        return 0;
+    // A camera inside the medium sees its nearest parts at every scale: no bound from it.
+    return std::max(0.0, nearest) * kScatterPixelsPerCell * pixel_at_unit_depth(scene) /
+           std::sqrt(double(scene.image.samples));
+}
+
 RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
     : cancel_(cancel), medium_(scene, camera_samples_of(scene), cancel), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
@@ -218,6 +229,43 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
         }
         knot_stride_ = std::max<size_t>(1, size_t(std::floor(kKnotSpacings * cache_->spacing() / step_)));
     }
+    if (lit_ && scene.march.scattering == Scattering::Multiple)
+        build_scattering(scene);
+}
+
+void RayMarcher::build_scattering(const Scene &scene) {
+    // The walks start where single scattering's light is scattered (each light's F·V·Q, its
+    // first direction about the light's), come in from the sky, and start where the medium
+    // emits.
+    std::vector<ScatterSource> sources;
+    for (size_t l = 0; l < lights_.size(); ++l) {
+        ScatterSource source;
+        source.arriving = [this, l](const V3d *ws_x, size_t n, Color *arriving) {
+            MarchStats stats;
+            for (size_t i = 0; i < n; ++i) {
+                const LightArrival a = lights_[l]->at(ws_x[i]);
+                double budget = 0;
+                const double Q = a.V > 0 ? light_transmittance(l, ws_x[i], 1.0, 0.0, budget, stats) : 0.0;
+                arriving[i] = lights_[l]->color() * float(a.V * Q);
+            }
+        };
+        source.toward = [this, l](const V3d &ws_x) { return lights_[l]->at(ws_x).omega; };
+        sources.push_back(std::move(source));
+    }
+    if (sky_) {
+        ScatterSource source;
+        const Color up = to_color(scene.sky.color), down = to_color(scene.sky.ground_color());
+        source.sky = [up, down](const V3d &ws_omega) { return ws_omega.y > 0 ? up : down; };
+        source.sky_mean = 0.5f * (up + down);
+        sources.push_back(std::move(source));
+    }
+    if (emits_)
+        sources.emplace_back();
+    // A phase the sources share steers every scattering; where phases differ, the walks scatter
+    // isotropically (docs/multiple-scattering.md).
+    const Phase *phase = medium_.anisotropic() && medium_.uniform_phase() ? &medium_.phase() : nullptr;
+    scattering_ = std::make_unique<ScatteringGrid>(medium_, kappa_, sources, phase, scene.march.seed,
+                                                   scattering_min_spacing(scene, medium_), cancel_);
 }
 
 double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,
@@ -539,6 +587,14 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             if (lit_)
                 in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats, ray.dir,
                                  phased ? &phase_terms : nullptr, sky_weights);
+            if (scattering_) {
+                // The orders past the first arrive from every direction: c ⊙ u (P ≡ 1).
+                for (size_t k = 0; k < end; ++k)
+                    if (m[k].rho > 0) {
+                        const Color u = scattering_->radiance(ws_x[k], ray.dir);
+                        in_scatter[k] += phased ? m[k].rho_c * u * (1.0f / m[k].rho) : u;
+                    }
+            }
             for (size_t k = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;

@@ -6,6 +6,7 @@
 #include "pyroclast/light.h"
 #include "pyroclast/light_cache.h"
 #include "pyroclast/medium.h"
+#include "pyroclast/multiple_scattering.h"
 #include "pyroclast/sky.h"
 #include "pyroclast/sky_cache.h"
 
@@ -56,6 +57,14 @@ inline constexpr double kLightCacheBudget = 2e-3;
 /// T = 2·10⁻³ down to kMinTransmittance is 2.9 of the 9.2 units of optical depth a ray takes).
 inline constexpr double kTailTransmittance = 2e-3;
 
+/// The multiple-scattering grid's cells span at least this many pixels at the medium's nearest
+/// depth: finer cells would resolve what no pixel shows (docs/multiple-scattering.md).
+inline constexpr double kScatterPixelsPerCell = 1.0;
+
+/// The least spacing of the multiple-scattering grid for `scene` (its medium `medium`), world
+/// units: kScatterPixelsPerCell pixels (over √samples) at the nearest bounding sphere's depth.
+double scattering_min_spacing(const Scene &scene, const Medium &medium);
+
 /// Work counters, summed over rays.
 struct MarchStats {
     uint64_t camera_samples = 0; ///< density samples along camera rays
@@ -101,6 +110,8 @@ class RayMarcher {
     const LightCache *light_cache() const { return cache_.get(); }
     /// The sky's occlusion cache, or nullptr (no sky, emissive, or shadows "exact").
     const SkyCache *sky_cache() const { return sky_cache_.get(); }
+    /// The grid of multiply scattered light, or nullptr (scattering "single", or emissive).
+    const ScatteringGrid *scattering_grid() const { return scattering_.get(); }
     /// How the light cache was laid out per light, and its cost estimates (empty without one).
     const LightCachePlan &light_cache_plan() const { return plan_; }
 
@@ -139,6 +150,9 @@ class RayMarcher {
     void sky_batch(const V3d *ws_x, const MediumSample *m, const size_t *lit, size_t n, Color *in_scatter,
                    MarchStats &stats, const Color *sky_W, const Phased *phased) const;
 
+    // Builds scattering_ from the lights, the sky and the emission (scattering "multiple").
+    void build_scattering(const Scene &scene);
+
     // The mean Q of each sky channel at ws_x, every direction's shadow ray marched.
     void marched_sky(const V3d &ws_x, float *Q, MarchStats &stats) const;
 
@@ -163,6 +177,7 @@ class RayMarcher {
     std::unique_ptr<SkyQuadrature> sky_;    // lit with a sky that is not black
     std::unique_ptr<SkyCache> sky_cache_;   // its occlusion, with shadows "cached"
     std::vector<Color> sky_W_;              // its channels' weights for an isotropic phase
+    std::unique_ptr<ScatteringGrid> scattering_; // scattering "multiple": what orders past the first add
     size_t phase_dirs_ = 0;                 // entries per sample of the phased arrays
     bool baked_phase_ = false;              // the sky cache holds the shared phase already
     double near_step_ = 0;              // the step of a march where the cache disagrees

@@ -180,6 +180,15 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
             stats_out->sky_cache_bytes = sky->memory_bytes();
             stats_out->light_cache_seconds = cache_seconds;
         }
+        if (const ScatteringGrid *grid = marcher.scattering_grid()) {
+            stats_out->scattering_walks = grid->stats().photons;
+            stats_out->scattering_events = grid->stats().events;
+            stats_out->scattering_bytes = grid->memory_bytes();
+            stats_out->scattering_grid[0] = grid->nx();
+            stats_out->scattering_grid[1] = grid->ny();
+            stats_out->scattering_grid[2] = grid->nz();
+            stats_out->light_cache_seconds = cache_seconds;
+        }
     }
     return image;
 }
@@ -261,6 +270,12 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
         est.sky_cache_points = SkyCache::layout(medium, sky_cache_spacing(medium, scene.march.kappa), channels).points;
         est.sky_cache_bytes = est.sky_cache_points * double(channels * sizeof(uint16_t));
     }
+    V3d lo;
+    double h;
+    if (lit && scene.march.scattering == Scattering::Multiple && ScatteringGrid::layout(medium, scattering_min_spacing(scene, medium), lo, h,
+                                                                                     est.scattering_grid))
+        est.scattering_bytes = double(est.scattering_grid[0]) * est.scattering_grid[1] * est.scattering_grid[2] *
+                               double(ScatteringGrid::kBytesPerPoint);
     return est;
 }
 

@@ -43,6 +43,10 @@ struct RenderStats {
     double light_cache_seconds = 0;   ///< time to build it and the sky cache (part of seconds)
     uint64_t sky_cache_samples = 0;   ///< density samples taken to build the sky cache
     size_t sky_cache_bytes = 0;       ///< memory of the sky cache
+    uint64_t scattering_walks = 0;    ///< scattering "multiple": the random walks taken
+    uint64_t scattering_events = 0;   ///< their collisions, real and null
+    size_t scattering_bytes = 0;      ///< the grid of multiply scattered light
+    int scattering_grid[3] = {0, 0, 0}; ///< its points per side
     /// Per light, how its Q was found: "per_puff", "shared" or "exact" (LightCachePlan); empty
     /// without lights or with shadows "exact".
     std::vector<std::string> light_cache_layout;
@@ -81,6 +85,8 @@ struct WorkEstimate {
     double shadow_samples = 0;
     double sky_cache_points = 0; ///< points of the sky cache's grids (lit with a sky, shadows cached)
     double sky_cache_bytes = 0;  ///< their memory
+    int scattering_grid[3] = {0, 0, 0}; ///< scattering "multiple": points per side of its grid
+    double scattering_bytes = 0;        ///< the grid's memory while its walks run
 };
 
 /// See WorkEstimate. Throws Cancelled when `cancel` is raised.

@@ -16,6 +16,7 @@ double bounding_radius(const Puff &puff) {
 const char *to_string(BackgroundBlend v) { return v == BackgroundBlend::Over ? "over" : "add"; }
 const char *to_string(Lighting v) { return v == Lighting::Emissive ? "emissive" : "lit"; }
 const char *to_string(Shadows v) { return v == Shadows::Cached ? "cached" : "exact"; }
+const char *to_string(Scattering v) { return v == Scattering::Single ? "single" : "multiple"; }
 const char *to_string(Ease v) { return v == Ease::Linear ? "linear" : "smooth"; }
 const char *to_string(LightType v) {
     return v == LightType::Point ? "point" : v == LightType::Directional ? "directional" : "spot";

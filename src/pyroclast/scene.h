@@ -38,6 +38,7 @@ inline constexpr int kVolumeFormat = 2;
 enum class BackgroundBlend { Over, Add };
 enum class Lighting { Emissive, Lit };
 enum class Shadows { Cached, Exact };
+enum class Scattering { Single, Multiple };
 enum class LightType { Point, Directional, Spot };
 enum class Falloff { None, InverseSquare };
 
@@ -62,6 +63,8 @@ struct MarchSettings {
     double kappa = 1;          ///< κ, extinction per unit density
     Lighting lighting = Lighting::Emissive;
     Shadows shadows = Shadows::Cached;
+    /// single: the lights' and the sky's first scattering; multiple: every order (format 5)
+    Scattering scattering = Scattering::Single;
     bool jitter = false; ///< offset each camera ray's samples by a random fraction of a step
     uint32_t seed = 0;   ///< seed of the jitter
 };
@@ -209,6 +212,8 @@ const char *to_string(BackgroundBlend v);
 const char *to_string(Lighting v);
 /// Name of an enum value as written in a scene file.
 const char *to_string(Shadows v);
+/// Name of an enum value as written in a scene file.
+const char *to_string(Scattering v);
 /// Name of an enum value as written in a scene file.
 const char *to_string(Ease v);
 /// Name of an enum value as written in a scene file.

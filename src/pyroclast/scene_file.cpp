@@ -26,7 +26,7 @@ const Names kTrackKeys = {"keys", "ease"};
 const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
 const Names kCameraKeys = {"position", "look_at", "up", "fov"};
 const Names kSkyKeys = {"color", "ground"};
-const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "jitter", "seed"};
+const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "scattering", "jitter", "seed"};
 const Names kLightKeys = {"type", "position", "direction", "look_at", "cone", "cone_softness", "falloff", "color"};
 // The keys of each light type (scene format 5), in the order of LightType, and those that need
 // format 5 (every key but position and color).
@@ -399,6 +399,35 @@ std::vector<const toml::table *> table_array(const toml::table &root, std::strin
     return out;
 }
 
+// Multiple scattering transports light with albedo c/κ per channel: above 1 a scattering would
+// create light, so every colour that scatters must be at most κ (scene format 5).
+void check_albedo(const toml::table &root, const Scene &scene, const toml::node &scattering) {
+    const double kappa = scene.march.kappa;
+    auto check = [&](const Rgb &c, const std::string &name, const toml::table *t) {
+        if (std::max({c.x, c.y, c.z}) <= kappa)
+            return;
+        const toml::node *n = t ? t->get("color") : nullptr;
+        std::ostringstream os;
+        os << name << " color: [" << c.x << ", " << c.y << ", " << c.z << "] exceeds kappa = " << kappa
+           << ": scattering = \"multiple\" needs c <= kappa in every channel (an albedo c/kappa above 1 would "
+              "create light)";
+        fail(n ? n->source() : scattering.source(), os.str());
+    };
+    const std::vector<const toml::table *> puffs = table_array(root, "puff"), points = table_array(root, "points"),
+                                           volumes = table_array(root, "volume");
+    for (size_t i = 0; i < scene.puffs.size(); ++i)
+        check(scene.puffs[i].color, "[[puff]] " + std::to_string(i + 1), i < puffs.size() ? puffs[i] : nullptr);
+    for (size_t i = 0; i < scene.points.size(); ++i)
+        check(scene.points[i].puff.color, "[[points]] " + std::to_string(i + 1), i < points.size() ? points[i] : nullptr);
+    for (size_t i = 0; i < scene.volumes.size(); ++i)
+        check(scene.volumes[i].color, "[[volume]] " + std::to_string(i + 1), i < volumes.size() ? volumes[i] : nullptr);
+    for (const Track &track : scene.tracks)
+        if (track.key == "color" && track.entity == Track::Entity::Puff)
+            for (const V3d &v : track.values)
+                check(v, "[[puff]] " + std::to_string(track.index + 1) + " keyframed",
+                      track.index < puffs.size() ? puffs[track.index] : nullptr);
+}
+
 // The keys that [[puff]] and [[points]] share: all but center and seed (keyframes where the
 // reader allows them).
 void read_puff_keys(const TableReader &r, int format, Puff &p) {
@@ -622,14 +651,29 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         m.step = r.number("step", m.step, kPositive);
         m.shadow_step = r.number("shadow_step", m.step, kPositive);
         m.kappa = r.number("kappa", m.kappa, kPositive);
-        // A sky that is not black counts as a light (scene format 5).
-        const bool lights = !scene.lights.empty() || scene.sky.lights();
+        if (const toml::node *n = r.find("scattering"))
+            require_format(n->source(), scene.format, kLooksFormat, "[march] scattering");
+        m.scattering = Scattering(r.choice("scattering", 0, {"single", "multiple"}));
+        // A sky that is not black counts as a light (scene format 5), and so does emission
+        // where it is scattered.
+        const bool scattered_emission =
+            m.scattering == Scattering::Multiple &&
+            (std::any_of(scene.puffs.begin(), scene.puffs.end(), [](const Puff &p) { return emits(p); }) ||
+             std::any_of(scene.points.begin(), scene.points.end(), [](const Points &p) { return emits(p.puff); }));
+        const bool lights = !scene.lights.empty() || scene.sky.lights() || scattered_emission;
         m.lighting = r.choice("lighting", lights ? 1 : 0, {"emissive", "lit"}) == 0 ? Lighting::Emissive : Lighting::Lit;
         if (m.lighting == Lighting::Lit && !lights)
             fail(r.find("lighting")->source(), "[march] lighting: \"lit\" needs at least one [[light]] or a [sky]");
         m.shadows = r.choice("shadows", 0, {"cached", "exact"}) == 0 ? Shadows::Cached : Shadows::Exact;
         m.jitter = r.boolean("jitter", m.jitter);
         m.seed = uint32_t(r.integer("seed", m.seed, 0, 0xffffffffLL));
+        if (m.scattering == Scattering::Multiple) {
+            if (m.lighting == Lighting::Emissive)
+                fail(r.find("lighting") ? r.find("lighting")->source() : r.find("scattering")->source(),
+                     "[march] scattering: \"multiple\" needs lighting = \"lit\" (in \"emissive\" lighting a "
+                     "puff's color is emitted, not scattered)");
+            check_albedo(root, scene, *r.find("scattering"));
+        }
     }
     return scene;
 }
@@ -835,6 +879,8 @@ toml::table to_table(const Scene &s) {
                               {"jitter", s.march.jitter},
                               {"seed", int64_t(s.march.seed)}}},
     };
+    if (s.format >= kLooksFormat)
+        root["march"].as_table()->insert("scattering", to_string(s.march.scattering));
     if (s.format >= kAnimationFormat)
         root.insert("animation", toml::table{{"start", s.animation.start}, {"end", s.animation.end}, {"fps", s.animation.fps}});
     if (!lights.empty())

@@ -299,6 +299,36 @@ TEST(SceneFile, SkyReadsColorAndGroundAndCountsAsALight) {
               Rgb(0.3, 0.2, 0.1));
 }
 
+TEST(SceneFile, ScatteringReadsWritesAndLightsEmission) {
+    constexpr const char *kFire = "format = 5\n[[puff]]\ncenter = [0, 0, 0]\nemission = [1, 0.5, 0]\n";
+    EXPECT_EQ(parse_scene(kFire, "s.toml").march.scattering, Scattering::Single) << "the default";
+    EXPECT_EQ(parse_scene(kFire, "s.toml").march.lighting, Lighting::Emissive);
+    const Scene s = parse_scene(std::string(kFire) + "[march]\nscattering = \"multiple\"\n", "s.toml");
+    EXPECT_EQ(s.march.scattering, Scattering::Multiple);
+    EXPECT_EQ(s.march.lighting, Lighting::Lit) << "scattered emission lights the scene";
+    const std::string text = to_toml(s);
+    EXPECT_NE(text.find("scattering = 'multiple'"), std::string::npos) << text;
+    EXPECT_EQ(to_toml(parse_scene(text, "resolved.toml")), text);
+    EXPECT_EQ(to_toml(parse_scene(kMinimal, "s.toml")).find("scattering"), std::string::npos)
+        << "format 1 writes no format-5 key";
+    EXPECT_EQ(parse_scene(kFire, "s.toml", {"march.scattering=multiple"}).march.scattering, Scattering::Multiple);
+}
+
+TEST(SceneFile, BadScatteringIsAnError) {
+    expect_errors({
+        {"format = 4\n[march]\nscattering = \"multiple\"\n", "[march] scattering needs scene format 5", 3},
+        {"format = 5\n[march]\nscattering = \"all\"\n", "(expected one of: single, multiple)", 3},
+        {"format = 5\n[[puff]]\ncenter = [0, 0, 0]\n[march]\nscattering = \"multiple\"\nlighting = \"emissive\"\n",
+         "\"multiple\" needs lighting = \"lit\"", 6},
+        {"format = 5\n[sky]\ncolor = [1, 1, 1]\n[[puff]]\ncenter = [0, 0, 0]\ncolor = [1, 1.5, 1]\n[march]\n"
+         "scattering = \"multiple\"\n",
+         "[[puff]] 1 color: [1, 1.5, 1] exceeds kappa = 1", 6},
+        {"format = 5\n[sky]\ncolor = [1, 1, 1]\n[[puff]]\ncenter = [0, 0, 0]\n[march]\nkappa = 0.5\n"
+         "scattering = \"multiple\"\n",
+         "[[puff]] 1 color: [1, 1, 1] exceeds kappa = 0.5", 8},
+    });
+}
+
 TEST(SceneFile, BadSkiesAreErrors) {
     expect_errors({
         {"format = 4\n[sky]\ncolor = [1, 1, 1]\n", "[sky] needs scene format 5", 2},

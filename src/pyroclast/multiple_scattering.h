@@ -1,0 +1,114 @@
+// Multiple scattering (scene format 5, `scattering = "multiple"`): the light that single
+// scattering leaves out, every order past the first of the lights' and the sky's light and every
+// order of the emission's, found by Monte-Carlo random walks through a coarse grid of the medium
+// and read by camera samples as one more light that arrives from every direction.
+#pragma once
+
+#include "pyroclast/cancel.h"
+#include "pyroclast/medium.h"
+#include "pyroclast/phase.h"
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+namespace pyroclast {
+
+/// Grid cells along the longest side of the box around the medium (docs/multiple-scattering.md:
+/// the accuracy against a path tracer as it varies).
+inline constexpr int kScatterCellsPerSide = 64;
+
+/// Most points of the grid: 2²⁰ take 64 MB and 12 MB a source while the walks run (σ_t, σ_s,
+/// three 64-bit tallies, the result and each source's q per point).
+inline constexpr size_t kScatterGridPoints = size_t(1) << 20;
+
+/// Random walks per grid point with density (docs/multiple-scattering.md: the image's noise
+/// against the walks' count), at least kMinWalks and at most kMaxWalks in all.
+inline constexpr double kWalksPerPoint = 64;
+inline constexpr uint64_t kMinWalks = uint64_t(1) << 14;
+inline constexpr uint64_t kMaxWalks = uint64_t(1) << 22;
+
+/// Where a walk's first scattering comes from: a light, the sky, or the medium's emission
+/// (neither arriving nor sky).
+struct ScatterSource {
+    /// The light arriving at ws_x[i], i < n (what single scattering multiplies by c, with P ≡ 1:
+    /// F·V·Q for a light, the sky's ∫K·Q dω/4π); the walks start where ρc ⊙ arriving is. Empty:
+    /// the source is the medium's own emission ρe, and walks start where it is.
+    std::function<void(const V3d *ws_x, size_t n, Color *arriving)> arriving;
+    /// ω_l at ws_x, the unit vector towards the light: a walk's first direction follows the phase
+    /// about the light's direction. Empty: it starts in a uniform direction (the sky, emission).
+    std::function<V3d(const V3d &ws_x)> toward;
+    /// The sky: K(ω), the radiance arriving from the unit vector ω (world space, towards the
+    /// sky), and its mean over the sphere. Its walks come in from outside the grid and start
+    /// tallying at their first scattering in the grid's medium (arriving and toward unused).
+    std::function<Color(const V3d &ws_omega)> sky;
+    Color sky_mean{0, 0, 0};
+};
+
+/// What the walks took (for `--stats`).
+struct ScatterStats {
+    uint64_t photons = 0; ///< walks started
+    uint64_t events = 0;  ///< their collisions, real and null (each one density lookup)
+    uint64_t tallies = 0; ///< the grid cells their flights added to
+};
+
+/// The collided radiance's mean over directions, u(x) = (1/4π) ∫ L_c(x, ω) dω, on a grid over
+/// the medium: L_c the radiance that has scattered at least once since it left a light or the
+/// sky, or that was emitted. A camera sample adds c ⊙ u(x) to its light (P ≡ 1): exact, given u,
+/// for an isotropic phase, the scattered light's angular spread neglected otherwise.
+class ScatteringGrid {
+  public:
+    /// The walks through `medium` (extinction κ·ρ, albedo ρc/(κ·ρ) per channel, the phase
+    /// `phase` about each flight's direction, nullptr for isotropic) from each source, their
+    /// collided fluence tallied along their flights (delta tracking against the grid's largest
+    /// κ·ρ, a track-length estimator on the cells about the grid's points). Runs in parallel (oneTBB) and gives the same
+    /// grid whatever the thread count: each walk draws from its own random stream (`seed`, its
+    /// source and its number) and the tallies are sums of integers. Throws Cancelled when
+    /// `cancel` is raised.
+    /// `min_spacing`: the grid's points lie at least this far apart, world units (what the
+    /// camera can resolve, see layout()).
+    ScatteringGrid(const Medium &medium, double kappa, const std::vector<ScatterSource> &sources, const Phase *phase,
+                   uint32_t seed, double min_spacing = 0, const Cancel &cancel = {});
+
+    /// What a camera sample at ws_x (world space) on a ray along the unit vector ws_dir gains
+    /// per unit c: u, trilinear between grid points, and with a shared anisotropic phase
+    /// u·(1 + 3g·J·ω_o/ū) (the P1 radiance's in-scattering towards ω_o = −ws_dir); 0 outside
+    /// the grid.
+    Color radiance(const V3d &ws_x, const V3d &ws_dir) const;
+
+    /// The spacing of the grid's points, world units.
+    double spacing() const { return h_; }
+    /// Points per side.
+    int nx() const { return n_[0]; }
+    int ny() const { return n_[1]; }
+    int nz() const { return n_[2]; }
+    /// Bytes held after the build (the result grid).
+    size_t memory_bytes() const { return u_.size() * sizeof(Color) + flux_.size() * sizeof(V3f); }
+    /// What the walks took.
+    const ScatterStats &stats() const { return stats_; }
+
+    /// Bytes a grid point takes while the walks run: σ_t, σ_s, three 64-bit tallies and the
+    /// result (each source's q besides: 12 more per source).
+    static constexpr size_t kBytesPerPoint = sizeof(float) + 2 * sizeof(Color) + 3 * sizeof(int64_t);
+
+    /// The grid's spacing and points per side over `medium`: kScatterCellsPerSide cells along
+    /// the longest side of the box around its bounding spheres, or `min_spacing` apart where
+    /// that is wider (a thumbnail's pixels span many cells), and wider where that would pass
+    /// kScatterGridPoints. Returns false for a medium without sources.
+    static bool layout(const Medium &medium, double min_spacing, V3d &lo, double &h, int n[3]);
+
+  private:
+    // kSmoothingPasses of the binomial filter over `field`.
+    void smooth(std::vector<V3f> &field) const;
+
+    size_t index(int i, int j, int k) const { return (size_t(k) * size_t(n_[1]) + size_t(j)) * size_t(n_[0]) + size_t(i); }
+
+    V3d lo_{0, 0, 0};
+    double h_ = 1, inv_h_ = 1;
+    int n_[3] = {0, 0, 0};
+    std::vector<Color> u_;
+    std::vector<V3f> flux_; // with an anisotropic phase: 3g·J/ū per point
+    ScatterStats stats_;
+};
+
+} // namespace pyroclast

@@ -1,0 +1,114 @@
+#include "pyroclast/multiple_scattering.h"
+
+#include "pyroclast/camera.h"
+#include "pyroclast/raymarcher.h"
+#include "pyroclast/test_images.h"
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+
+namespace pyroclast {
+namespace {
+
+// A smooth ball (closed-form density) that emits e per unit density and scatters nothing: the
+// walks' tallies are then the emission's uncollided mean radiance, which at the centre is
+// u = (e/κ)·(1 − exp(−κ·τ)) in every direction, τ = ∫_0^R ρ ds = 2·density·R/3.
+TEST(ScatteringGrid, EmissionAtTheBallsCentreIsTheClosedForm) {
+    const double kappa = 1.2, density = 3;
+    Puff ball = smooth_puff({0, 0, 0}, 1.0, density);
+    ball.color = {0, 0, 0};
+    ball.emission = {1.0, 0.5, 0.25};
+    const Medium medium(scene_of({ball}));
+    const ScatteringGrid grid(medium, kappa, {ScatterSource{}}, nullptr, 7);
+    const double u = (1 - std::exp(-kappa * 2 * density / 3)) / kappa;
+    const Color at = grid.radiance({0, 0, 0}, {0, 0, -1});
+    // Tolerance 3%: the tally at one grid point gathers about 10⁵ collisions (Monte-Carlo noise
+    // under 1%); the nearest-point tally smooths u over a cell, which curves by h²/R² ~ 10⁻³.
+    EXPECT_NEAR(at.x / u, 1.0, 0.03);
+    EXPECT_NEAR(at.y / u, 0.5, 0.015);
+    EXPECT_NEAR(at.z / u, 0.25, 0.0075);
+}
+
+// A white furnace: a medium that absorbs nothing (c = κ) under a sky of one colour K on the
+// whole sphere is in equilibrium with it, L = K everywhere and in every direction, whatever its
+// density and phase. The sky is not seen directly, so a camera ray gathers K·(1 − T): every
+// order of scattering is needed (single scattering alone gives far less in a dense puff).
+double furnace_error(Puff puff, double *single_error = nullptr) {
+    const double kappa = 1.2;
+    puff.color = {kappa, kappa, kappa};
+    Scene s = ball_scene(puff, Lighting::Lit);
+    s.march.kappa = kappa;
+    s.march.step = s.march.shadow_step = 0.02;
+    s.sky.color = {0.5, 0.5, 0.5};
+    s.march.scattering = Scattering::Multiple;
+    const RayMarcher marcher(s);
+    s.march.scattering = Scattering::Single;
+    const RayMarcher single(s);
+    const Camera camera(s.camera, s.image.width, s.image.height);
+    double largest = 0, largest_single = 0;
+    for (int y = 0; y < s.image.height; y += 2)
+        for (int x = 0; x < s.image.width; x += 2) {
+            const Ray ray = camera.ray(x + 0.5, y + 0.5);
+            MarchStats stats;
+            const RaySample m = marcher.march(ray, 0.5, stats);
+            const double expected = 0.5 * (1 - m.T);
+            for (int c = 0; c < 3; ++c)
+                largest = std::max(largest, std::abs(double(m.L[c]) - expected));
+            largest_single = std::max(largest_single, std::abs(double(single.march(ray, 0.5, stats).L.x) - expected));
+        }
+    if (single_error)
+        *single_error = largest_single / 0.5;
+    return largest / 0.5;
+}
+
+// The smooth ball within 5% of K per pixel (measured 3.0% on this 40×32 camera: the walks'
+// noise, on cells about three pixels wide).
+TEST(MultipleScattering, WhiteBallUnderAUniformSkyIsInEquilibrium) {
+    double single = 0;
+    EXPECT_LT(furnace_error(smooth_puff({0, 0, 0}, 1.0, 8.0), &single), 0.05);
+    EXPECT_GT(single, 0.2) << "single scattering alone is far from the equilibrium";
+}
+
+// The default puff within the format's 10% against a path tracer (measured 6.5%, and 7.6% with
+// forward scattering, where the grid's P1 radiance stands in for the collided light's angular
+// spread): at albedo 1 every order matters, the hardest case for the walks' noise.
+TEST(MultipleScattering, WhitePuffUnderAUniformSkyIsInEquilibrium) {
+    Puff puff;
+    puff.density = 8;
+    EXPECT_LT(furnace_error(puff), 0.1);
+    puff.anisotropy = 0.3;
+    EXPECT_LT(furnace_error(puff), 0.1) << "forward scattering";
+}
+
+TEST(ScatteringGrid, SameBitsWhateverTheThreadCount) {
+    Puff puff;
+    puff.color = {0.9, 0.8, 0.7};
+    puff.emission = {0.1, 0.2, 0.3};
+    const Medium medium(scene_of({puff}));
+    ScatterSource sun;
+    sun.arriving = [](const V3d *, size_t n, Color *arriving) { std::fill(arriving, arriving + n, Color(1, 1, 1)); };
+    sun.toward = [](const V3d &) { return V3d(0, 1, 0); };
+    ScatterSource sky;
+    sky.sky = [](const V3d &omega) { return omega.y > 0 ? Color(0.5f, 0.6f, 0.7f) : Color(0.1f, 0.1f, 0.1f); };
+    sky.sky_mean = Color(0.3f, 0.35f, 0.4f);
+    const std::vector<ScatterSource> sources = {sun, sky, ScatterSource{}};
+    auto grid_with = [&](int threads) {
+        tbb::task_arena arena(threads);
+        std::vector<Color> u;
+        arena.execute([&] {
+            const Phase forward{0.5, -0.2, 0.3};
+            const ScatteringGrid grid(medium, 1.0, sources, &forward, 3, 0.15);
+            for (int i = 0; i < 2000; ++i)
+                u.push_back(grid.radiance(V3d(std::sin(i * 1.1), std::sin(i * 2.3), std::sin(i * 0.7)), V3d(0, 0, -1)));
+        });
+        return u;
+    };
+    const std::vector<Color> one = grid_with(1), two = grid_with(2);
+    for (size_t i = 0; i < one.size(); ++i)
+        ASSERT_EQ(one[i], two[i]) << i;
+}
+
+} // namespace
+} // namespace pyroclast
