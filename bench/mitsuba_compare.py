@@ -139,6 +139,7 @@ def main():
     ap.add_argument("--res", type=int, default=48)
     ap.add_argument("--spp", type=int, default=1024)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--radii", default="2,8,32", help="optical radii, comma-separated")
     ap.add_argument("--softness", type=float, default=SOFTNESS, help="the Pyroclast ball's edge ramp")
     ap.add_argument("--samples", type=int, default=4, help="Pyroclast's rays per pixel, a square")
     ap.add_argument("--only", help="one ball: RADIUS,ALBEDO,SUN (e.g. 32,0.99,behind)")
@@ -148,7 +149,7 @@ def main():
                     help="give Mitsuba Pyroclast's own soft-edged ball as a 256³ grid (use with --softness 0.1)")
     ap.add_argument("--save", help="a folder for each ball's images (.npy: Pyroclast, [Mitsuba single,] Mitsuba all orders)")
     args = ap.parse_args()
-    radii = [8] if args.quick else [2, 8, 32]
+    radii = [8] if args.quick else [float(r) for r in args.radii.split(",")]
     balls = [(r, a, n) for r in radii for a in (0.8, 0.99, 0.999) for n in SUNS]
     if args.only:
         r, a, n = args.only.split(",")

@@ -463,7 +463,7 @@ def test_a_sky_lights_a_puff_from_above_and_below():
 
 
 def test_multiple_scattering_brightens_a_white_puff():
-    text = ("format = 5\n[image]\nwidth = 24\nheight = 24\n[camera]\nposition = [0, 0, 4]\n"
+    text = ("format = 5\n[image]\nwidth = 32\nheight = 32\n[camera]\nposition = [0, 0, 4]\n"
             "[sky]\ncolor = [0.5, 0.5, 0.5]\n[[puff]]\ncenter = [0, 0, -1]\n")
     scene = pyroclast.Scene.from_toml(text)
     assert scene.march.scattering == "single"
@@ -472,8 +472,8 @@ def test_multiple_scattering_brightens_a_white_puff():
     assert "scattering = 'multiple'" in scene.to_toml()
     multiple = scene.render()
     # White (c = κ = 1) under a uniform sky: every order brings the puff towards the sky's 0.5.
-    assert multiple[12, 12, 0] > 1.2 * single[12, 12, 0]
-    assert abs(multiple[12, 12, 0] - 0.5 * multiple[12, 12, 3]) < 0.05
+    assert multiple[16, 16, 0] > 1.2 * single[16, 16, 0]
+    assert abs(multiple[16, 16, 0] - 0.5 * multiple[16, 16, 3]) < 0.05, "within 10% of the equilibrium"
     scene.march.kappa = 0.5
     with pytest.raises(pyroclast.SceneError, match="exceeds kappa = 0.5"):
         scene.validate()

@@ -81,7 +81,7 @@ V3d uniform_direction(Rng &rng) { return about(V3d(0, 0, 1), 1 - 2 * rng.uniform
 
 } // namespace
 
-bool ScatteringGrid::layout(const Medium &medium, double min_spacing, V3d &lo, double &h, int n[3]) {
+bool ScatteringGrid::layout(const Medium &medium, const ScatterFootprint &footprint, V3d &lo, double &h, int n[3]) {
     V3d hi(-std::numeric_limits<double>::infinity());
     lo = V3d(std::numeric_limits<double>::infinity());
     for (const Sphere &s : medium.spheres())
@@ -93,7 +93,8 @@ bool ScatteringGrid::layout(const Medium &medium, double min_spacing, V3d &lo, d
     if (!(lo.x <= hi.x))
         return false;
     const V3d extent = hi - lo;
-    h = std::max(min_spacing, std::max({extent.x, extent.y, extent.z}) / kScatterCellsPerSide);
+    h = std::min(kScatterFreePathsPerCell * footprint.free_path,
+                 std::max(kScatterPixelsPerCell * footprint.pixel, std::max({extent.x, extent.y, extent.z}) / kScatterCellsPerSide));
     for (;;) {
         double points = 1;
         for (int a = 0; a < 3; ++a) {
@@ -107,8 +108,9 @@ bool ScatteringGrid::layout(const Medium &medium, double min_spacing, V3d &lo, d
 }
 
 ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::vector<ScatterSource> &sources,
-                               const Phase *phase, uint32_t seed, double min_spacing, const Cancel &cancel) {
-    if (!layout(medium, min_spacing, lo_, h_, n_))
+                               const Phase *phase, uint32_t seed, const ScatterFootprint &footprint,
+                               const Cancel &cancel) {
+    if (!layout(medium, footprint, lo_, h_, n_))
         return;
     inv_h_ = 1 / h_;
     const int nx = n_[0], ny = n_[1], nz = n_[2];
@@ -237,10 +239,12 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     }
     if (!(all > 0))
         return;
-    // kWalksPerPoint walks per grid point with density, shared between the sources by their
+    // kWalksPerPoint walks per grid point with density (fewer in cells finer than a pixel), shared between the sources by their
     // power, so that every walk starts with the same mean weight Σm/N and one tally unit serves
     // them all.
-    const uint64_t walks = std::clamp<uint64_t>(uint64_t(kWalksPerPoint * double(dense)), kMinWalks, kMaxWalks);
+    const double per_point = footprint.pixel > h_ ? kWalksPerPoint * (h_ / footprint.pixel) * (h_ / footprint.pixel)
+                                                  : kWalksPerPoint;
+    const uint64_t walks = std::clamp<uint64_t>(uint64_t(per_point * double(dense)), kMinWalks, kMaxWalks);
     for (Start &start : starts)
         start.walks = start.total > 0 ? std::max<uint64_t>(1, uint64_t(std::llround(double(walks) * start.total / all))) : 0;
     const double mean_weight = all / double(walks);

@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <vector>
 
 namespace pyroclast {
@@ -18,15 +19,33 @@ namespace pyroclast {
 /// the accuracy against a path tracer as it varies).
 inline constexpr int kScatterCellsPerSide = 64;
 
-/// Most points of the grid: 2²⁰ take 64 MB and 12 MB a source while the walks run (σ_t, σ_s,
+/// Most points of the grid: 2²¹ take 109 MB and 25 MB a source while the walks run (σ_t, σ_s,
 /// three 64-bit tallies, the result and each source's q per point).
-inline constexpr size_t kScatterGridPoints = size_t(1) << 20;
+inline constexpr size_t kScatterGridPoints = size_t(1) << 21;
 
 /// Random walks per grid point with density (docs/multiple-scattering.md: the image's noise
 /// against the walks' count), at least kMinWalks and at most kMaxWalks in all.
 inline constexpr double kWalksPerPoint = 64;
-inline constexpr uint64_t kMinWalks = uint64_t(1) << 14;
+inline constexpr uint64_t kMinWalks = uint64_t(1) << 18;
 inline constexpr uint64_t kMaxWalks = uint64_t(1) << 22;
+
+/// The grid's cells span at least this many pixels at the medium's nearest depth: finer cells
+/// would resolve what no pixel shows.
+inline constexpr double kScatterPixelsPerCell = 1.0;
+
+/// The grid's cells span at most this many mean free paths 1/(κ·ρ_max) of the densest source:
+/// the collided light rises over a free path inside a lit surface, and a coarser grid's blend is
+/// too dark there (a 24-pixel thumbnail's cells of 1.3 free paths left a white puff 10% dark; a
+/// ball of optical radius 32 at one free path is 6% dark against Mitsuba, at 0.5 2%, but the
+/// demo at 0.5 took 4.6× single scattering's time, at 1 1.9×).
+inline constexpr double kScatterFreePathsPerCell = 1.0;
+
+/// What the camera and the medium resolve, for sizing the grid (RayMarcher's
+/// scattering_footprint).
+struct ScatterFootprint {
+    double pixel = 0; ///< a pixel's width at the medium's nearest depth, world units (0: none known)
+    double free_path = std::numeric_limits<double>::infinity(); ///< 1/(κ·ρ_max), world units
+};
 
 /// Where a walk's first scattering comes from: a light, the sky, or the medium's emission
 /// (neither arriving nor sky).
@@ -65,10 +84,10 @@ class ScatteringGrid {
     /// grid whatever the thread count: each walk draws from its own random stream (`seed`, its
     /// source and its number) and the tallies are sums of integers. Throws Cancelled when
     /// `cancel` is raised.
-    /// `min_spacing`: the grid's points lie at least this far apart, world units (what the
-    /// camera can resolve, see layout()).
+    /// `footprint`: what sizes the grid (layout()); cells finer than a pixel take fewer walks
+    /// each (a pixel averages over them): kWalksPerPoint times (h/pixel)².
     ScatteringGrid(const Medium &medium, double kappa, const std::vector<ScatterSource> &sources, const Phase *phase,
-                   uint32_t seed, double min_spacing = 0, const Cancel &cancel = {});
+                   uint32_t seed, const ScatterFootprint &footprint = {}, const Cancel &cancel = {});
 
     /// What a camera sample at ws_x (world space) on a ray along the unit vector ws_dir gains
     /// per unit c: u, trilinear between grid points, and with a shared anisotropic phase
@@ -92,10 +111,11 @@ class ScatteringGrid {
     static constexpr size_t kBytesPerPoint = sizeof(float) + 2 * sizeof(Color) + 3 * sizeof(int64_t);
 
     /// The grid's spacing and points per side over `medium`: kScatterCellsPerSide cells along
-    /// the longest side of the box around its bounding spheres, or `min_spacing` apart where
-    /// that is wider (a thumbnail's pixels span many cells), and wider where that would pass
-    /// kScatterGridPoints. Returns false for a medium without sources.
-    static bool layout(const Medium &medium, double min_spacing, V3d &lo, double &h, int n[3]);
+    /// the longest side of the box around its bounding spheres, or kScatterPixelsPerCell
+    /// pixels where that is wider (a thumbnail's pixels span many cells), but at most
+    /// kScatterFreePathsPerCell free paths, and wider where that would pass kScatterGridPoints.
+    /// Returns false for a medium without sources.
+    static bool layout(const Medium &medium, const ScatterFootprint &footprint, V3d &lo, double &h, int n[3]);
 
   private:
     // kSmoothingPasses of the binomial filter over `field`.

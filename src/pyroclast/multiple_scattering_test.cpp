@@ -99,7 +99,7 @@ TEST(ScatteringGrid, SameBitsWhateverTheThreadCount) {
         std::vector<Color> u;
         arena.execute([&] {
             const Phase forward{0.5, -0.2, 0.3};
-            const ScatteringGrid grid(medium, 1.0, sources, &forward, 3, 0.15);
+            const ScatteringGrid grid(medium, 1.0, sources, &forward, 3, {0.15, 0.3});
             for (int i = 0; i < 2000; ++i)
                 u.push_back(grid.radiance(V3d(std::sin(i * 1.1), std::sin(i * 2.3), std::sin(i * 0.7)), V3d(0, 0, -1)));
         });

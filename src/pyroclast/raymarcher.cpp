@@ -131,15 +131,17 @@ Medium::SampleEstimate camera_samples_of(const Scene &scene) {
 
 } // namespace
 
-double scattering_min_spacing(const Scene &scene, const Medium &medium) {
+ScatterFootprint scattering_footprint(const Scene &scene, const Medium &medium) {
+    ScatterFootprint f;
     double nearest = std::numeric_limits<double>::infinity();
     for (const Sphere &s : medium.spheres())
         nearest = std::min(nearest, (s.center - scene.camera.position).length() - s.radius);
-    if (!std::isfinite(nearest))
-        return 0;
     // A camera inside the medium sees its nearest parts at every scale: no bound from it.
-    return std::max(0.0, nearest) * kScatterPixelsPerCell * pixel_at_unit_depth(scene) /
-           std::sqrt(double(scene.image.samples));
+    if (std::isfinite(nearest))
+        f.pixel = std::max(0.0, nearest) * pixel_at_unit_depth(scene) / std::sqrt(double(scene.image.samples));
+    if (const double rho_max = medium.max_density(); rho_max > 0)
+        f.free_path = 1 / (scene.march.kappa * rho_max);
+    return f;
 }
 
 RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
@@ -265,7 +267,7 @@ void RayMarcher::build_scattering(const Scene &scene) {
     // isotropically (docs/multiple-scattering.md).
     const Phase *phase = medium_.anisotropic() && medium_.uniform_phase() ? &medium_.phase() : nullptr;
     scattering_ = std::make_unique<ScatteringGrid>(medium_, kappa_, sources, phase, scene.march.seed,
-                                                   scattering_min_spacing(scene, medium_), cancel_);
+                                                   scattering_footprint(scene, medium_), cancel_);
 }
 
 double RayMarcher::light_transmittance(size_t light, const V3d &ws_x, double T_cam, double w, double &budget,

@@ -57,13 +57,10 @@ inline constexpr double kLightCacheBudget = 2e-3;
 /// T = 2·10⁻³ down to kMinTransmittance is 2.9 of the 9.2 units of optical depth a ray takes).
 inline constexpr double kTailTransmittance = 2e-3;
 
-/// The multiple-scattering grid's cells span at least this many pixels at the medium's nearest
-/// depth: finer cells would resolve what no pixel shows (docs/multiple-scattering.md).
-inline constexpr double kScatterPixelsPerCell = 1.0;
-
-/// The least spacing of the multiple-scattering grid for `scene` (its medium `medium`), world
-/// units: kScatterPixelsPerCell pixels (over √samples) at the nearest bounding sphere's depth.
-double scattering_min_spacing(const Scene &scene, const Medium &medium);
+/// What the camera resolves of `scene`'s medium `medium` and its densest free path, for the
+/// multiple-scattering grid: a pixel's width (over √samples) at the nearest bounding sphere's
+/// depth, world units, and 1/(κ·ρ_max).
+ScatterFootprint scattering_footprint(const Scene &scene, const Medium &medium);
 
 /// Work counters, summed over rays.
 struct MarchStats {
