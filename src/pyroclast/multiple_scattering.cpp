@@ -23,6 +23,10 @@ constexpr uint64_t kMaxEvents = uint64_t(1) << 20;
 // Passes of the binomial filter over the tallies (see the end of ScatteringGrid's build).
 constexpr int kSmoothingPasses = 1;
 
+// Spheres that walks from outside aim at, at most (past it, the sphere around the grid): a walk
+// counts the spheres its line meets.
+constexpr size_t kMaxAimed = 64;
+
 // Walks a task takes: the grain of the parallel loop and of the cancellation poll.
 constexpr uint64_t kWalksPerTask = 64;
 
@@ -121,7 +125,7 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     // ρ·c·F·Q per unit length: c is the scattering coefficient per unit density), and ρe.
     std::vector<float> sigma_t(points, 0.0f);
     std::vector<Color> sigma_s(points, Color(0, 0, 0)), rho_e;
-    const bool emission = std::any_of(sources.begin(), sources.end(), [](const ScatterSource &s) { return !s.arriving && !s.sky; });
+    const bool emission = std::any_of(sources.begin(), sources.end(), [](const ScatterSource &s) { return !s.light && !s.sky; });
     if (emission)
         rho_e.assign(points, Color(0, 0, 0));
     auto point = [&](int i, int j, int k) { return lo_ + h_ * V3d(i, j, k); };
@@ -162,40 +166,8 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     size_t dense = 0;
     for (float st : sigma_t)
         dense += st > 0;
-    auto source_at_points = [&](const ScatterSource &source, std::vector<Color> &q) {
-        q.assign(points, Color(0, 0, 0));
-        if (!source.arriving) {
-            std::copy(rho_e.begin(), rho_e.end(), q.begin());
-            return;
-        }
-        tbb::parallel_for(tbb::blocked_range<int>(0, ny * nz), [&](const tbb::blocked_range<int> &rows) {
-            V3d ws_p[Medium::kMaxBatch];
-            Color arriving[Medium::kMaxBatch];
-            size_t at[Medium::kMaxBatch];
-            for (int row = rows.begin(); row != rows.end(); ++row) {
-                cancel.check();
-                const int j = row % ny, k = row / ny;
-                size_t count = 0;
-                auto flush = [&] {
-                    source.arriving(ws_p, count, arriving);
-                    for (size_t a = 0; a < count; ++a)
-                        q[at[a]] = sigma_s[at[a]] * arriving[a];
-                    count = 0;
-                };
-                for (int i = 0; i < nx; ++i) {
-                    const size_t v = index(i, j, k);
-                    if (sigma_t[v] > 0) {
-                        ws_p[count] = point(i, j, k);
-                        at[count++] = v;
-                        if (count == Medium::kMaxBatch)
-                            flush();
-                    }
-                }
-                if (count > 0)
-                    flush();
-            }
-        });
-    };
+    // The emission's walks start where it is: q = ρe at the points.
+    auto source_at_points = [&](const ScatterSource &, std::vector<Color> &q) { q = rho_e; };
     // Where each source's walks start: its cells with a source and their cumulative power, a
     // cell's power the mean of its corners' (a trilinear q's integral over the cell, over h³),
     // of the channels' mean.
@@ -218,7 +190,51 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     // carries K(ω)·A/N (over h³, as the others), and its power is the mean K·A.
     const V3d box_hi = lo_ + h_ * V3d(cx, cy, cz), centre = 0.5 * (lo_ + box_hi);
     const double R = 0.5 * (box_hi - lo_).length(), h3 = h_ * h_ * h_;
-    const double sky_area = M_PI * R * R / h3;
+    // Walks that come from outside aim at the sources' bounding spheres (at most kMaxAimed of
+    // them; else at the grid's): through a disk across their direction that covers a sphere
+    // chosen by its area, or within the cone that holds a sphere chosen by its solid angle. At
+    // a point that `count` spheres' disks or cones hold, the walks' density is count/Σ, so a
+    // walk carries Σ/(count·N): no walk is spent on the empty space between puffs.
+    std::vector<Sphere> aimed;
+    for (const Sphere &sp : medium.spheres())
+        if (sp.radius > 0)
+            aimed.push_back(sp);
+    if (aimed.size() > kMaxAimed)
+        aimed = {Sphere{centre, R}};
+    std::vector<double> area_cdf;
+    double area_sum = 0;
+    for (const Sphere &sp : aimed)
+        area_cdf.push_back(area_sum += M_PI * sp.radius * sp.radius);
+    auto pick = [](const std::vector<double> &cdf, double u) {
+        return size_t(std::min<ptrdiff_t>(std::upper_bound(cdf.begin(), cdf.end(), u * cdf.back()) - cdf.begin(),
+                                          ptrdiff_t(cdf.size()) - 1));
+    };
+    // How many spheres the line through p along d meets (`from_point`: the ray from p, or p
+    // inside).
+    auto meets = [&](const V3d &p, const V3d &d, bool from_point) {
+        int count = 0;
+        for (const Sphere &sp : aimed) {
+            const V3d to = sp.center - p;
+            const double t = to.dot(d), r2 = sp.radius * sp.radius;
+            const double miss2 = (to - t * d).length2();
+            if (from_point && to.length2() <= r2)
+                ++count;
+            else if (miss2 <= r2 && (!from_point || t > 0))
+                ++count;
+        }
+        return std::max(count, 1);
+    };
+    // A point light's cones: solid angle per sphere (4π for one it lies in), and their CDF.
+    auto cones = [&](const V3d &P, std::vector<double> &cdf) {
+        cdf.clear();
+        double sum = 0;
+        for (const Sphere &sp : aimed) {
+            const double d = (sp.center - P).length();
+            cdf.push_back(sum += d > sp.radius ? 2 * M_PI * (1 - std::sqrt(1 - (sp.radius / d) * (sp.radius / d))) : 4 * M_PI);
+        }
+        return sum;
+    };
+    const double sky_area = area_sum / h3;
     std::vector<Start> starts(sources.size());
     double all = 0;
     for (size_t s = 0; s < sources.size(); ++s) {
@@ -226,6 +242,18 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
         if (sources[s].sky) {
             const Color &K = sources[s].sky_mean;
             start.total = (double(K.x) + double(K.y) + double(K.z)) / 3 * sky_area;
+            all += start.total;
+            continue;
+        }
+        if (sources[s].light) {
+            // F·V at the grid's centre over the area the walks come through, or the cone's
+            // solid angle times the distance squared (their sum's order, to share the walks).
+            const Color FV = sources[s].light(centre);
+            const double mean = (double(FV.x) + double(FV.y) + double(FV.z)) / 3;
+            const double d = (centre - sources[s].place.p).length();
+            std::vector<double> cdf;
+            start.total = sources[s].place.directional ? mean * sky_area
+                                                       : mean * cones(sources[s].place.p, cdf) * std::max(d, R) * std::max(d, R) / h3;
             all += start.total;
             continue;
         }
@@ -318,14 +346,46 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                     double W[3];
                     // Whether the walk has scattered (and tallies its flights).
                     bool collided = true;
-                    if (source.sky) {
-                        const V3d omega = uniform_direction(rng);
-                        const Color K = source.sky(omega);
-                        const double scale = sky_area / double(N);
-                        W[0] = K.x * scale, W[1] = K.y * scale, W[2] = K.z * scale;
-                        const double r = R * std::sqrt(rng.uniform());
-                        p = centre + R * omega + r * about(omega, 0.0, 2 * M_PI * rng.uniform());
-                        dir = -omega;
+                    // A light's walk finds its weight at its first collision: F·V there times
+                    // light_scale (times D² from a point light).
+                    double light_scale = 0;
+                    if (source.sky || source.light) {
+                        const bool from_disk = source.sky || source.place.directional;
+                        if (from_disk) {
+                            // Through the disk across ω of a sphere chosen by its area, from
+                            // upstream of the whole grid.
+                            const V3d omega = source.sky ? uniform_direction(rng) : source.place.p;
+                            const Sphere &sp = aimed[pick(area_cdf, rng.uniform())];
+                            const double r = sp.radius * std::sqrt(rng.uniform());
+                            p = sp.center + r * about(omega, 0.0, 2 * M_PI * rng.uniform());
+                            const double share = 1.0 / meets(p, omega, false);
+                            p += (2 * R + (sp.center - centre).length()) * omega;
+                            dir = -omega;
+                            if (source.sky) {
+                                const Color K = source.sky(omega);
+                                const double scale = share * sky_area / double(N);
+                                W[0] = K.x * scale, W[1] = K.y * scale, W[2] = K.z * scale;
+                            } else {
+                                light_scale = share * sky_area / double(N);
+                            }
+                        } else {
+                            // From a point light, within the cone of a sphere chosen by its solid
+                            // angle: the light's F·V arrives at distance D where the walks'
+                            // density is count·N/(Ω_sum·D²), so a walk carries F·V·Ω_sum·D²/(count·N).
+                            thread_local std::vector<double> cone_cdf;
+                            p = source.place.p;
+                            const double omega_sum = cones(p, cone_cdf);
+                            const size_t i = pick(cone_cdf, rng.uniform());
+                            const V3d to = aimed[i].center - p;
+                            const double d = to.length();
+                            if (d > aimed[i].radius) {
+                                const double cos_a = std::sqrt(std::max(0.0, 1 - (aimed[i].radius / d) * (aimed[i].radius / d)));
+                                dir = about(to / d, 1 - rng.uniform() * (1 - cos_a), 2 * M_PI * rng.uniform()).normalized();
+                            } else {
+                                dir = uniform_direction(rng);
+                            }
+                            light_scale = omega_sum / (meets(p, dir, true) * h3 * double(N));
+                        }
                         // On to where it enters the grid's box (slabs), if it does.
                         double t0 = 0, t1 = std::numeric_limits<double>::infinity();
                         for (int a = 0; a < 3; ++a) {
@@ -363,9 +423,9 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                         }
                         const double scale = start.total / (cell_power(start.q, c) * double(N));
                         W[0] = qx.x * scale, W[1] = qx.y * scale, W[2] = qx.z * scale;
-                        dir = source.toward ? scatter(-source.toward(p), phase, rng) : uniform_direction(rng);
+                        dir = uniform_direction(rng);
                     }
-                    const double W0 = std::max({W[0], W[1], W[2]});
+                    double W0 = light_scale > 0 ? 1.0 : std::max({W[0], W[1], W[2]});
                     if (!(W0 > 0))
                         continue;
                     for (uint64_t e = 0; e < kMaxEvents; ++e) {
@@ -388,6 +448,17 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                         }
                         if (rng.uniform() * double(sigma_bar) >= st)
                             continue; // a null collision
+                        if (light_scale > 0) {
+                            // A light's first collision: its weight, and the phase about its
+                            // direction (the first scattering, which single scattering has).
+                            const Color FV = source.light(p);
+                            const double scale = light_scale * (source.place.directional ? 1.0 : (p - source.place.p).length2());
+                            W[0] = FV.x * scale, W[1] = FV.y * scale, W[2] = FV.z * scale;
+                            W0 = std::max({W[0], W[1], W[2]});
+                            light_scale = 0;
+                            if (!(W0 > 0))
+                                break;
+                        }
                         // A real one: the walk goes on with the albedo σ_s/σ_t of each channel.
                         double ss[3] = {0, 0, 0};
                         for (int o = 0; o < 8; ++o) {

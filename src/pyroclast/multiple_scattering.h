@@ -5,6 +5,7 @@
 #pragma once
 
 #include "pyroclast/cancel.h"
+#include "pyroclast/light.h"
 #include "pyroclast/medium.h"
 #include "pyroclast/phase.h"
 
@@ -47,19 +48,17 @@ struct ScatterFootprint {
     double free_path = std::numeric_limits<double>::infinity(); ///< 1/(κ·ρ_max), world units
 };
 
-/// Where a walk's first scattering comes from: a light, the sky, or the medium's emission
-/// (neither arriving nor sky).
+/// Where the walks come from: a light, the sky, or (neither) the medium's emission.
 struct ScatterSource {
-    /// The light arriving at ws_x[i], i < n (what single scattering multiplies by c, with P ≡ 1:
-    /// F·V·Q for a light, the sky's ∫K·Q dω/4π); the walks start where ρc ⊙ arriving is. Empty:
-    /// the source is the medium's own emission ρe, and walks start where it is.
-    std::function<void(const V3d *ws_x, size_t n, Color *arriving)> arriving;
-    /// ω_l at ws_x, the unit vector towards the light: a walk's first direction follows the phase
-    /// about the light's direction. Empty: it starts in a uniform direction (the sky, emission).
-    std::function<V3d(const V3d &ws_x)> toward;
+    /// A light: F·V at ws_x (world space), what arrives before the medium's Q, and where its
+    /// shadow rays end. Its walks come from the light (through a disk across a sun's direction)
+    /// to their first collision in the grid's medium, which single scattering has already
+    /// counted, and tally from there.
+    std::function<Color(const V3d &ws_x)> light;
+    LightPlace place;
     /// The sky: K(ω), the radiance arriving from the unit vector ω (world space, towards the
-    /// sky), and its mean over the sphere. Its walks come in from outside the grid and start
-    /// tallying at their first scattering in the grid's medium (arriving and toward unused).
+    /// sky), and its mean over the sphere. Its walks come in from outside the grid, uniform over
+    /// the directions, and tally from their first collision.
     std::function<Color(const V3d &ws_omega)> sky;
     Color sky_mean{0, 0, 0};
 };

@@ -87,13 +87,15 @@ TEST(ScatteringGrid, SameBitsWhateverTheThreadCount) {
     puff.color = {0.9, 0.8, 0.7};
     puff.emission = {0.1, 0.2, 0.3};
     const Medium medium(scene_of({puff}));
-    ScatterSource sun;
-    sun.arriving = [](const V3d *, size_t n, Color *arriving) { std::fill(arriving, arriving + n, Color(1, 1, 1)); };
-    sun.toward = [](const V3d &) { return V3d(0, 1, 0); };
+    ScatterSource sun, lamp;
+    sun.light = [](const V3d &) { return Color(1, 1, 1); };
+    sun.place = LightPlace::toward(V3d(0, 1, 0));
+    lamp.light = [](const V3d &ws_x) { return Color(1, 0.5f, 0.25f) * float(1 / (ws_x - V3d(3, 0, 0)).length2()); };
+    lamp.place = LightPlace(V3d(3, 0, 0));
     ScatterSource sky;
     sky.sky = [](const V3d &omega) { return omega.y > 0 ? Color(0.5f, 0.6f, 0.7f) : Color(0.1f, 0.1f, 0.1f); };
     sky.sky_mean = Color(0.3f, 0.35f, 0.4f);
-    const std::vector<ScatterSource> sources = {sun, sky, ScatterSource{}};
+    const std::vector<ScatterSource> sources = {sun, lamp, sky, ScatterSource{}};
     auto grid_with = [&](int threads) {
         tbb::task_arena arena(threads);
         std::vector<Color> u;

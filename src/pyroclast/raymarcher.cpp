@@ -236,22 +236,12 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
 }
 
 void RayMarcher::build_scattering(const Scene &scene) {
-    // The walks start where single scattering's light is scattered (each light's F·V·Q, its
-    // first direction about the light's), come in from the sky, and start where the medium
-    // emits.
+    // The walks come from each light and from the sky, and start where the medium emits.
     std::vector<ScatterSource> sources;
     for (size_t l = 0; l < lights_.size(); ++l) {
         ScatterSource source;
-        source.arriving = [this, l](const V3d *ws_x, size_t n, Color *arriving) {
-            MarchStats stats;
-            for (size_t i = 0; i < n; ++i) {
-                const LightArrival a = lights_[l]->at(ws_x[i]);
-                double budget = 0;
-                const double Q = a.V > 0 ? light_transmittance(l, ws_x[i], 1.0, 0.0, budget, stats) : 0.0;
-                arriving[i] = lights_[l]->color() * float(a.V * Q);
-            }
-        };
-        source.toward = [this, l](const V3d &ws_x) { return lights_[l]->at(ws_x).omega; };
+        source.light = [this, l](const V3d &ws_x) { return lights_[l]->color() * float(lights_[l]->at(ws_x).V); };
+        source.place = lights_[l]->place();
         sources.push_back(std::move(source));
     }
     if (sky_) {
