@@ -28,7 +28,7 @@ mi.set_variant("llvm_ad_rgb")
 SCENE = os.path.join(root, "scenes", "scattering.toml")
 BAKE = """
 import sys, numpy as np, pyroclast
-scene = pyroclast.Scene.from_file(sys.argv[1])
+scene = pyroclast.Scene.load(sys.argv[1])
 grid = scene.bake(voxel_size=float(sys.argv[2]))
 np.savez(sys.argv[3], density=grid["density"], origin=np.array(grid["origin"]), voxel_size=grid["voxel_size"])
 """
@@ -84,10 +84,10 @@ def main():
         for name, image in (("single", single), ("multiple", multiple)):
             print(f"Pyroclast {name}: mean {image.mean():.4f} = {image.mean() / path.mean():.3f} of Mitsuba's, largest "
                   f"pixel difference {np.abs(image - path).max() / path.max():.1%} of the brightest")
-        strip = os.path.join(tmp, "strip.exr")
-        mi.util.write_bitmap(strip, np.concatenate([single, multiple, path], axis=1).astype(np.float32))
-        subprocess.run(["oiiotool", strip, "--colorconvert", "linear", "sRGB", "-d", "uint8", "-o", args.output],
-                       check=True)
+        # sRGB's transfer function, 8 bits.
+        x = np.clip(np.concatenate([single, multiple, path], axis=1), 0, 1)
+        srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+        mi.Bitmap(np.round(srgb * 255).astype(np.uint8)).write(args.output)
     print("wrote", args.output)
 
 
