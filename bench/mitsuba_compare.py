@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Pyroclast's single scattering against Mitsuba 3's path tracer on homogeneous balls (issue 14).
+"""Pyroclast's single and multiple scattering against Mitsuba 3's path tracer on homogeneous balls
+(issue 14).
 
 For each ball (optical radius sigma_t·R, albedo c/κ) lit by a sun from the front, the side or
 behind, it renders:
@@ -9,7 +10,12 @@ behind, it renders:
     renderer) and with every order (max_depth = -1, no Russian roulette).
 and prints, per ball, the ratio of Pyroclast's image mean to Mitsuba's single scattering (1
 where both compute the format's integral) and the share of the light that single scattering
-carries (what scattering = "multiple" is to add).
+carries. With --scattering multiple, Pyroclast renders every order and is compared with
+Mitsuba's every order: the ratio of the means and the largest pixel difference over the
+brightest value. --matched gives Mitsuba Pyroclast's own soft-edged ball as a 256³ grid
+(a heterogeneous medium in a cube) instead of a hard sphere, so that a back-lit rim is the same
+medium in both (use a softness the grid resolves: --softness 0.1). Mitsuba's images are kept in
+build/mitsuba-cache; $PYROCLAST names another binary to compare.
 
 The mapping: Pyroclast's density ρ = sigma_t with κ = 1, colour c = albedo; a directional light
 of F = 1 is Mitsuba's directional emitter of irradiance 4π (Pyroclast's P ≡ 1 is the phase
@@ -17,6 +23,7 @@ of F = 1 is Mitsuba's directional emitter of irradiance 4π (Pyroclast's P ≡ 1
 
 Usage: bench/mitsuba_setup.sh, then
   build/mitsuba-venv/bin/python bench/mitsuba_compare.py [--res 48] [--spp 1024] [--quick]
+      [--scattering multiple] [--matched --softness 0.1] [--radii 2,8] [--only 32,0.99,behind]
 (after `make`: it runs build/pyroclast). --quick: optical radius 8 only.
 """
 import argparse
@@ -39,7 +46,8 @@ SUNS = {"front": (0.3, 0.3, 1.0), "side": (1.0, 0.3, 0.0), "behind": (0.3, 0.3, 
 SOFTNESS = 0.01  # the puff's edge ramp, in its implicit function's units: about 0.005 world units (--softness)
 
 
-def mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp):
+def render(shape, sun, max_depth, res, spp):
+    # The comparison's camera, sun (F = 1: irradiance 4π) and volpath around `shape`.
     scene = mi.load_dict({
         "type": "scene",
         "integrator": {"type": "volpath", "max_depth": max_depth, "rr_depth": 1 << 30},
@@ -47,12 +55,16 @@ def mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp):
                    "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
                    "sampler": {"type": "independent", "sample_count": spp}},
-        "ball": {"type": "sphere", "radius": 1.0, "bsdf": {"type": "null"},
-                 "interior": {"type": "homogeneous", "sigma_t": float(sigma_t), "albedo": float(albedo),
-                              "phase": {"type": "isotropic"}}},
+        "shape": shape,
         "sun": {"type": "directional", "direction": [-d for d in sun], "irradiance": 4 * np.pi},
     })
     return np.array(mi.render(scene))[..., 0]
+
+
+def mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp):
+    return render({"type": "sphere", "radius": 1.0, "bsdf": {"type": "null"},
+                   "interior": {"type": "homogeneous", "sigma_t": float(sigma_t), "albedo": float(albedo),
+                                "phase": {"type": "isotropic"}}}, sun, max_depth, res, spp)
 
 
 def mitsuba_matched_ball(sigma_t, albedo, sun, max_depth, res, spp, softness, voxels=256):
@@ -68,18 +80,8 @@ def mitsuba_matched_ball(sigma_t, albedo, sun, max_depth, res, spp, softness, vo
               "sigma_t": {"type": "gridvolume", "grid": mi.VolumeGrid(rho),
                           "to_world": mi.ScalarTransform4f().translate([-R, -R, -R]).scale([2 * R] * 3)},
               "phase": {"type": "isotropic"}}
-    scene = mi.load_dict({
-        "type": "scene",
-        "integrator": {"type": "volpath", "max_depth": max_depth, "rr_depth": 1 << 30},
-        "sensor": {"type": "perspective", "fov": 40, "fov_axis": "y",
-                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
-                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
-                   "sampler": {"type": "independent", "sample_count": spp}},
-        "box": {"type": "cube", "to_world": mi.ScalarTransform4f().scale([R] * 3), "bsdf": {"type": "null"},
-                "interior": medium},
-        "sun": {"type": "directional", "direction": [-d for d in sun], "irradiance": 4 * np.pi},
-    })
-    return np.array(mi.render(scene))[..., 0]
+    return render({"type": "cube", "to_world": mi.ScalarTransform4f().scale([R] * 3), "bsdf": {"type": "null"},
+                   "interior": medium}, sun, max_depth, res, spp)
 
 
 def cached_mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp, matched=None):
