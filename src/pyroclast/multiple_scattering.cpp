@@ -162,32 +162,26 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     const size_t dx = 1, dy = size_t(nx), dz = size_t(nx) * size_t(ny);
     const size_t corner_offset[8] = {0, dx, dy, dx + dy, dz, dz + dx, dz + dy, dz + dx + dy};
 
-    // Each source's density of first scatterings q at the points: ρc ⊙ arriving, or ρe.
     size_t dense = 0;
     for (float st : sigma_t)
         dense += st > 0;
-    // The emission's walks start where it is: q = ρe at the points.
-    auto source_at_points = [&](const ScatterSource &, std::vector<Color> &q) { q = rho_e; };
-    // Where each source's walks start: its cells with a source and their cumulative power, a
-    // cell's power the mean of its corners' (a trilinear q's integral over the cell, over h³),
-    // of the channels' mean.
+    // Each source's power (what it adds to the image, to share the walks by) and, for the
+    // emission, where its walks start: the cells with emission and their cumulative power, a
+    // cell's the mean of its corners' ρe (a trilinear ρe's integral over the cell, over h³), of
+    // the channels' mean.
     struct Start {
-        std::vector<Color> q;
         std::vector<size_t> cells;
         std::vector<double> cdf;
         double total = 0;
-        uint64_t walks = 0; // per round
+        uint64_t walks = 0;
     };
-    auto cell_power = [&](const std::vector<Color> &q, size_t c) {
+    auto cell_power = [&](size_t c) {
         const size_t v0 = cell_corner(c);
         double sum = 0;
         for (size_t o : corner_offset)
-            sum += double(q[v0 + o].x) + double(q[v0 + o].y) + double(q[v0 + o].z);
+            sum += double(rho_e[v0 + o].x) + double(rho_e[v0 + o].y) + double(rho_e[v0 + o].z);
         return sum / 24;
     };
-    // The sky's walks come in through a disk across their direction that covers the sphere
-    // around the grid: uniform over the sphere of directions and the disk's area A, a walk
-    // carries K(ω)·A/N (over h³, as the others), and its power is the mean K·A.
     const V3d box_hi = lo_ + h_ * V3d(cx, cy, cz), centre = 0.5 * (lo_ + box_hi);
     const double R = 0.5 * (box_hi - lo_).length(), h3 = h_ * h_ * h_;
     // Walks that come from outside aim at the sources' bounding spheres (at most kMaxAimed of
@@ -257,9 +251,8 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
             all += start.total;
             continue;
         }
-        source_at_points(sources[s], start.q);
         for (size_t c = 0; c < cells; ++c)
-            if (const double p = cell_power(start.q, c); p > 0) {
+            if (const double p = cell_power(c); p > 0) {
                 start.cells.push_back(c);
                 start.cdf.push_back(start.total += p);
             }
@@ -267,9 +260,9 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     }
     if (!(all > 0))
         return;
-    // kWalksPerPoint walks per grid point with density (fewer in cells finer than a pixel), shared between the sources by their
-    // power, so that every walk starts with the same mean weight Σm/N and one tally unit serves
-    // them all.
+    // kWalksPerPoint walks per grid point with density (fewer in cells finer than a pixel),
+    // shared between the sources by their power, so that every walk starts with the same mean
+    // weight Σm/N and one tally unit serves them all.
     const double per_point = footprint.pixel > h_ ? kWalksPerPoint * (h_ / footprint.pixel) * (h_ / footprint.pixel)
                                                   : kWalksPerPoint;
     const uint64_t walks = std::clamp<uint64_t>(uint64_t(per_point * double(dense)), kMinWalks, kMaxWalks);
@@ -419,9 +412,9 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                         for (int o = 0; o < 8; ++o) {
                             const double wt = ((o & 1) ? f[0] : 1 - f[0]) * ((o & 2) ? f[1] : 1 - f[1]) *
                                               ((o & 4) ? f[2] : 1 - f[2]);
-                            qx += float(wt) * start.q[v0 + corner_offset[o]];
+                            qx += float(wt) * rho_e[v0 + corner_offset[o]];
                         }
-                        const double scale = start.total / (cell_power(start.q, c) * double(N));
+                        const double scale = start.total / (cell_power(c) * double(N));
                         W[0] = qx.x * scale, W[1] = qx.y * scale, W[2] = qx.z * scale;
                         dir = uniform_direction(rng);
                     }

@@ -20,8 +20,9 @@ namespace pyroclast {
 /// the accuracy against a path tracer as it varies).
 inline constexpr int kScatterCellsPerSide = 64;
 
-/// Most points of the grid: 2²¹ take 109 MB and 25 MB a source while the walks run (σ_t, σ_s,
-/// three 64-bit tallies, the result and each source's q per point).
+/// Most points of the grid: 2²¹ take 109 MB while the walks run (σ_t, σ_s, three 64-bit tallies
+/// and the result per point), 25 MB more with emission (ρe) and 50 MB more with a shared
+/// anisotropic phase (the flux's tallies).
 inline constexpr size_t kScatterGridPoints = size_t(1) << 21;
 
 /// Random walks per grid point with density (docs/multiple-scattering.md: the image's noise
@@ -106,7 +107,7 @@ class ScatteringGrid {
     const ScatterStats &stats() const { return stats_; }
 
     /// Bytes a grid point takes while the walks run: σ_t, σ_s, three 64-bit tallies and the
-    /// result (each source's q besides: 12 more per source).
+    /// result (ρe and the flux's tallies besides, where there are any).
     static constexpr size_t kBytesPerPoint = sizeof(float) + 2 * sizeof(Color) + 3 * sizeof(int64_t);
 
     /// The grid's spacing and points per side over `medium`: kScatterCellsPerSide cells along
