@@ -22,7 +22,6 @@
 #include <fstream>
 #include <limits>
 #include <new>
-#include <sstream>
 
 namespace pyroclast {
 
@@ -492,13 +491,8 @@ Scene with_points(const Scene &scene, double frame, std::vector<PointsFile> *fil
         // reader checks the scene's own colours.
         if (scene.march.scattering == Scattering::Multiple)
             for (size_t i = 0; i < f.puffs.size(); ++i)
-                if (const Rgb &c = f.puffs[i].color; std::max({c.x, c.y, c.z}) > scene.march.kappa) {
-                    std::ostringstream os;
-                    os << "point " << i + 1 << ": its colour [" << c.x << ", " << c.y << ", " << c.z
-                       << "] exceeds kappa = " << scene.march.kappa
-                       << ": scattering = \"multiple\" needs c <= kappa in every channel";
-                    throw SceneError(f.path, 0, 0, os.str());
-                }
+                if (const std::string excess = albedo_excess(f.puffs[i].color, scene.march.kappa); !excess.empty())
+                    throw SceneError(f.path, 0, 0, "point " + std::to_string(i + 1) + ": its colour " + excess);
         s.puffs.insert(s.puffs.end(), f.puffs.begin(), f.puffs.end());
         if (files) {
             f.puffs = {};

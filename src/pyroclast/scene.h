@@ -202,6 +202,10 @@ inline bool emits(const Puff &p) {
     return p.emission != Rgb(0, 0, 0) || (p.blackbody && p.blackbody_intensity > 0);
 }
 
+/// Empty where colour c may scatter with extinction κ under multiple scattering (c ≤ κ in every
+/// channel: an albedo c/κ above 1 would create light); else what is wrong, for an error message.
+std::string albedo_excess(const Rgb &c, double kappa);
+
 /// Radius of the sphere outside which a puff's density is zero, in world units:
 /// r·sqrt(max(0, a + B·Σ_ℓ |A|^(ℓ−1))), B = 1.04, or 1.5 for evolving noise.
 double bounding_radius(const Puff &puff);

@@ -404,14 +404,11 @@ std::vector<const toml::table *> table_array(const toml::table &root, std::strin
 void check_albedo(const toml::table &root, const Scene &scene, const toml::node &scattering) {
     const double kappa = scene.march.kappa;
     auto check = [&](const Rgb &c, const std::string &name, const toml::table *t) {
-        if (std::max({c.x, c.y, c.z}) <= kappa)
+        const std::string excess = albedo_excess(c, kappa);
+        if (excess.empty())
             return;
         const toml::node *n = t ? t->get("color") : nullptr;
-        std::ostringstream os;
-        os << name << " color: [" << c.x << ", " << c.y << ", " << c.z << "] exceeds kappa = " << kappa
-           << ": scattering = \"multiple\" needs c <= kappa in every channel (an albedo c/kappa above 1 would "
-              "create light)";
-        fail(n ? n->source() : scattering.source(), os.str());
+        fail(n ? n->source() : scattering.source(), name + " color: " + excess);
     };
     const std::vector<const toml::table *> puffs = table_array(root, "puff"), points = table_array(root, "points"),
                                            volumes = table_array(root, "volume");
