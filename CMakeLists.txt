@@ -71,6 +71,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/memory.cpp
   src/pyroclast/scene.cpp
   src/pyroclast/scene_file.cpp
+  src/pyroclast/scene_keys.cpp
   src/pyroclast/scene_warnings.cpp
   src/pyroclast/camera.cpp
   src/pyroclast/light_cache.cpp
@@ -123,7 +124,8 @@ if(PYROCLAST_TESTS)
   target_link_libraries(pyroclast_tests PRIVATE pyroclast_lib OpenImageIO::OpenImageIO GTest::gtest_main)
   target_compile_definitions(pyroclast_tests PRIVATE
     PYROCLAST_SPEC_DIR="${CMAKE_SOURCE_DIR}/spec"
-    PYROCLAST_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
+    PYROCLAST_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes"
+    PYROCLAST_DOCS_DIR="${CMAKE_SOURCE_DIR}/docs")
   gtest_discover_tests(pyroclast_tests DISCOVERY_TIMEOUT 60)
   if(PYROCLAST_CLI)
     add_test(NAME cli COMMAND ${CMAKE_SOURCE_DIR}/src/cmd/cli_test.sh $<TARGET_FILE:pyroclast>)

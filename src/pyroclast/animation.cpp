@@ -2,6 +2,7 @@
 
 #include "pyroclast/error.h"
 #include "pyroclast/points.h"
+#include "pyroclast/scene_keys.h"
 #include "pyroclast/smoothstep.h"
 
 #include <algorithm>
@@ -27,57 +28,15 @@ V3d track_value(const Track &track, double frame) {
 
 namespace {
 
-void set_key(Puff &p, const std::string &key, const V3d &v) {
-    if (key == "center")
-        p.center = v;
-    else if (key == "color")
-        p.color = v;
-    else if (key == "radius")
-        p.radius = v.x;
-    else if (key == "density")
-        p.density = v.x;
-    else if (key == "thickness")
-        p.thickness = v.x;
-    else if (key == "amplitude")
-        p.amplitude = v.x;
-    else if (key == "frequency")
-        p.frequency = v.x;
-    else if (key == "softness")
-        p.softness = v.x;
-    else if (key == "anisotropy")
-        p.anisotropy = v.x;
-    else if (key == "anisotropy2")
-        p.anisotropy2 = v.x;
-    else if (key == "lobe_mix")
-        p.lobe_mix = v.x;
-    else if (key == "emission")
-        p.emission = v;
-    else if (key == "temperature_falloff")
-        p.temperature_falloff = v.x;
-    else if (key == "blackbody_intensity")
-        p.blackbody_intensity = v.x;
-}
-
-void set_key(Light &l, const std::string &key, const V3d &v) {
-    if (key == "position")
-        l.position = v;
-    else if (key == "direction")
-        l.direction = v;
-    else if (key == "look_at")
-        l.look_at = v;
-    else if (key == "cone")
-        l.cone = v.x;
-    else if (key == "cone_softness")
-        l.cone_softness = v.x;
-    else if (key == "color")
-        l.color = v;
-}
-
-void set_key(SkySettings &sky, const std::string &key, const V3d &v) {
-    if (key == "color")
-        sky.color = v;
-    else if (key == "ground")
-        sky.ground = v;
+// Sets the keyframed key of `entry` to a track's value (a number as its x).
+template <class Entry> void set_key(Entry &entry, Section section, const Track &track, const V3d &v) {
+    const SceneKey *key = find_key(section, track.key);
+    if (!key || !key->keyable)
+        return;
+    if (track.vector)
+        key->set(entry, v);
+    else
+        key->set(entry, v.x);
 }
 
 } // namespace
@@ -87,11 +46,11 @@ Scene scene_at_frame(const Scene &scene, double frame) {
     for (const Track &t : scene.tracks) {
         const V3d v = track_value(t, frame);
         if (t.entity == Track::Entity::Puff && t.index < s.puffs.size())
-            set_key(s.puffs[t.index], t.key, v);
+            set_key(s.puffs[t.index], Section::Puff, t, v);
         else if (t.entity == Track::Entity::Light && t.index < s.lights.size())
-            set_key(s.lights[t.index], t.key, v);
+            set_key(s.lights[t.index], Section::Light, t, v);
         else if (t.entity == Track::Entity::Sky)
-            set_key(s.sky, t.key, v);
+            set_key(s.sky, Section::Sky, t, v);
     }
     const double elapsed = frame - double(scene.animation.start); // frames
     for (Puff &p : s.puffs) {

@@ -1,5 +1,7 @@
 #include "pyroclast/scene_file.h"
 
+#include "pyroclast/scene_keys.h"
+
 #include <toml++/toml.h>
 
 #include <algorithm>
@@ -10,7 +12,10 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <optional>
+#include <type_traits>
+#include <variant>
 #include <sstream>
 
 namespace pyroclast {
@@ -21,57 +26,17 @@ using namespace std::string_view_literals;
 using Names = std::vector<std::string_view>;
 
 const Names kTopKeys = {"format", "image", "camera", "march", "light", "sky", "puff", "volume", "points", "animation"};
-const Names kAnimationKeys = {"start", "end", "fps"};
 const Names kTrackKeys = {"keys", "ease"};
-const Names kImageKeys = {"width", "height", "background", "background_blend", "samples"};
-const Names kCameraKeys = {"position", "look_at", "up", "fov"};
-const Names kSkyKeys = {"color", "ground"};
-const Names kMarchKeys = {"step", "shadow_step", "kappa", "lighting", "shadows", "scattering", "jitter", "seed"};
-const Names kLightKeys = {"type", "position", "direction", "look_at", "cone", "cone_softness", "falloff", "color"};
-// The keys of each light type (scene format 5), in the order of LightType, and those that need
-// format 5 (every key but position and color).
-const Names kLightTypes = {"point", "directional", "spot"};
-const std::vector<Names> kLightTypeKeys = {{"type", "position", "falloff", "color"},
-                                           {"type", "direction", "color"},
-                                           {"type", "position", "look_at", "cone", "cone_softness", "falloff", "color"}};
-const Names kLooksLightKeys = {"type", "direction", "look_at", "cone", "cone_softness", "falloff"};
-const Names kPuffKeys = {"center",    "radius",    "color",   "density",  "thickness", "amplitude",
-                         "frequency", "octaves",   "softness", "seed",    "evolve",    "loop",
-                         "anisotropy", "anisotropy2", "lobe_mix", "emission", "temperature", "temperature_falloff",
-                         "blackbody_intensity"};
-const Names kVolumeKeys = {"file", "grid", "color", "density", "translate", "scale"};
-// Every [[puff]] key but center, and the file and its placement.
-const Names kPointsKeys = {"file",      "translate", "scale",   "radius",   "color",  "density", "thickness",
-                           "amplitude", "frequency", "octaves", "softness", "seed",   "evolve",  "loop",
-                           "anisotropy", "anisotropy2", "lobe_mix", "emission", "temperature",
-                           "temperature_falloff", "blackbody_intensity"};
-// The [[puff]] and [[points]] keys that need format 5.
-const Names kLooksPuffKeys = {"anisotropy",  "anisotropy2",         "lobe_mix",           "emission",
-                              "temperature", "temperature_falloff", "blackbody_intensity"};
 
 // Overrides are parsed as TOML documents whose source path is this prefix and the option.
 constexpr std::string_view kOverridePrefix = "--set ";
 
-const Names *keys_of_table(std::string_view table) {
-    if (table == "image")
-        return &kImageKeys;
-    if (table == "camera")
-        return &kCameraKeys;
-    if (table == "march")
-        return &kMarchKeys;
-    if (table == "light")
-        return &kLightKeys;
-    if (table == "sky")
-        return &kSkyKeys;
-    if (table == "puff")
-        return &kPuffKeys;
-    if (table == "volume")
-        return &kVolumeKeys;
-    if (table == "points")
-        return &kPointsKeys;
-    if (table == "animation")
-        return &kAnimationKeys;
-    return nullptr;
+// The section a table's name heads, or nullopt.
+std::optional<Section> section_of(std::string_view table) {
+    for (Section s : kSections)
+        if (s != Section::Top && table == to_string(s))
+            return s;
+    return std::nullopt;
 }
 
 std::string join(const Names &names) {
@@ -134,29 +99,9 @@ std::string unknown_name_message(std::string_view what, std::string_view name, s
     return msg + " (expected one of: " + join(valid) + ")";
 }
 
-// An allowed interval of a number, for checks and for the messages that state it.
-struct Range {
-    double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
-    bool lo_open = false, hi_open = false;
-
-    bool contains(double v) const {
-        return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-    }
-    std::string describe() const {
-        std::ostringstream os;
-        const bool has_lo = std::isfinite(lo), has_hi = std::isfinite(hi);
-        if (has_lo && has_hi)
-            os << "in " << (lo_open ? "(" : "[") << lo << ", " << hi << (hi_open ? ")" : "]");
-        else if (has_lo)
-            os << (lo_open ? "> " : ">= ") << lo;
-        else if (has_hi)
-            os << (hi_open ? "< " : "<= ") << hi;
-        return os.str();
-    }
-};
+using Range = KeyRange;
 
 const Range kAny{};
-const Range kPositive{0, std::numeric_limits<double>::infinity(), true, false};
 const Range kNonNegative{0, std::numeric_limits<double>::infinity(), false, false};
 
 // Reads one table of the scene, key by key, checking types and ranges.
@@ -218,20 +163,6 @@ class TableReader {
         return n ? vec3_of(*n, key, range) : fallback;
     }
 
-    V3d required_vec3(std::string_view key) const {
-        const toml::node *n = find(key);
-        if (!n)
-            fail(t_.source(), context_ + ": missing required key '" + std::string(key) + "' (expected [x, y, z])");
-        return vec3_of(*n, key, kAny);
-    }
-
-    std::string required_string(std::string_view key, std::string_view expected) const {
-        if (!find(key))
-            fail(t_.source(), context_ + ": missing required key '" + std::string(key) + "' (expected " +
-                                  std::string(expected) + ")");
-        return *string(key);
-    }
-
     // Where keyframes go: set for [[puff]], [[light]] and [sky] tables.
     void allow_keyframes(std::vector<Track> *tracks, Track::Entity entity, size_t index, int format) {
         tracks_ = tracks;
@@ -249,13 +180,6 @@ class TableReader {
         return number(key, fallback, range);
     }
 
-    V3d required_animated_vec3(std::string_view key) const {
-        const toml::node *n = find(key);
-        if (n && n->is_table())
-            return track(key, *n->as_table(), true, kAny).values.front();
-        return required_vec3(key);
-    }
-
     V3d animated_vec3(std::string_view key, const V3d &fallback, const Range &range = kAny) const {
         const toml::node *n = find(key);
         if (n && n->is_table())
@@ -264,6 +188,8 @@ class TableReader {
     }
 
     std::string name(std::string_view key) const { return context_ + " " + std::string(key); }
+    /// The table as errors name it: "[[puff]] 2".
+    const std::string &context() const { return context_; }
 
     // A string, or nullopt when the key is absent.
     std::optional<std::string> string(std::string_view key) const {
@@ -425,54 +351,77 @@ void check_albedo(const toml::table &root, const Scene &scene, const toml::node 
                       track.index < puffs.size() ? puffs[track.index] : nullptr);
 }
 
-// The keys that [[puff]] and [[points]] share: all but center and seed (keyframes where the
-// reader allows them).
-void read_puff_keys(const TableReader &r, int format, Puff &p) {
-    p.radius = r.animated_number("radius", p.radius, kPositive);
-    p.color = r.animated_vec3("color", p.color, kNonNegative);
-    p.density = r.animated_number("density", p.density, kNonNegative);
-    p.thickness = r.animated_number("thickness", p.thickness, kAny);
-    p.amplitude = r.animated_number("amplitude", p.amplitude, kAny);
-    p.frequency = r.animated_number("frequency", p.frequency, kPositive);
-    p.octaves = int(r.integer("octaves", p.octaves, 0, 16));
-    p.softness = r.animated_number("softness", p.softness, kPositive);
-    for (const char *key : {"evolve", "loop"})
-        if (const toml::node *n = r.find(key))
-            require_format(n->source(), format, kAnimationFormat, r.name(key));
-    p.evolve = r.number("evolve", p.evolve, kNonNegative);
-    p.loop = int(r.integer("loop", p.loop, 0, 1000000));
-    for (std::string_view key : kLooksPuffKeys)
-        if (const toml::node *n = r.find(key))
-            require_format(n->source(), format, kLooksFormat, r.name(key));
-    const Range g_range{-1, 1, true, true};
-    p.anisotropy = r.animated_number("anisotropy", p.anisotropy, g_range);
-    p.anisotropy2 = r.animated_number("anisotropy2", p.anisotropy2, g_range);
-    p.lobe_mix = r.animated_number("lobe_mix", p.lobe_mix, Range{0, 1});
-    p.emission = r.animated_vec3("emission", p.emission, kNonNegative);
-    if (const toml::node *n = r.find("temperature")) {
+// The value of `key` where r's table has it, read and checked as the key's kind and range say
+// (keyframes where the key and the reader allow them), or nothing.
+std::optional<KeyValue> read_value(const TableReader &r, const SceneKey &key) {
+    const toml::node *n = r.find(key.name);
+    if (!n)
+        return std::nullopt;
+    switch (key.kind) {
+    case KeyKind::Integer:
+        return r.integer(key.name, 0, int64_t(key.range.lo), int64_t(key.range.hi));
+    case KeyKind::Number:
+        return key.keyable ? r.animated_number(key.name, 0, key.range) : r.number(key.name, 0, key.range);
+    case KeyKind::Boolean:
+        return r.boolean(key.name, false);
+    case KeyKind::Vec3:
+    case KeyKind::Color:
+        return key.keyable ? r.animated_vec3(key.name, V3d(0, 0, 0), key.range) : r.vec3(key.name, V3d(0, 0, 0), key.range);
+    case KeyKind::Choice:
+        return std::string(key.choices[r.choice(key.name, 0, key.choices)]);
+    case KeyKind::String:
+        return *r.string(key.name);
+    case KeyKind::ColorOrGrid:
+        if (n->is_string())
+            return *r.string(key.name);
+        return r.vec3(key.name, V3d(0, 0, 0), key.range);
+    case KeyKind::Temperature: {
         const toml::array *a = n->as_array();
         double T[2];
         for (size_t i = 0; i < 2; ++i) {
             const toml::node *e = a && a->size() == 2 ? a->get(i) : nullptr;
             const std::optional<double> v = e ? e->value<double>() : std::nullopt;
-            if (!v || !std::isfinite(*v) || *v < 0 || *v > 40000)
-                fail((e ? e : n)->source(), r.name("temperature") + ": expected [T_edge, T_core], two numbers of kelvin "
-                                                                   "in [0, 40000]");
+            if (!v || !std::isfinite(*v) || !key.range.contains(*v))
+                fail((e ? e : n)->source(), r.name(key.name) + ": expected [T_edge, T_core], two numbers of kelvin " +
+                                                key.range.describe());
             T[i] = *v;
         }
-        p.blackbody = true;
-        p.temperature_edge = T[0];
-        p.temperature_core = T[1];
+        return V2d(T[0], T[1]);
     }
-    p.temperature_falloff = r.animated_number("temperature_falloff", p.temperature_falloff, kPositive);
-    p.blackbody_intensity = r.animated_number("blackbody_intensity", p.blackbody_intensity, kNonNegative);
+    }
+    return std::nullopt;
 }
 
-// The required `file` of a [[volume]] or [[points]] entry, resolved against the scene's folder,
-// and where it is written (for errors about that file).
+// Reads every key of `section` that r's table holds into `e` (a [[points]] entry's shared
+// [[puff]] keys into its puff), those of light type `light_type` alone for a [[light]]: first
+// the format each key needs, then each key's value in the table's order.
 template <class Entry>
-void locate_file(const TableReader &r, const std::filesystem::path &base_dir, std::string_view expected, Entry &e) {
-    e.file = r.required_string("file", expected);
+void read_keys(const TableReader &r, Section section, int format, Entry &e, unsigned light_types = kAllLightTypes) {
+    const std::vector<const SceneKey *> keys = section_keys(section);
+    for (const SceneKey *k : keys)
+        if (const toml::node *n = r.find(k->name))
+            require_format(n->source(), format, k->format, r.name(k->name));
+    for (const SceneKey *k : keys) {
+        if (!(k->light_types & light_types))
+            continue;
+        if (k->required && !r.find(k->name))
+            fail(r.table().source(), r.context() + ": missing required key '" + std::string(k->name) + "' (expected " +
+                                         k->type_description() + ")");
+        const std::optional<KeyValue> v = read_value(r, *k);
+        if (!v)
+            continue;
+        if constexpr (std::is_same_v<Entry, Points>)
+            if (k->lives_in<Puff>()) {
+                k->set(e.puff, *v);
+                continue;
+            }
+        k->set(e, *v);
+    }
+}
+
+// Where the `file` of a [[volume]] or [[points]] entry is opened (resolved against the scene's
+// folder) and where it is written (for errors about that file).
+template <class Entry> void locate_file(const TableReader &r, const std::filesystem::path &base_dir, Entry &e) {
     const toml::source_region &where = r.find("file")->source();
     e.path = (base_dir / std::filesystem::path(e.file)).lexically_normal().string();
     e.source = where.path ? *where.path : std::string();
@@ -487,6 +436,17 @@ void locate_file(const TableReader &r, const std::filesystem::path &base_dir, st
 const toml::table &empty_table() {
     static const toml::table t;
     return t;
+}
+
+// The reader of the table `t` of `section`, its unknown keys refused.
+TableReader section_reader(const toml::table *t, Section section, const std::string &context) {
+    static const std::map<Section, Names> names = [] {
+        std::map<Section, Names> out;
+        for (Section s : kSections)
+            out[s] = section_key_names(s);
+        return out;
+    }();
+    return TableReader(t ? *t : empty_table(), context, names.at(section));
 }
 
 Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir) {
@@ -507,30 +467,20 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         scene.format = int(i->get());
     }
 
-    const toml::table *image_t = sub_table(root, "image");
     {
-        const TableReader r(image_t ? *image_t : empty_table(), "[image]", kImageKeys);
+        const TableReader r = section_reader(sub_table(root, "image"), Section::Image, "[image]");
         ImageSettings &im = scene.image;
-        im.width = int(r.integer("width", im.width, 1, 32768));
-        im.height = int(r.integer("height", im.height, 1, 32768));
-        im.background = r.vec3("background", im.background, kNonNegative);
-        im.background_blend = r.choice("background_blend", 0, {"over", "add"}) == 0 ? BackgroundBlend::Over
-                                                                                      : BackgroundBlend::Add;
-        im.samples = int(r.integer("samples", im.samples, 1, 1024));
+        read_keys(r, Section::Image, scene.format, im);
         const int k = int(std::lround(std::sqrt(double(im.samples))));
         if (k * k != im.samples)
             fail(r.find("samples")->source(),
                  "[image] samples: must be a square k² (1, 4, 9, 16, ...), got " + std::to_string(im.samples));
     }
 
-    const toml::table *camera_t = sub_table(root, "camera");
     {
-        const TableReader r(camera_t ? *camera_t : empty_table(), "[camera]", kCameraKeys);
+        const TableReader r = section_reader(sub_table(root, "camera"), Section::Camera, "[camera]");
         CameraSettings &cam = scene.camera;
-        cam.position = r.vec3("position", cam.position);
-        cam.look_at = r.vec3("look_at", cam.look_at);
-        cam.up = r.vec3("up", cam.up);
-        cam.fov = r.number("fov", cam.fov, Range{0, 180, true, true});
+        read_keys(r, Section::Camera, scene.format, cam);
         const V3d view = cam.look_at - cam.position;
         if (view.length() <= 1e-12 * std::max(1.0, cam.position.length())) {
             const toml::node *n = r.find("look_at") ? r.find("look_at") : r.find("position");
@@ -544,46 +494,55 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         }
     }
 
+    const SceneKey &type_key = *find_key(Section::Light, "type");
     for (const toml::table *t : table_array(root, "light")) {
-        TableReader r(*t, "[[light]] " + std::to_string(scene.lights.size() + 1), kLightKeys);
-        r.allow_keyframes(&scene.tracks, Track::Entity::Light, scene.lights.size(), scene.format);
+        const size_t index = scene.lights.size();
+        TableReader r = section_reader(t, Section::Light, "[[light]] " + std::to_string(index + 1));
+        r.allow_keyframes(&scene.tracks, Track::Entity::Light, index, scene.format);
         Light light;
-        for (std::string_view key : kLooksLightKeys)
-            if (const toml::node *n = r.find(key))
-                require_format(n->source(), scene.format, kLooksFormat, r.name(key));
-        const size_t type = r.choice("type", 0, kLightTypes);
-        light.type = LightType(type);
-        const Names &allowed = kLightTypeKeys[type];
+        // Each type reads its own keys (scene format 5): any other is refused before values are read.
+        if (const toml::node *n = r.find("type"))
+            require_format(n->source(), scene.format, type_key.format, r.name("type"));
+        const size_t type = r.choice("type", 0, type_key.choices);
+        Names allowed;
+        for (const SceneKey *k : section_keys(Section::Light))
+            if (k->light_types & light_bit(LightType(type)))
+                allowed.push_back(k->name);
         for (auto &&[key, node] : *t)
             if (std::find(allowed.begin(), allowed.end(), key.str()) == allowed.end())
-                fail(key.source(), r.name(key.str()) + ": not a key of a " + std::string(kLightTypes[type]) +
+                fail(key.source(), r.name(key.str()) + ": not a key of a " + std::string(type_key.choices[type]) +
                                        " light (its keys: " + join(allowed) + ")");
-        if (light.type == LightType::Directional) {
-            light.direction = r.required_animated_vec3("direction");
-            if (!(light.direction.length() > 0))
-                fail(r.find("direction")->source(), r.name("direction") + ": must not be [0, 0, 0]");
-        } else {
-            light.position = r.required_animated_vec3("position");
-            light.falloff = Falloff(r.choice("falloff", 0, {"none", "inverse_square"}));
-        }
+        read_keys(r, Section::Light, scene.format, light, light_bit(LightType(type)));
+        if (light.type == LightType::Directional && !(light.direction.length() > 0))
+            fail(r.find("direction")->source(), r.name("direction") + ": must not be [0, 0, 0]");
         if (light.type == LightType::Spot) {
-            light.look_at = r.required_animated_vec3("look_at");
-            light.cone = r.animated_number("cone", light.cone, Range{0, 90, true, false});
-            light.cone_softness = r.animated_number("cone_softness", std::min(5.0, light.cone), Range{0, light.cone});
+            if (!r.find("cone_softness"))
+                light.cone_softness = std::min(5.0, light.cone);
+            // The softness is at most the cone, at every key of either.
+            const Range softness{0, light.cone};
+            for (const Track &tr : scene.tracks)
+                if (tr.entity == Track::Entity::Light && tr.index == index && tr.key == "cone_softness")
+                    for (const V3d &v : tr.values)
+                        if (!softness.contains(v.x))
+                            fail(r.find("cone_softness")->source(), r.name("cone_softness") + ": must be " +
+                                                                        softness.describe() + ", got " +
+                                                                        std::to_string(v.x));
+            if (!softness.contains(light.cone_softness))
+                fail(r.find("cone_softness")->source(), r.name("cone_softness") + ": must be " + softness.describe() +
+                                                            ", got " + value_text(*r.find("cone_softness")));
             if (!((light.look_at - light.position).length() > 0))
                 fail(r.find("look_at")->source(), r.name("look_at") + ": must differ from position");
         }
-        light.color = r.animated_vec3("color", light.color, kNonNegative);
         scene.lights.push_back(light);
     }
 
     for (const toml::table *t : table_array(root, "puff")) {
-        TableReader r(*t, "[[puff]] " + std::to_string(scene.puffs.size() + 1), kPuffKeys);
-        r.allow_keyframes(&scene.tracks, Track::Entity::Puff, scene.puffs.size(), scene.format);
+        const size_t index = scene.puffs.size();
+        TableReader r = section_reader(t, Section::Puff, "[[puff]] " + std::to_string(index + 1));
+        r.allow_keyframes(&scene.tracks, Track::Entity::Puff, index, scene.format);
         Puff p;
-        p.center = r.required_animated_vec3("center");
-        read_puff_keys(r, scene.format, p);
-        p.seed = uint32_t(r.integer("seed", int64_t(scene.puffs.size() + 1), 0, 0xffffffffLL));
+        p.seed = uint32_t(index + 1);
+        read_keys(r, Section::Puff, scene.format, p);
         scene.puffs.push_back(p);
     }
 
@@ -591,14 +550,11 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
     if (!points_tables.empty())
         require_format(root.get("points")->source(), scene.format, kPointsFormat, "[[points]]");
     for (const toml::table *t : points_tables) {
-        const TableReader r(*t, "[[points]] " + std::to_string(scene.points.size() + 1), kPointsKeys);
+        const TableReader r = section_reader(t, Section::Points, "[[points]] " + std::to_string(scene.points.size() + 1));
         Points e;
-        locate_file(r, base_dir, "the path of a .csv or .vdb points file", e);
-        read_puff_keys(r, scene.format, e.puff);
-        e.seed_offset = uint32_t(r.integer("seed", 0, 0, 0xffffffffLL));
+        read_keys(r, Section::Points, scene.format, e);
+        locate_file(r, base_dir, e);
         e.format = scene.format;
-        e.translate = r.vec3("translate", e.translate);
-        e.scale = r.number("scale", e.scale, kPositive);
         scene.points.push_back(e);
     }
 
@@ -606,51 +562,38 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
     if (!volume_tables.empty())
         require_format(root.get("volume")->source(), scene.format, kVolumeFormat, "[[volume]]");
     for (const toml::table *t : volume_tables) {
-        const TableReader r(*t, "[[volume]] " + std::to_string(scene.volumes.size() + 1), kVolumeKeys);
+        const TableReader r = section_reader(t, Section::Volume, "[[volume]] " + std::to_string(scene.volumes.size() + 1));
         Volume v;
-        locate_file(r, base_dir, "the path of an OpenVDB file", v);
-        v.grid = r.string("grid").value_or(v.grid);
-        if (const toml::node *c = r.find("color"); c && c->is_string())
-            v.color_grid = *r.string("color");
-        else
-            v.color = r.vec3("color", v.color, kNonNegative);
-        v.density = r.number("density", v.density, kNonNegative);
-        v.translate = r.vec3("translate", v.translate);
-        v.scale = r.number("scale", v.scale, kPositive);
+        read_keys(r, Section::Volume, scene.format, v);
+        locate_file(r, base_dir, v);
         scene.volumes.push_back(v);
     }
 
     if (const toml::table *anim_t = sub_table(root, "animation")) {
         require_format(anim_t->source(), scene.format, kAnimationFormat, "[animation]");
-        const TableReader r(*anim_t, "[animation]", kAnimationKeys);
+        const TableReader r = section_reader(anim_t, Section::Animation, "[animation]");
         Animation &a = scene.animation;
-        a.start = int(r.integer("start", a.start, -1000000, 1000000));
-        a.end = int(r.integer("end", std::max(a.start, a.end), -1000000, 1000000));
+        read_keys(r, Section::Animation, scene.format, a);
+        if (!r.find("end"))
+            a.end = std::max(a.start, Animation{}.end);
         if (a.end < a.start)
             fail(r.find("end")->source(), "[animation] end: must be >= start (" + std::to_string(a.start) + "), got " +
                                               std::to_string(a.end));
-        a.fps = r.number("fps", a.fps, kPositive);
     }
 
     if (const toml::table *sky_t = sub_table(root, "sky")) {
         require_format(sky_t->source(), scene.format, kLooksFormat, "[sky]");
-        TableReader r(*sky_t, "[sky]", kSkyKeys);
+        TableReader r = section_reader(sky_t, Section::Sky, "[sky]");
         r.allow_keyframes(&scene.tracks, Track::Entity::Sky, 0, scene.format);
-        scene.sky.color = r.animated_vec3("color", scene.sky.color, kNonNegative);
-        if (r.find("ground"))
-            scene.sky.ground = r.animated_vec3("ground", scene.sky.color, kNonNegative);
+        read_keys(r, Section::Sky, scene.format, scene.sky);
     }
 
-    const toml::table *march_t = sub_table(root, "march");
     {
-        const TableReader r(march_t ? *march_t : empty_table(), "[march]", kMarchKeys);
+        const TableReader r = section_reader(sub_table(root, "march"), Section::March, "[march]");
         MarchSettings &m = scene.march;
-        m.step = r.number("step", m.step, kPositive);
-        m.shadow_step = r.number("shadow_step", m.step, kPositive);
-        m.kappa = r.number("kappa", m.kappa, kPositive);
-        if (const toml::node *n = r.find("scattering"))
-            require_format(n->source(), scene.format, kLooksFormat, "[march] scattering");
-        m.scattering = Scattering(r.choice("scattering", 0, {"single", "multiple"}));
+        read_keys(r, Section::March, scene.format, m);
+        if (!r.find("shadow_step"))
+            m.shadow_step = m.step;
         // A sky that is not black counts as a light (scene format 5), and so does emission
         // where it is scattered.
         const bool scattered_emission =
@@ -658,12 +601,10 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
             (std::any_of(scene.puffs.begin(), scene.puffs.end(), [](const Puff &p) { return emits(p); }) ||
              std::any_of(scene.points.begin(), scene.points.end(), [](const Points &p) { return emits(p.puff); }));
         const bool lights = !scene.lights.empty() || scene.sky.lights() || scattered_emission;
-        m.lighting = r.choice("lighting", lights ? 1 : 0, {"emissive", "lit"}) == 0 ? Lighting::Emissive : Lighting::Lit;
+        if (!r.find("lighting"))
+            m.lighting = lights ? Lighting::Lit : Lighting::Emissive;
         if (m.lighting == Lighting::Lit && !lights)
             fail(r.find("lighting")->source(), "[march] lighting: \"lit\" needs at least one [[light]] or a [sky]");
-        m.shadows = r.choice("shadows", 0, {"cached", "exact"}) == 0 ? Shadows::Cached : Shadows::Exact;
-        m.jitter = r.boolean("jitter", m.jitter);
-        m.seed = uint32_t(r.integer("seed", m.seed, 0, 0xffffffffLL));
         if (m.scattering == Scattering::Multiple) {
             if (m.lighting == Lighting::Emissive)
                 fail(r.find("lighting") ? r.find("lighting")->source() : r.find("scattering")->source(),
@@ -722,7 +663,7 @@ void apply_override(toml::table &root, const std::string &text) {
     } else if (table == "puff" || table == "light" || table == "volume" || table == "points") {
         if (parts.size() != 3)
             throw error("expected " + table + ".N.KEY=VALUE, N counting [[" + table + "]] entries from 1");
-        const Names &keys = *keys_of_table(table);
+        const Names keys = section_key_names(*section_of(table));
         size_t index = 0;
         const auto [ptr, ec] = std::from_chars(parts[1].data(), parts[1].data() + parts[1].size(), index);
         if (ec != std::errc() || ptr != parts[1].data() + parts[1].size() || index == 0)
@@ -741,7 +682,7 @@ void apply_override(toml::table &root, const std::string &text) {
     } else {
         if (parts.size() != 2)
             throw error("expected " + table + ".KEY=VALUE");
-        const Names &keys = *keys_of_table(table);
+        const Names keys = section_key_names(*section_of(table));
         if (std::find(keys.begin(), keys.end(), parts[1]) == keys.end())
             throw error(unknown_name_message("key", parts[1], "[" + table + "]", keys));
         if (!root.contains(table))
@@ -770,76 +711,61 @@ Scene parse_table(toml::table root, const std::vector<std::string> &overrides, c
 
 toml::array to_array(const V3d &v) { return toml::array{v.x, v.y, v.z}; }
 
-toml::table to_table(const Scene &s) {
-    toml::array lights, puffs, points;
-    for (const Light &l : s.lights) {
-        toml::table t;
-        // Format 5's keys where the file has them, or where the light needs them (a format-4
-        // scene made in Python with a sun: reading it back then says to write format 5).
-        if (s.format >= kLooksFormat || l.type != LightType::Point || l.falloff != Falloff::None) {
-            t.insert("type", to_string(l.type));
-            if (l.type == LightType::Directional) {
-                t.insert("direction", to_array(l.direction));
+// Inserts `v` into t as `name`, as a file writes it; an unset optional key is left out.
+void insert_value(toml::table &t, std::string_view name, const KeyValue &v) {
+    std::visit(
+        [&](const auto &x) {
+            using T = std::decay_t<decltype(x)>;
+            if constexpr (std::is_same_v<T, V3d>)
+                t.insert(name, to_array(x));
+            else if constexpr (std::is_same_v<T, V2d>)
+                t.insert(name, toml::array{x.x, x.y});
+            else if constexpr (!std::is_same_v<T, std::monostate>)
+                t.insert(name, x);
+        },
+        v);
+}
+
+// The keys of `section` in `e` (of light type `light_types` alone for a [[light]]): each key
+// that the scene's format has, and where the format lacks it each that is not at its default
+// (reading the file back then says which format to write).
+template <class Entry>
+toml::table write_keys(Section section, int format, const Entry &e, unsigned light_types = kAllLightTypes) {
+    toml::table t;
+    for (const SceneKey *k : section_keys(section)) {
+        if (!(k->light_types & light_types))
+            continue;
+        KeyValue v, d;
+        if constexpr (std::is_same_v<Entry, Points>) {
+            if (k->lives_in<Puff>()) {
+                v = k->get(e.puff);
+                d = k->get(Puff{});
             } else {
-                t.insert("position", to_array(l.position));
-                t.insert("falloff", to_string(l.falloff));
-            }
-            if (l.type == LightType::Spot) {
-                t.insert("look_at", to_array(l.look_at));
-                t.insert("cone", l.cone);
-                t.insert("cone_softness", l.cone_softness);
+                v = k->get(e);
+                d = k->get(Entry{});
             }
         } else {
-            t.insert("position", to_array(l.position));
+            v = k->get(e);
+            d = k->get(Entry{});
         }
-        t.insert("color", to_array(l.color));
-        lights.push_back(std::move(t));
+        if (format >= k->format || v != d)
+            insert_value(t, k->name, v);
     }
-    // The keys [[puff]] and [[points]] share (all but center and seed).
-    auto puff_keys = [&s](const Puff &p) {
-        toml::table t{{"radius", p.radius},       {"color", to_array(p.color)},   {"density", p.density},
-                      {"thickness", p.thickness}, {"amplitude", p.amplitude},     {"frequency", p.frequency},
-                      {"octaves", p.octaves},     {"softness", p.softness}};
-        if (s.format >= kAnimationFormat) {
-            t.insert("evolve", p.evolve);
-            t.insert("loop", p.loop);
-        }
-        // Format 5's where the file has them, or where the puff needs them (reading a format-4
-        // scene back then says to write format 5).
-        if (s.format >= kLooksFormat || p.anisotropy != 0 || p.anisotropy2 != 0 || p.lobe_mix != 0 || emits(p)) {
-            t.insert("anisotropy", p.anisotropy);
-            t.insert("anisotropy2", p.anisotropy2);
-            t.insert("lobe_mix", p.lobe_mix);
-            t.insert("emission", to_array(p.emission));
-            if (p.blackbody)
-                t.insert("temperature", toml::array{p.temperature_edge, p.temperature_core});
-            t.insert("temperature_falloff", p.temperature_falloff);
-            t.insert("blackbody_intensity", p.blackbody_intensity);
-        }
-        return t;
-    };
-    for (const Puff &p : s.puffs) {
-        toml::table t = puff_keys(p);
-        t.insert("center", to_array(p.center));
-        t.insert("seed", int64_t(p.seed));
-        puffs.push_back(std::move(t));
-    }
-    for (const Points &e : s.points) {
-        toml::table t = puff_keys(e.puff);
-        t.insert("file", e.file);
-        t.insert("translate", to_array(e.translate));
-        t.insert("scale", e.scale);
-        t.insert("seed", int64_t(e.seed_offset));
-        points.push_back(std::move(t));
-    }
-    // The sky, where it lights or says where the ground is.
+    return t;
+}
+
+toml::table to_table(const Scene &s) {
+    toml::array lights, puffs, points, volumes;
+    for (const Light &l : s.lights)
+        lights.push_back(write_keys(Section::Light, s.format, l, light_bit(l.type)));
+    for (const Puff &p : s.puffs)
+        puffs.push_back(write_keys(Section::Puff, s.format, p));
+    for (const Points &e : s.points)
+        points.push_back(write_keys(Section::Points, s.format, e));
+    for (const Volume &v : s.volumes)
+        volumes.push_back(write_keys(Section::Volume, s.format, v));
     toml::array sky;
-    if (s.sky.lights() || s.sky.ground) {
-        toml::table t{{"color", to_array(s.sky.color)}};
-        if (s.sky.ground)
-            t.insert("ground", to_array(*s.sky.ground));
-        sky.push_back(std::move(t));
-    }
+    sky.push_back(write_keys(Section::Sky, s.format, s.sky));
     // Keyframed keys as written: { keys = [[frame, value], ...], ease = "..." }.
     for (const Track &t : s.tracks) {
         toml::array *entries = t.entity == Track::Entity::Puff ? &puffs : t.entity == Track::Entity::Light ? &lights : &sky;
@@ -857,51 +783,20 @@ toml::table to_table(const Scene &s) {
         }
         entries->get(t.index)->as_table()->insert_or_assign(t.key, toml::table{{"keys", std::move(keys)}, {"ease", to_string(t.ease)}});
     }
-    toml::table root{
-        {"format", s.format},
-        {"image", toml::table{{"width", s.image.width},
-                              {"height", s.image.height},
-                              {"background", to_array(s.image.background)},
-                              {"background_blend", to_string(s.image.background_blend)},
-                              {"samples", s.image.samples}}},
-        {"camera", toml::table{{"position", to_array(s.camera.position)},
-                               {"look_at", to_array(s.camera.look_at)},
-                               {"up", to_array(s.camera.up)},
-                               {"fov", s.camera.fov}}},
-        {"march", toml::table{{"step", s.march.step},
-                              {"shadow_step", s.march.shadow_step},
-                              {"kappa", s.march.kappa},
-                              {"lighting", to_string(s.march.lighting)},
-                              {"shadows", to_string(s.march.shadows)},
-                              {"jitter", s.march.jitter},
-                              {"seed", int64_t(s.march.seed)}}},
+    toml::table root = write_keys(Section::Top, s.format, s);
+    auto insert_table = [&root](std::string_view name, toml::table t) {
+        if (!t.empty())
+            root.insert(name, std::move(t));
     };
-    if (s.format >= kLooksFormat)
-        root["march"].as_table()->insert("scattering", to_string(s.march.scattering));
-    if (s.format >= kAnimationFormat)
-        root.insert("animation", toml::table{{"start", s.animation.start}, {"end", s.animation.end}, {"fps", s.animation.fps}});
-    if (!lights.empty())
-        root.insert("light", std::move(lights));
-    if (!sky.empty())
-        root.insert("sky", std::move(*sky.get(0)->as_table()));
-    if (!puffs.empty())
-        root.insert("puff", std::move(puffs));
-    if (!points.empty())
-        root.insert("points", std::move(points));
-    toml::array volumes;
-    for (const Volume &v : s.volumes) {
-        toml::table t{{"file", v.file}, {"grid", v.grid}};
-        if (v.color_grid.empty())
-            t.insert("color", to_array(v.color));
-        else
-            t.insert("color", v.color_grid);
-        t.insert("density", v.density);
-        t.insert("translate", to_array(v.translate));
-        t.insert("scale", v.scale);
-        volumes.push_back(std::move(t));
-    }
-    if (!volumes.empty())
-        root.insert("volume", std::move(volumes));
+    insert_table("image", write_keys(Section::Image, s.format, s.image));
+    insert_table("camera", write_keys(Section::Camera, s.format, s.camera));
+    insert_table("march", write_keys(Section::March, s.format, s.march));
+    insert_table("animation", write_keys(Section::Animation, s.format, s.animation));
+    insert_table("sky", std::move(*sky.get(0)->as_table()));
+    for (auto [name, entries] : {std::pair{"light", &lights}, std::pair{"puff", &puffs}, std::pair{"points", &points},
+                                 std::pair{"volume", &volumes}})
+        if (!entries->empty())
+            root.insert(name, std::move(*entries));
     return root;
 }
 
