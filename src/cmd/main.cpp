@@ -9,6 +9,7 @@
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/scene_keys.h"
 #include "pyroclast/scene_warnings.h"
 #include "pyroclast/sky.h"
 
@@ -584,6 +585,33 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
     return kExitOk;
 }
 
+// Prints the key table, of one table where `table` names it.
+int run_keys(const std::string &table, bool markdown) {
+    std::optional<Section> only;
+    if (!table.empty()) {
+        std::vector<std::string_view> names;
+        for (Section s : kSections)
+            if (s != Section::Top) {
+                names.push_back(to_string(s));
+                if (table == to_string(s))
+                    only = s;
+            }
+        if (!only) {
+            const std::string close = closest_name(table, names);
+            std::string all;
+            for (std::string_view n : names)
+                all.append(all.empty() ? "" : ", ").append(n);
+            throw UsageError("keys: unknown table '" + table + "'" + (close.empty() ? "" : "; did you mean '" + close + "'?") +
+                             " (expected one of: " + all + ")");
+        }
+    }
+    if (markdown && only)
+        throw UsageError("keys: --markdown prints every table; leave out '" + table + "'");
+    const std::string text = markdown ? key_table_markdown() : key_table_text(only);
+    std::fwrite(text.data(), 1, text.size(), stdout);
+    return 0;
+}
+
 int run_check(const CommonOptions &common) {
     const auto start = std::chrono::steady_clock::now();
     const Scene loaded = load_scene(common.scene, common.overrides);
@@ -743,6 +771,13 @@ int main(int argc, char **argv) {
     add_common(*preview_cmd, preview_common);
     preview_cmd->add_option("-o,--output", preview_output, "Output image")->required();
 
+    CLI::App *keys_cmd = app.add_subcommand("keys", "List the scene file's keys: type, default, format and meaning");
+    std::string keys_section;
+    bool keys_markdown = false;
+    keys_cmd->add_option("table", keys_section, "Only this table's keys (image, camera, march, light, sky, puff, "
+                                                "volume, points, animation)");
+    keys_cmd->add_flag("--markdown", keys_markdown, "The table of docs/scene-format.md, as Markdown");
+
     // A first word that is no subcommand: name the closest (CLI11 would say "A subcommand is
     // required" for `pyroclast rendr`).
     if (argc > 1 && argv[1][0] != '-') {
@@ -751,9 +786,11 @@ int main(int argc, char **argv) {
             names.push_back(sub->get_name());
         if (std::find(names.begin(), names.end(), std::string_view(argv[1])) == names.end()) {
             const std::string close = closest_name(argv[1], names);
-            std::fprintf(stderr, "pyroclast: error: unknown subcommand '%s'%s (expected render, flipbook, bake, check "
-                                 "or preview)\n",
-                         argv[1], close.empty() ? "" : ("; did you mean '" + close + "'?").c_str());
+            std::string expected;
+            for (size_t i = 0; i < names.size(); ++i)
+                expected.append(i == 0 ? "" : i + 1 == names.size() ? " or " : ", ").append(names[i]);
+            std::fprintf(stderr, "pyroclast: error: unknown subcommand '%s'%s (expected %s)\n", argv[1],
+                         close.empty() ? "" : ("; did you mean '" + close + "'?").c_str(), expected.c_str());
             return kExitUsage;
         }
     }
@@ -787,6 +824,8 @@ int main(int argc, char **argv) {
             return run_bake(bake_common, bake_output, voxel_size, bake_threads, bake_frame);
         if (*check_cmd)
             return run_check(check_common);
+        if (*keys_cmd)
+            return run_keys(keys_section, keys_markdown);
         return run_preview(preview_common, preview_output);
     } catch (const Cancelled &) {
         std::fprintf(stderr, "pyroclast: interrupted; nothing written\n");

@@ -764,8 +764,9 @@ toml::table to_table(const Scene &s) {
         points.push_back(write_keys(Section::Points, s.format, e));
     for (const Volume &v : s.volumes)
         volumes.push_back(write_keys(Section::Volume, s.format, v));
+    // The sky where it lights or says where the ground is (a scene without one has no [sky]).
     toml::array sky;
-    sky.push_back(write_keys(Section::Sky, s.format, s.sky));
+    sky.push_back(s.sky.lights() || s.sky.ground ? write_keys(Section::Sky, s.format, s.sky) : toml::table{});
     // Keyframed keys as written: { keys = [[frame, value], ...], ease = "..." }.
     for (const Track &t : s.tracks) {
         toml::array *entries = t.entity == Track::Entity::Puff ? &puffs : t.entity == Track::Entity::Light ? &lights : &sky;

@@ -1,5 +1,7 @@
 #include "pyroclast/scene_keys.h"
 
+#include <toml++/toml.h>
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -408,6 +410,106 @@ const SceneKey *find_key(Section s, std::string_view name) {
         if (k->name == name)
             return k;
     return nullptr;
+}
+
+namespace {
+
+// Calls f with the entry of `section` that `key` lives in: entry `index` of an array, the
+// puff of a [[points]] entry for the [[puff]] keys it shares.
+template <class SceneT, class F> auto with_entry(SceneT &scene, Section section, size_t index, const SceneKey &key, F f) {
+    switch (section) {
+    case Section::Top:
+        return f(scene);
+    case Section::Image:
+        return f(scene.image);
+    case Section::Camera:
+        return f(scene.camera);
+    case Section::March:
+        return f(scene.march);
+    case Section::Light:
+        return f(scene.lights.at(index));
+    case Section::Sky:
+        return f(scene.sky);
+    case Section::Puff:
+        return f(scene.puffs.at(index));
+    case Section::Points:
+        if (key.lives_in<Puff>())
+            return f(scene.points.at(index).puff);
+        return f(scene.points.at(index));
+    case Section::Volume:
+        return f(scene.volumes.at(index));
+    case Section::Animation:
+        return f(scene.animation);
+    }
+    return f(scene);
+}
+
+} // namespace
+
+KeyValue get_key(const Scene &scene, Section section, size_t index, const SceneKey &key) {
+    return with_entry(scene, section, index, key, [&](const auto &e) { return key.get(e); });
+}
+
+void set_key(Scene &scene, Section section, size_t index, const SceneKey &key, const KeyValue &v) {
+    with_entry(scene, section, index, key, [&](auto &e) { key.set(e, v); });
+}
+
+std::string toml_text(const KeyValue &v) {
+    std::ostringstream os;
+    std::visit(
+        [&](const auto &x) {
+            using T = std::decay_t<decltype(x)>;
+            if constexpr (std::is_same_v<T, V3d>)
+                os << toml::array{x.x, x.y, x.z};
+            else if constexpr (std::is_same_v<T, V2d>)
+                os << toml::array{x.x, x.y};
+            else if constexpr (std::is_same_v<T, std::monostate>)
+                os << "";
+            else
+                os << toml::value<T>(x);
+        },
+        v);
+    return os.str();
+}
+
+std::string plain_text(std::string_view md) {
+    std::string out;
+    for (size_t i = 0; i < md.size(); ++i) {
+        if (md[i] == '`' || (md[i] == '*' && i + 1 < md.size() && md[i + 1] == '*') ||
+            (md[i] == '*' && i > 0 && md[i - 1] == '*'))
+            continue;
+        // [text](target): the text alone.
+        if (md[i] == '[') {
+            const size_t close = md.find("](", i);
+            const size_t end = close == std::string_view::npos ? close : md.find(')', close);
+            if (end != std::string_view::npos && md.substr(i + 1, close - i - 1).find('[') == std::string_view::npos) {
+                out += plain_text(md.substr(i + 1, close - i - 1));
+                i = end;
+                continue;
+            }
+        }
+        out += md[i];
+    }
+    return out;
+}
+
+std::string key_table_text(std::optional<Section> only) {
+    std::ostringstream os;
+    for (Section s : kSections) {
+        if (only && *only != s)
+            continue;
+        os << section_heading(s) << "\n";
+        for (const SceneKey *k : section_keys(s)) {
+            os << "  " << k->name << ": " << plain_text(k->type_description()) << "; default "
+               << plain_text(k->default_text);
+            if (k->format > 1)
+                os << "; format " << k->format;
+            if (k->keyable && s != Section::Points)
+                os << "; keyframes";
+            os << "\n      " << plain_text(k->doc) << "\n";
+        }
+    }
+    return os.str();
 }
 
 std::string key_table_markdown() {

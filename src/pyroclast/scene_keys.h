@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -118,6 +119,23 @@ std::vector<std::string_view> section_key_names(Section s);
 
 /// The key `name` of the section (for [[points]] a shared [[puff]] key too), or nullptr.
 const SceneKey *find_key(Section s, std::string_view name);
+
+/// The value of `key` (a key of `section`) in entry `index` of that section of `scene`, the
+/// index ignored for a table ([image], [sky]…); throws std::out_of_range past the last entry.
+KeyValue get_key(const Scene &scene, Section section, size_t index, const SceneKey &key);
+
+/// Sets the value of `key` (a key of `section`) in entry `index` of that section of `scene`.
+void set_key(Scene &scene, Section section, size_t index, const SceneKey &key, const KeyValue &v);
+
+/// The value as a TOML value is written ("0.5", "[1.0, 2.0, 3.0]", "'lit'"): what --set takes.
+std::string toml_text(const KeyValue &v);
+
+/// Markdown as plain text: a link as its text, without backticks or emphasis.
+std::string plain_text(std::string_view markdown);
+
+/// The keys of `section` (every section where it is nullopt) as plain text for a terminal:
+/// per key its name, type, default, first format, whether it can be keyframed, and its doc.
+std::string key_table_text(std::optional<Section> section = std::nullopt);
 
 /// The key table of the docs (docs/scene-format.md), as Markdown.
 std::string key_table_markdown();
