@@ -4,12 +4,14 @@
 #pragma once
 
 #include "pyroclast/scene_file.h"
+#include "pyroclast/scene_keys.h"
 
 #include <nanobind/nanobind.h>
 
 #include <algorithm>
 #include <cstdint>
 #include <functional>
+#include <list>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -107,6 +109,30 @@ template <class C> class EntryBinding {
             doc);
     }
 
+    /// An attribute for every key of the scene-key table's `section` that lives in C, but those
+    /// in `except` (bound by hand): read as Python values (a choice as its name, an unset
+    /// optional key as None) and type-checked when written; ranges are checked as a file's
+    /// are, when the scene is validated or rendered.
+    EntryBinding &keys(Section section, std::vector<std::string_view> except = {}) {
+        // nanobind keeps the docstrings' pointers: they live as long as the module.
+        static std::list<std::string> docs;
+        for (const SceneKey *k : section_keys(section)) {
+            if (!k->template lives_in<C>() || std::find(except.begin(), except.end(), k->name) != except.end())
+                continue;
+            const SceneKey &sk = *k;
+            const std::string owner = keys_->owner;
+            std::string doc = plain_text(sk.doc) + " (" + plain_text(sk.type_description());
+            if (sk.format > 1)
+                doc += "; scene format " + std::to_string(sk.format);
+            docs.push_back(doc + ")");
+            // The table's names are string literals.
+            key(
+                sk.name.data(), [&sk](const C &c) { return to_python(sk.get(c)); },
+                [&sk, owner](C &c, nb::handle v) { set_from_python(sk, owner, c, v); }, docs.back().c_str());
+        }
+        return *this;
+    }
+
     /// An attribute with its own getter and setter (a choice of strings, a file and its path).
     template <class Get> EntryBinding &key(const char *name, Get get, Setter set, const char *doc = "") {
         cls_.def_prop_rw(name, get, [set](C &c, nb::handle v) { set(c, v); }, nb::for_setter(nb::arg("value").none()),
@@ -168,6 +194,68 @@ template <class C> class EntryBinding {
     nb::class_<C> &cls() { return cls_; }
 
   private:
+    static nb::object to_python(const KeyValue &v) {
+        return std::visit(
+            [](const auto &x) -> nb::object {
+                using T = std::decay_t<decltype(x)>;
+                if constexpr (std::is_same_v<T, std::monostate>)
+                    return nb::none();
+                else if constexpr (std::is_same_v<T, Imath::V2d>)
+                    return nb::make_tuple(x.x, x.y);
+                else
+                    return nb::cast(x);
+            },
+            v);
+    }
+
+    // Sets `key` of c from a Python value, or raises TypeError (ValueError for a name that is
+    // not one of a choice's) naming owner.key, what it takes and what it got.
+    static void set_from_python(const SceneKey &key, const std::string &owner, C &c, nb::handle v) {
+        const char *name = key.name.data();
+        const std::string label = owner + "." + std::string(key.name);
+        if (v.is_none() && std::holds_alternative<std::monostate>(key.get(C{})))
+            return key.set(c, std::monostate{});
+        switch (key.kind) {
+        case KeyKind::Integer: {
+            // Stored in a 32-bit member: a value it cannot hold is refused, the old one kept.
+            const int64_t i = key_value<int64_t>(owner, name, v);
+            const KeyValue before = key.get(c);
+            key.set(c, i);
+            if (key.get(c) != KeyValue(i)) {
+                key.set(c, before);
+                throw nb::type_error((label + ": expected " + (i < 0 ? "an integer >= 0" : "a smaller integer") +
+                                      ", got int " + std::to_string(i))
+                                         .c_str());
+            }
+            return;
+        }
+        case KeyKind::Number:
+            return key.set(c, key_value<double>(owner, name, v));
+        case KeyKind::Boolean:
+            return key.set(c, key_value<bool>(owner, name, v));
+        case KeyKind::Vec3:
+        case KeyKind::Color:
+            return key.set(c, key_value<Imath::V3d>(owner, name, v));
+        case KeyKind::String:
+        case KeyKind::ColorOrGrid:
+            return key.set(c, key_value<std::string>(owner, name, v));
+        case KeyKind::Temperature: {
+            const auto T = key_value<std::pair<double, double>>(owner, name, v);
+            return key.set(c, Imath::V2d(T.first, T.second));
+        }
+        case KeyKind::Choice: {
+            const std::string text = key_value<std::string>(owner, name, v);
+            std::string allowed;
+            for (std::string_view choice : key.choices) {
+                if (text == choice)
+                    return key.set(c, text);
+                allowed += (allowed.empty() ? "'" : ", '") + std::string(choice) + "'";
+            }
+            throw nb::value_error((label + ": expected one of " + allowed + ", got '" + text + "'").c_str());
+        }
+        }
+    }
+
     struct Keys {
         std::string owner;
         std::vector<std::string> names;

@@ -392,86 +392,18 @@ NB_MODULE(_pyroclast, m) {
         }
     });
 
-    EntryBinding<ImageSettings>(m, "ImageSettings", "The [image] table")
-        .key("width", &ImageSettings::width, "pixels")
-        .key("height", &ImageSettings::height, "pixels")
-        .key("background", &ImageSettings::background, "linear RGB behind the volume")
-        .key(
-            "background_blend", [](const ImageSettings &s) { return std::string(to_string(s.background_blend)); },
-            [](ImageSettings &s, nb::handle v) {
-                s.background_blend = blend_of(key_value<std::string>("ImageSettings", "background_blend", v));
-            },
-            "'over' (L + T·background) or 'add' (L + background)")
-        .key("samples", &ImageSettings::samples, "camera rays per pixel, a square k²");
+    EntryBinding<ImageSettings>(m, "ImageSettings", "The [image] table").keys(Section::Image);
 
-    EntryBinding<CameraSettings>(m, "CameraSettings", "The [camera] table (world space)")
-        .key("position", &CameraSettings::position)
-        .key("look_at", &CameraSettings::look_at)
-        .key("up", &CameraSettings::up)
-        .key("fov", &CameraSettings::fov, "vertical field of view, degrees");
+    EntryBinding<CameraSettings>(m, "CameraSettings", "The [camera] table (world space)").keys(Section::Camera);
 
-    EntryBinding<MarchSettings>(m, "MarchSettings", "The [march] table")
-        .key("step", &MarchSettings::step, "Δs along camera rays, world units")
-        .key("shadow_step", &MarchSettings::shadow_step, "Δs' along shadow rays, world units")
-        .key("kappa", &MarchSettings::kappa, "κ, extinction per unit density")
-        .choice("lighting", &MarchSettings::lighting, {Lighting::Emissive, Lighting::Lit}, "'emissive' or 'lit'")
-        .choice("shadows", &MarchSettings::shadows, {Shadows::Cached, Shadows::Exact},
-                "'cached' (the light cache) or 'exact' (a shadow march per sample)")
-        .choice("scattering", &MarchSettings::scattering, {Scattering::Single, Scattering::Multiple},
-                "'single' (the lights' and the sky's first scattering) or 'multiple' (every order; format 5)")
-        .key("jitter", &MarchSettings::jitter)
-        .key("seed", &MarchSettings::seed, "seed of the jitter");
+    EntryBinding<MarchSettings>(m, "MarchSettings", "The [march] table").keys(Section::March);
 
     EntryBinding<Light>(m, "Light", "A [[light]] entry: a point, directional or spot light (scene format 5)")
-        .choice("type", &Light::type, {LightType::Point, LightType::Directional, LightType::Spot},
-                "'point', 'directional' or 'spot'")
-        .key("position", &Light::position, "x_l, world space (point and spot)")
-        .key("direction", &Light::direction, "from the scene toward the light, world space (directional)")
-        .key("look_at", &Light::look_at, "the spot's axis runs from position to here, world space")
-        .key("cone", &Light::cone, "the spot's half-angle, degrees, in (0, 90]")
-        .key("cone_softness", &Light::cone_softness, "degrees inwards from the cone's edge over which the spot fades")
-        .choice("falloff", &Light::falloff, {Falloff::None, Falloff::InverseSquare},
-                "'none' or 'inverse_square' (F/D², point and spot)")
-        .key("color", &Light::color, "F, linear RGB")
+        .keys(Section::Light)
         .init([] { return Light{}; }, {"position", "color"});
 
     EntryBinding<Puff>(m, "Puff", "A [[puff]] entry: a sphere displaced by fBm")
-        .key("center", &Puff::center, "x_s, world space")
-        .key("radius", &Puff::radius, "r, world units")
-        .key("color", &Puff::color, "c, linear RGB")
-        .key("density", &Puff::density, "scale of ρ")
-        .key("thickness", &Puff::thickness, "a")
-        .key("amplitude", &Puff::amplitude, "A, gain between octaves")
-        .key("frequency", &Puff::frequency, "f, lacunarity")
-        .key("octaves", &Puff::octaves, "L")
-        .key("softness", &Puff::softness, "width of the edge ramp")
-        .key("seed", &Puff::seed, "noise permutation seed")
-        .key("evolve", &Puff::evolve, "speed of the noise's evolution, lattice cells per second (format 3)")
-        .key("loop", &Puff::loop, "frames after which the evolution repeats (format 3; 0: never)")
-        .key("anisotropy", &Puff::anisotropy, "g1 of the phase's first Henyey-Greenstein lobe, in (-1, 1) (format 5)")
-        .key("anisotropy2", &Puff::anisotropy2, "g2 of its second lobe, in (-1, 1) (format 5)")
-        .key("lobe_mix", &Puff::lobe_mix, "w, the second lobe's weight, in [0, 1] (format 5)")
-        .key("emission", &Puff::emission, "e, light emitted per unit density, linear RGB (format 5)")
-        .key(
-            "temperature",
-            [](const Puff &p) -> nb::object {
-                if (!p.blackbody)
-                    return nb::none();
-                return nb::make_tuple(p.temperature_edge, p.temperature_core);
-            },
-            [](Puff &p, nb::handle h) {
-                if (h.is_none()) {
-                    p.blackbody = false;
-                    return;
-                }
-                const auto T = key_value<std::pair<double, double>>("Puff", "temperature", h);
-                p.blackbody = true;
-                p.temperature_edge = T.first;
-                p.temperature_core = T.second;
-            },
-            "(T_edge, T_core) in kelvin, each in [0, 40000], or None: no blackbody (format 5)")
-        .key("temperature_falloff", &Puff::temperature_falloff, "k > 0: T = T_edge + (T_core - T_edge)·u^k")
-        .key("blackbody_intensity", &Puff::blackbody_intensity, "I >= 0, the blackbody's brightness")
+        .keys(Section::Puff)
         .init([] { return Puff{}; },
               {"center", "radius", "color", "density", "thickness", "amplitude", "frequency", "octaves", "softness",
                "seed"})
@@ -484,18 +416,15 @@ NB_MODULE(_pyroclast, m) {
             "file", [](const Volume &v) { return v.file; },
             [](Volume &v, nb::handle h) { v.file = v.path = key_value<std::string>("Volume", "file", h); },
             "the OpenVDB file; set from Python, a relative path is from the current folder")
-        .key("grid", &Volume::grid, "name of the float density grid")
+        .keys(Section::Volume, {"file", "color"})
         .key(
             "color_grid",
             [](const Volume &v) { return v.color_grid.empty() ? std::nullopt : std::optional(v.color_grid); },
             [](Volume &v, nb::handle h) {
                 v.color_grid = h.is_none() ? "" : key_value<std::string>("Volume", "color_grid", h);
             },
-            "name of a vec3s colour grid, or None for the constant colour")
+            "name of a vec3s colour grid, or None for the constant colour (the file's color = \"NAME\")")
         .key("color", &Volume::color, "c where there is no colour grid")
-        .key("density", &Volume::density, "scale of the grid's values")
-        .key("translate", &Volume::translate, "world units")
-        .key("scale", &Volume::scale, "uniform scale about the file's origin")
         .init(made_in_python<Volume>,
             {"file", "grid", "color_grid", "color", "density", "translate", "scale"}, {"file"})
         .cls()
@@ -508,8 +437,7 @@ NB_MODULE(_pyroclast, m) {
             "the points file (a run of # is the frame number); set from Python, a relative path is from the current folder")
         .nested("puff", &Points::puff, "the values of points that do not carry their own (center unused)")
         .key("seed_offset", &Points::seed_offset, "a point without a seed takes its index from 1 plus this")
-        .key("translate", &Points::translate, "world units")
-        .key("scale", &Points::scale, "uniform scale about the file's origin, of positions and radii")
+        .keys(Section::Points, {"file", "seed"})
         .init(made_in_python<Points>,
             {"file"}, {"file"})
         .cls()
@@ -520,21 +448,7 @@ NB_MODULE(_pyroclast, m) {
     nb::bind_vector<std::vector<Light>, nb::rv_policy::reference_internal>(m, "LightList");
     nb::bind_vector<std::vector<Points>, nb::rv_policy::reference_internal>(m, "PointsList");
     EntryBinding<SkySettings>(m, "SkySettings", "The [sky] table (format 5): light from every direction, self-shadowed")
-        .key("color", &SkySettings::color, "K above the horizon (y > 0), linear RGB; black: no sky")
-        .key(
-            "ground",
-            [](const SkySettings &s) -> nb::object {
-                if (!s.ground)
-                    return nb::none();
-                return nb::cast(*s.ground);
-            },
-            [](SkySettings &s, nb::handle h) {
-                if (h.is_none())
-                    s.ground.reset();
-                else
-                    s.ground = key_value<Imath::V3d>("SkySettings", "ground", h);
-            },
-            "K below the horizon (y < 0), linear RGB, or None: the same as color");
+        .keys(Section::Sky);
 
     nb::bind_vector<std::vector<Puff>, nb::rv_policy::reference_internal>(m, "PuffList");
     nb::bind_vector<std::vector<Volume>, nb::rv_policy::reference_internal>(m, "VolumeList");
@@ -639,5 +553,35 @@ NB_MODULE(_pyroclast, m) {
         "path"_a,
         "Reads an image as (rgba, metadata): float32 (height, width, 4) (8-bit files as stored / 255, "
         "not linearised) and a dict of its string metadata");
+    m.def(
+        "scene_keys",
+        [] {
+            nb::list out;
+            for (Section section : kSections)
+                for (const SceneKey *k : section_keys(section)) {
+                    if (section == Section::Points && k->section != Section::Points)
+                        continue; // the shared [[puff]] keys are listed under puff
+                    nb::dict d;
+                    d["table"] = to_string(section);
+                    d["name"] = std::string(k->name);
+                    d["type"] = plain_text(k->type_description());
+                    d["range"] = nb::make_tuple(k->range.lo, k->range.hi, k->range.lo_open, k->range.hi_open);
+                    nb::list choices;
+                    for (std::string_view c : k->choices)
+                        choices.append(std::string(c));
+                    d["choices"] = choices;
+                    d["default"] = plain_text(k->default_text);
+                    d["format"] = k->format;
+                    d["keyframes"] = k->keyable;
+                    d["required"] = k->required;
+                    d["in_points"] = k->in_points;
+                    d["doc"] = plain_text(k->doc);
+                    out.append(d);
+                }
+            return out;
+        },
+        "Every key of the scene format, as `pyroclast keys` lists them: a dict per key of its table ('' for "
+        "the top level), name, type, range (lo, hi, lo_open, hi_open), choices, default, the first format "
+        "with it, whether it takes keyframes, is required or is shared by [[points]], and its doc");
     m.def("simd_target", &simd_target, "The SIMD unit the noise runs on here (AVX3, AVX2, SSE4…)");
 }

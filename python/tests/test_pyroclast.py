@@ -504,3 +504,45 @@ def test_points_from_numpy_carry_temperature_and_anisotropy():
     assert scene.puffs[0].temperature == (2500.0, 2500.0) and scene.puffs[1].anisotropy == -0.2
     with pytest.raises(pyroclast.SceneError, match=r"anisotropy\[0\]: anisotropy must be in \(-1, 1\)"):
         scene.add_points(np.array([[0.0, 0, 0]]), anisotropy=np.array([1.0]))
+
+
+# The Python class of each table of the scene-key table, and the attributes whose Python name
+# differs from the file's.
+KEY_CLASSES = {"image": "ImageSettings", "camera": "CameraSettings", "march": "MarchSettings",
+               "light": "Light", "sky": "SkySettings", "puff": "Puff", "volume": "Volume",
+               "points": "Points"}
+PYTHON_NAMES = {("points", "seed"): "seed_offset"}
+# Bound by hand, with docs of their own: a file set from Python, a colour or a colour grid.
+HAND_BOUND = {("volume", "file"), ("points", "file"), ("volume", "color"), ("points", "seed")}
+
+
+def test_every_scene_key_is_an_attribute_with_its_doc():
+    keys = pyroclast.scene_keys()
+    assert {k["table"] for k in keys} >= set(KEY_CLASSES), "every table is listed"
+    for k in keys:
+        if k["table"] not in KEY_CLASSES:
+            continue
+        cls = getattr(pyroclast, KEY_CLASSES[k["table"]])
+        name = PYTHON_NAMES.get((k["table"], k["name"]), k["name"])
+        assert hasattr(cls, name), f"{cls.__name__} has no {name}"
+        doc = getattr(cls, name).__doc__ or ""
+        if (k["table"], k["name"]) not in HAND_BOUND:
+            assert k["doc"] in doc, f"{cls.__name__}.{name}: {doc!r}"
+
+
+def test_a_key_set_in_python_reads_back_from_its_toml():
+    scene = pyroclast.Scene()
+    scene.format = pyroclast.SCENE_FORMAT
+    scene.lights.append(pyroclast.Light((3, 4, 5)))
+    scene.puffs.append(pyroclast.Puff())
+    for key, value in [("radius", 0.5), ("anisotropy", 0.3), ("temperature", (900.0, 3500.0)),
+                       ("emission", (0.25, 0.5, 0.75)), ("octaves", 3)]:
+        setattr(scene.puffs[0], key, value)
+    scene.lights[0].falloff = "inverse_square"
+    scene.sky.ground = (0.1, 0.2, 0.3)
+    scene.march.lighting = "lit"
+    scene.march.scattering = "multiple"
+    back = pyroclast.Scene.from_toml(scene.to_toml())
+    assert repr(back.puffs[0]) == repr(scene.puffs[0])
+    assert back.lights[0].falloff == "inverse_square" and back.sky.ground == (0.1, 0.2, 0.3)
+    assert back.march.scattering == "multiple"
