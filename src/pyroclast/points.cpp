@@ -5,6 +5,7 @@
 #include "pyroclast/memory.h"
 #include "pyroclast/openvdb_init.h"
 #include "pyroclast/puff.h"
+#include "pyroclast/scene_keys.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/points/PointCount.h>
@@ -27,7 +28,6 @@ namespace pyroclast {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kAbsent = std::numeric_limits<double>::quiet_NaN(); // a value the point does not carry
 
 // The values a point may carry, in the order of the CSV columns that hold them.
@@ -39,40 +39,40 @@ constexpr bool looks_field(int f) { return f == kTemperature || f == kAnisotropy
 
 struct FieldInfo {
     const char *name;
-    double lo, hi;
-    bool lo_open; // lo itself is outside the range
+    KeyRange range; // the [[puff]] key's the field stands for
     bool integer;
-    bool hi_open = false; // hi itself is outside the range
 };
 
-// The ranges are those of the [[puff]] keys the fields stand for.
-constexpr std::array<FieldInfo, kFieldCount> kFields = {{
-    {"x", -kInf, kInf, false, false},
-    {"y", -kInf, kInf, false, false},
-    {"z", -kInf, kInf, false, false},
-    {"radius", 0, kInf, true, false},
-    {"r", 0, kInf, false, false},
-    {"g", 0, kInf, false, false},
-    {"b", 0, kInf, false, false},
-    {"density", 0, kInf, false, false},
-    {"thickness", -kInf, kInf, false, false},
-    {"amplitude", -kInf, kInf, false, false},
-    {"frequency", 0, kInf, true, false},
-    {"octaves", 0, 16, false, true},
-    {"softness", 0, kInf, true, false},
-    {"seed", 0, 4294967295.0, false, true},
-    {"temperature", 0, 40000, false, false},
-    {"anisotropy", -1, 1, true, false, true},
-}};
+// The field of each CSV column, in the order of Field, takes the range of the [[puff]] key it
+// stands for, from the scene-key table.
+const std::array<FieldInfo, kFieldCount> &fields() {
+    static const std::array<FieldInfo, kFieldCount> out = [] {
+        constexpr std::array<std::pair<const char *, const char *>, kFieldCount> columns = {{
+            {"x", "center"},          {"y", "center"},         {"z", "center"},         {"radius", "radius"},
+            {"r", "color"},           {"g", "color"},          {"b", "color"},          {"density", "density"},
+            {"thickness", "thickness"}, {"amplitude", "amplitude"}, {"frequency", "frequency"},
+            {"octaves", "octaves"},   {"softness", "softness"}, {"seed", "seed"},     {"temperature", "temperature"},
+            {"anisotropy", "anisotropy"},
+        }};
+        std::array<FieldInfo, kFieldCount> f;
+        for (size_t i = 0; i < kFieldCount; ++i) {
+            const SceneKey &key = *find_key(Section::Puff, columns[i].second);
+            f[i] = {columns[i].first, key.range, key.kind == KeyKind::Integer};
+        }
+        return f;
+    }();
+    return out;
+}
 
 std::string range_text(const FieldInfo &f) {
+    const KeyRange &r = f.range;
     char buf[96];
-    if (std::isfinite(f.lo) && std::isfinite(f.hi) && f.integer)
-        std::snprintf(buf, sizeof buf, "an integer in [%.0f, %.0f]", f.lo, f.hi);
-    else if (std::isfinite(f.lo) && std::isfinite(f.hi))
-        std::snprintf(buf, sizeof buf, "in %s%g, %g%s", f.lo_open ? "(" : "[", f.lo, f.hi, f.hi_open ? ")" : "]");
-    else if (std::isfinite(f.lo))
-        std::snprintf(buf, sizeof buf, "%s %g", f.lo_open ? ">" : ">=", f.lo);
+    if (std::isfinite(r.lo) && std::isfinite(r.hi) && f.integer)
+        std::snprintf(buf, sizeof buf, "an integer in [%.0f, %.0f]", r.lo, r.hi);
+    else if (std::isfinite(r.lo) && std::isfinite(r.hi))
+        std::snprintf(buf, sizeof buf, "in %s%g, %g%s", r.lo_open ? "(" : "[", r.lo, r.hi, r.hi_open ? ")" : "]");
+    else if (std::isfinite(r.lo))
+        std::snprintf(buf, sizeof buf, "%s %g", r.lo_open ? ">" : ">=", r.lo);
     else
         std::snprintf(buf, sizeof buf, "a finite number");
     return buf;
@@ -84,7 +84,7 @@ std::string invalid(const FieldInfo &f, double v) {
         return "expected a finite number";
     if (f.integer && v != std::floor(v))
         return std::string("expected an integer (") + f.name + " is " + range_text(f) + ")";
-    if ((f.lo_open ? v <= f.lo : v < f.lo) || (f.hi_open ? v >= f.hi : v > f.hi))
+    if (!f.range.contains(v))
         return std::string(f.name) + " must be " + range_text(f);
     return {};
 }
@@ -208,7 +208,7 @@ void read_csv(const Points &e, const std::string &path, PointsFile &out) {
             if (cells[d].text == cells[c].text)
                 throw SceneError(path, line_no, cells[c].column, "column '" + name + "' appears twice in the header");
         for (int f = 0; f < kFieldCount; ++f)
-            if (name == kFields[size_t(f)].name && (e.format >= kLooksFormat || !looks_field(f))) {
+            if (name == fields()[size_t(f)].name && (e.format >= kLooksFormat || !looks_field(f))) {
                 field_of[c] = f;
                 column_of[size_t(f)] = int(c);
             }
@@ -218,7 +218,7 @@ void read_csv(const Points &e, const std::string &path, PointsFile &out) {
     for (int f : {kX, kY, kZ})
         if (column_of[size_t(f)] < 0)
             throw SceneError(path, line_no, 1,
-                             std::string("the header has no column '") + kFields[size_t(f)].name +
+                             std::string("the header has no column '") + fields()[size_t(f)].name +
                                  "': a points file needs x, y and z (and may have radius, r, g, b, density, "
                                  "thickness, amplitude, frequency, octaves, softness, seed, and from format 5 "
                                  "temperature, anisotropy)");
@@ -244,7 +244,7 @@ void read_csv(const Points &e, const std::string &path, PointsFile &out) {
             const int f = field_of[c];
             if (f < 0)
                 continue;
-            const FieldInfo &info = kFields[size_t(f)];
+            const FieldInfo &info = fields()[size_t(f)];
             const std::string_view text = cells[c].text;
             if (text.empty()) {
                 if (f == kX || f == kY || f == kZ)
@@ -369,7 +369,7 @@ void read_vdb_file(const Points &e, const std::string &path, PointsFile &out) {
                 if (!std::isfinite(v[kX]) || !std::isfinite(v[kY]) || !std::isfinite(v[kZ]))
                     fail("attribute P: expected a finite position");
                 auto set = [&](Field f, double x, const char *attribute) {
-                    if (const std::string why = invalid(kFields[f], x); !why.empty())
+                    if (const std::string why = invalid(fields()[f], x); !why.empty())
                         fail(std::string("attribute ") + attribute + ": " + why + ", got " + std::to_string(x));
                     v[f] = x;
                 };
@@ -418,7 +418,7 @@ void append_points(const Points &entry, const PointArrays &a, const std::string 
         double v[kFieldCount];
         std::fill(v, v + kFieldCount, kAbsent);
         auto set = [&](Field f, double x, const char *array) {
-            if (const std::string why = invalid(kFields[f], x); !why.empty())
+            if (const std::string why = invalid(fields()[f], x); !why.empty())
                 throw SceneError(source, 0, 0, std::string(array) + "[" + std::to_string(i) + "]: " + why + ", got " +
                                                    std::to_string(x));
             v[f] = x;
