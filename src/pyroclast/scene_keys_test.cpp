@@ -68,6 +68,11 @@ KeyValue other_value(const SceneKey &key, const KeyValue &now) {
     return now;
 }
 
+// The key as --set names it: `section.1.key` for the first entry of an array, `section.key`.
+std::string set_path(Section section, const SceneKey &key) {
+    return std::string(to_string(section)) + (is_entry_array(section) ? ".1." : ".") + std::string(key.name);
+}
+
 std::string label(const SceneKey &key) { return section_heading(key.section) + " " + std::string(key.name); }
 
 // Every (section, key) pair that a file can hold, [[points]]' shared [[puff]] keys included.
@@ -131,9 +136,7 @@ TEST(SceneKeys, EveryKeyCanBeSetFromTheCommandLine) {
             continue;
         const Scene s = base_scene(*key);
         const KeyValue v = other_value(*key, get_key(s, section, 0, *key));
-        const std::string path = is_entry_array(section)
-                                     ? std::string(to_string(section)) + ".1." + std::string(key->name)
-                                     : std::string(to_string(section)) + "." + std::string(key->name);
+        const std::string path = set_path(section, *key);
         const std::string option = path + "=" + toml_text(v);
         try {
             const Scene back = parse_scene(to_toml(s), "scene.toml", {option});
@@ -153,9 +156,7 @@ TEST(SceneKeys, EveryKeyableKeyFollowsItsKeyframes) {
         Scene s = base_scene(*key);
         s.points.clear(); // (no file to read at each frame)
         const KeyValue a = get_key(s, section, 0, *key), b = other_value(*key, a);
-        const std::string path = is_entry_array(section)
-                                     ? std::string(to_string(section)) + ".1." + std::string(key->name)
-                                     : std::string(to_string(section)) + "." + std::string(key->name);
+        const std::string path = set_path(section, *key);
         // An unset sky ground keys from the sky's colour.
         const KeyValue from = std::holds_alternative<std::monostate>(a) ? KeyValue(s.sky.color) : a;
         const std::string option =
@@ -217,9 +218,7 @@ TEST(SceneKeys, ANumberOutsideItsRangeIsRefusedWithTheRange) {
         if (key->kind != KeyKind::Number || !std::isfinite(key->range.lo))
             continue;
         const Scene s = base_scene(*key);
-        const std::string path = is_entry_array(section)
-                                     ? std::string(to_string(section)) + ".1." + std::string(key->name)
-                                     : std::string(to_string(section)) + "." + std::string(key->name);
+        const std::string path = set_path(section, *key);
         const std::string option = path + "=" + std::to_string(key->range.lo - 1);
         try {
             parse_scene(to_toml(s), "scene.toml", {option});
