@@ -32,7 +32,8 @@ demo: build
 $(VENV)/bin/pytest: | deps
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q "scikit-build-core>=0.10" "nanobind>=2.0" numpy pytest "dask[distributed]"
+	$(VENV)/bin/pip install -q "scikit-build-core>=0.10" "nanobind>=2.0" numpy pytest "dask[distributed]" \
+	  "starlette>=1.0" "uvicorn>=0.30" "tomlkit>=0.13" "websockets>=13" "playwright>=1.40"
 
 # `pip install .` of the module into the virtual environment (incremental: its CMake build
 # stays in $(BUILD)/python).
@@ -41,7 +42,7 @@ python: $(VENV)/bin/pytest
 
 test: build python
 	ctest --test-dir $(BUILD) -j $(TEST_JOBS) --output-on-failure
-	$(VENV)/bin/pytest -q python/tests
+	PYROCLAST_CLI=$(BUILD)/pyroclast $(VENV)/bin/pytest -q python/tests
 
 # The C++ suite and the fuzz replays, built with AddressSanitizer and UndefinedBehaviorSanitizer
 # in a folder of their own; any report fails its test. -O1 -g1: a quicker build whose reports

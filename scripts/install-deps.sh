@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages Pyroclast builds with, only those missing.
 # openimageio-tools is needed at configure time: the OpenImageIO CMake package refers to its
-# programs (iconvert, oiiotool). Uses sudo when not root. Safe to run again: it does nothing when all are present.
+# programs (iconvert, oiiotool). chromium is the browser the tests of `pyroclast serve` drive
+# (Playwright's own download is not reachable everywhere). Uses sudo when not root. Safe to run again: it does nothing when all are present.
 set -euo pipefail
 
 packages=(
@@ -9,6 +10,7 @@ packages=(
   libopenimageio-dev openimageio-tools libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libtomlplusplus-dev libcli11-dev libgtest-dev libbenchmark-dev libhwy-dev
   python3-imath python3-dev python3-venv
+  chromium
 )
 
 missing=()

@@ -10,6 +10,7 @@
 from ._pyroclast import (
     SCENE_FORMAT,
     CameraSettings,
+    Cancelled,
     ImageError,
     ImageSettings,
     Light,
@@ -36,6 +37,7 @@ from ._pyroclast import (
 __all__ = [
     "SCENE_FORMAT",
     "CameraSettings",
+    "Cancelled",
     "ImageError",
     "ImageSettings",
     "Light",

@@ -6,6 +6,7 @@
 #include "pyroclast/memory.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/points.h"
+#include "pyroclast/preview.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 
@@ -73,6 +74,11 @@ NB_MAKE_OPAQUE(std::vector<Volume>)
 NB_MAKE_OPAQUE(std::vector<Points>)
 
 namespace {
+
+// A render stopped by the cancel event it was given.
+struct RenderCancelled : std::exception {
+    const char *what() const noexcept override { return "the render was cancelled"; }
+};
 
 using Vec3Array = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using ValueArray = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
@@ -202,7 +208,7 @@ void run_interruptible(Work work, std::atomic<bool> &cancel, const std::function
         });
         std::unique_lock lock(m);
         while (!finished) {
-            cv.wait_for(lock, std::chrono::milliseconds(50));
+            cv.wait_for(lock, std::chrono::milliseconds(10));
             if (finished || python_error)
                 continue;
             lock.unlock();
@@ -228,13 +234,17 @@ void run_interruptible(Work work, std::atomic<bool> &cancel, const std::function
         std::rethrow_exception(error);
 }
 
-// The render of a frame, on its own thread (see run_interruptible).
-std::unique_ptr<Image> render_image(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
+// The render of a frame, on its own thread (see run_interruptible). `cancel`: None or an object
+// with is_set() (a threading.Event), polled every 10 ms: once set, the render stops and raises
+// Cancelled. `stats`: None or a dict, filled with what the render did.
+std::unique_ptr<Image> render_image(const Scene &scene, int threads, nb::object progress, std::optional<double> frame,
+                                    nb::object cancel_event = nb::none(), nb::object stats_out = nb::none()) {
     if (threads < 0)
         throw nb::value_error("threads: must be >= 0 (0 = all cores)");
     const Scene checked = scene_at_frame(validated(scene), frame.value_or(scene.animation.start));
     std::atomic<bool> cancel{false};
     std::atomic<uint64_t> done{0}, total{0};
+    std::vector<std::string> warnings;
     RenderOptions options;
     options.threads = threads;
     options.cancel = &cancel;
@@ -242,17 +252,39 @@ std::unique_ptr<Image> render_image(const Scene &scene, int threads, nb::object 
         done = p.pixels_done;
         total = p.pixels_total;
     };
+    options.warning = [&](const std::string &w) { warnings.push_back(w); };
     auto image = std::make_unique<Image>();
     RenderStats stats;
     uint64_t reported = ~uint64_t(0);
+    bool cancelled = false;
     run_interruptible([&] { *image = render(checked, options, &stats); }, cancel, [&] {
+        if (!cancel_event.is_none() && nb::cast<bool>(cancel_event.attr("is_set")())) {
+            cancelled = true;
+            cancel = true;
+        }
         if (!progress.is_none() && total > 0 && done != reported) {
             reported = done;
             progress(double(reported) / double(total));
         }
     });
+    if (cancelled || stats.cancelled)
+        throw RenderCancelled();
     if (!progress.is_none() && reported != total)
         progress(1.0);
+    if (!stats_out.is_none()) {
+        nb::dict d = nb::cast<nb::dict>(stats_out);
+        d["seconds"] = stats.seconds;
+        d["camera_rays"] = stats.camera_rays;
+        d["camera_samples"] = stats.samples.camera_samples;
+        d["shadow_samples"] = stats.samples.shadow_samples;
+        d["light_cache_bytes"] = stats.light_cache_bytes;
+        d["light_cache_samples"] = stats.light_cache_samples;
+        d["light_cache_layout"] = stats.light_cache_layout;
+        d["sky_cache_bytes"] = stats.sky_cache_bytes;
+        d["scattering_walks"] = stats.scattering_walks;
+        d["scattering_bytes"] = stats.scattering_bytes;
+        d["warnings"] = warnings;
+    }
     return image;
 }
 
@@ -263,8 +295,9 @@ template <size_t D> nb::ndarray<nb::numpy, float, nb::ndim<D>> owned_array(std::
     return nb::ndarray<nb::numpy, float, nb::ndim<D>>(held->data(), D, shape.data(), owner);
 }
 
-RgbaArray render_scene(const Scene &scene, int threads, nb::object progress, std::optional<double> frame) {
-    std::unique_ptr<Image> image = render_image(scene, threads, progress, frame);
+RgbaArray render_scene(const Scene &scene, int threads, nb::object progress, std::optional<double> frame,
+                       nb::object cancel, nb::object stats) {
+    std::unique_ptr<Image> image = render_image(scene, threads, progress, frame, cancel, stats);
     const size_t h = size_t(image->height()), w = size_t(image->width());
     return owned_array<3>(std::move(image->data()), {h, w, 4});
 }
@@ -379,6 +412,8 @@ NB_MODULE(_pyroclast, m) {
     // Work too large for this process's memory: Python's own MemoryError, with the estimate and
     // the limit in its message.
     nb::exception<MemoryLimitError>(m, "MemoryLimitError", PyExc_MemoryError);
+    // A render stopped by its cancel event.
+    nb::exception<RenderCancelled>(m, "Cancelled");
     nb::register_exception_translator([](const std::exception_ptr &p, void *) {
         try {
             std::rethrow_exception(p);
@@ -496,9 +531,27 @@ NB_MODULE(_pyroclast, m) {
              "puff gives every other key (and the values of points without their own); a point "
              "without a seed takes its index from 1 plus seed_offset")
         .def("render", &render_scene, "threads"_a = 0, "progress"_a = nb::none(), "frame"_a = nb::none(),
+             "cancel"_a = nb::none(), "stats"_a = nb::none(),
              "Renders `frame` (default: the scene's first) to a float32 array of shape (height, width, 4): premultiplied linear RGBA "
              "without the background, row 0 at the top, alpha = 1 − T. The GIL is released; "
-             "progress(fraction) is called on this thread; Ctrl-C stops the render")
+             "progress(fraction) is called on this thread; Ctrl-C stops the render, and so does cancel "
+             "(a threading.Event, polled every 10 ms) once set, raising Cancelled; stats, a dict, is "
+             "filled with what the render did (seconds, samples, caches, warnings)")
+        .def(
+            "preview",
+            [](const Scene &scene, std::optional<double> frame) {
+                const Scene checked = scene_at_frame(validated(scene), frame.value_or(scene.animation.start));
+                Image image;
+                {
+                    nb::gil_scoped_release release;
+                    image = render_preview(checked);
+                }
+                const size_t h = size_t(image.height()), w = size_t(image.width());
+                return owned_array<3>(std::move(image.data()), {h, w, 4});
+            },
+            "frame"_a = nb::none(),
+            "The layout preview of `pyroclast preview` (each puff's sphere, its bounding sphere, the lights) "
+            "as a float32 (height, width, 4) array, opaque, in linear light")
         .def("render_layers", &render_layers, "threads"_a = 0, "progress"_a = nb::none(), "frame"_a = nb::none(),
              "As render, with the command line's --aov layers: a dict of rgba (height, width, 4), depth "
              "(height, width: opacity-weighted camera-space depth, 0 where alpha is 0) and "
@@ -565,6 +618,14 @@ NB_MODULE(_pyroclast, m) {
                     d["table"] = to_string(section);
                     d["name"] = std::string(k->name);
                     d["type"] = plain_text(k->type_description());
+                    static const char *const kinds[] = {"integer", "number", "boolean", "vec3", "color",
+                                                        "choice", "string", "temperature", "color_or_grid"};
+                    d["kind"] = kinds[int(k->kind)];
+                    nb::list types;
+                    for (LightType t : {LightType::Point, LightType::Directional, LightType::Spot})
+                        if (k->light_types & light_bit(t))
+                            types.append(to_string(t));
+                    d["light_types"] = types;
                     d["range"] = nb::make_tuple(k->range.lo, k->range.hi, k->range.lo_open, k->range.hi_open);
                     nb::list choices;
                     for (std::string_view c : k->choices)
@@ -581,7 +642,9 @@ NB_MODULE(_pyroclast, m) {
             return out;
         },
         "Every key of the scene format, as `pyroclast keys` lists them: a dict per key of its table ('' for "
-        "the top level), name, type, range (lo, hi, lo_open, hi_open), choices, default, the first format "
-        "with it, whether it takes keyframes, is required or is shared by [[points]], and its doc");
+        "the top level), name, type (as the docs say it), kind (integer, number, boolean, vec3, color, "
+        "choice, string, temperature, color_or_grid), range (lo, hi, lo_open, hi_open), choices, "
+        "light_types (the light types that read it), default, the first format with it, whether it "
+        "takes keyframes, is required or is shared by [[points]], and its doc");
     m.def("simd_target", &simd_target, "The SIMD unit the noise runs on here (AVX3, AVX2, SSE4…)");
 }

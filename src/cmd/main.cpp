@@ -585,6 +585,47 @@ int run_bake(const CommonOptions &common, const std::string &output, double voxe
     return kExitOk;
 }
 
+// The Python that has the pyroclast package: $PYROCLAST_PYTHON, the build's virtual environment
+// beside this program (build/venv, where `make python` installs it), or python3 on the PATH.
+std::string package_python() {
+    if (const char *p = std::getenv("PYROCLAST_PYTHON"); p && *p)
+        return p;
+    std::error_code ec;
+    const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (!ec) {
+        const std::filesystem::path venv = exe.parent_path() / "venv" / "bin" / "python";
+        if (std::filesystem::exists(venv, ec))
+            return venv.string();
+    }
+    return "python3";
+}
+
+// Hands over to the Python package's server (python -m pyroclast.serve): it does not return
+// unless the handover fails.
+int run_serve(const std::vector<std::string> &args) {
+    const std::string python = package_python();
+    // A missing package or server library is an error of this program's, not a traceback.
+    const char *launcher =
+        "import sys\n"
+        "try:\n"
+        "    from pyroclast.serve import main\n"
+        "except ImportError as e:\n"
+        "    print(f'pyroclast: error: serve needs the Python package and its server (make python): {e}',\n"
+        "          file=sys.stderr)\n"
+        "    sys.exit(2)\n"
+        "sys.exit(main(sys.argv[1:]))\n";
+    std::vector<std::string> argv_s = {python, "-c", launcher};
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char *> argv;
+    for (std::string &a : argv_s)
+        argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::fflush(stdout);
+    execvp(python.c_str(), argv.data());
+    throw UsageError("serve: cannot start " + python + ": " + std::strerror(errno) +
+                     " (set PYROCLAST_PYTHON to the Python that has the pyroclast package)");
+}
+
 // Prints the key table, of one table where `table` names it.
 int run_keys(const std::string &table, bool markdown) {
     std::optional<Section> only;
@@ -778,6 +819,19 @@ int main(int argc, char **argv) {
                                                 "volume, points, animation)");
     keys_cmd->add_flag("--markdown", keys_markdown, "The table of docs/scene-format.md, as Markdown");
 
+    CLI::App *serve_cmd = app.add_subcommand(
+        "serve", "Open a live, progressive view of a scene in the browser, with a control for every key");
+    std::string serve_scene, serve_host = "127.0.0.1";
+    int serve_port = 8000, serve_threads = 0;
+    bool serve_open = false;
+    serve_cmd->add_option("scene", serve_scene, "Scene file (TOML)")->required();
+    serve_cmd->add_option("--port", serve_port, "TCP port (0: a free one)")->check(CLI::Range(0, 65535))->default_val(8000);
+    serve_cmd->add_option("--host", serve_host,
+                          "Address to listen on; another than 127.0.0.1 lets that network edit the scene")
+        ->default_val("127.0.0.1");
+    serve_cmd->add_flag("--open", serve_open, "Open the page in a browser");
+    serve_cmd->add_option("-t,--threads", serve_threads, "Render threads (0: every core)")->check(CLI::NonNegativeNumber);
+
     // A first word that is no subcommand: name the closest (CLI11 would say "A subcommand is
     // required" for `pyroclast rendr`).
     if (argc > 1 && argv[1][0] != '-') {
@@ -826,6 +880,13 @@ int main(int argc, char **argv) {
             return run_check(check_common);
         if (*keys_cmd)
             return run_keys(keys_section, keys_markdown);
+        if (*serve_cmd) {
+            std::vector<std::string> args = {serve_scene, "--port", std::to_string(serve_port), "--host", serve_host,
+                                             "--threads", std::to_string(serve_threads)};
+            if (serve_open)
+                args.push_back("--open");
+            return run_serve(args);
+        }
         return run_preview(preview_common, preview_output);
     } catch (const Cancelled &) {
         std::fprintf(stderr, "pyroclast: interrupted; nothing written\n");

@@ -1,0 +1,280 @@
+"""pyroclast serve: the scene document's edits, the server's refusals, and the page in a real
+browser (Playwright driving Debian's chromium)."""
+
+import asyncio
+import base64
+import difflib
+import json
+import os
+import shutil
+import socket
+import subprocess
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pyroclast
+from pyroclast import serve
+
+REPO = Path(__file__).resolve().parents[2]
+DEMO = REPO / "scenes" / "demo.toml"
+CHROMIUM = os.environ.get("PYROCLAST_CHROMIUM", "/usr/bin/chromium")
+
+
+@pytest.fixture
+def demo(tmp_path):
+    path = tmp_path / "demo.toml"
+    shutil.copy(DEMO, path)
+    return path
+
+
+def changed_lines(before: str, after: str) -> list[str]:
+    return [l for l in difflib.ndiff(before.splitlines(), after.splitlines()) if l[:1] in "+-"]
+
+
+def test_an_edit_changes_only_its_value_and_keeps_the_comments(demo):
+    before = demo.read_text()
+    doc = serve.SceneDocument(demo)
+    doc.set([("puff.1.radius", 1.4), ("march.step", 0.01)])
+    doc.save()
+    after = demo.read_text()
+    assert changed_lines(before, after) == [
+        "- step = 0.02          # Δs along camera rays, world units",
+        "+ step = 0.01          # Δs along camera rays, world units",
+        "- radius = 1.0",
+        "+ radius = 1.4",
+    ]
+    assert pyroclast.Scene.load(demo).puffs[0].radius == 1.4
+    assert not [p for p in demo.parent.iterdir() if p.name != "demo.toml"], "no temporary file left"
+
+
+def test_undo_redo_add_duplicate_and_delete(demo):
+    doc = serve.SceneDocument(demo)
+    original = doc.text
+    doc.add("puff")
+    doc.duplicate("light", 1)
+    scene = doc.scene()
+    assert len(scene.puffs) == 4 and len(scene.lights) == 3
+    assert scene.lights[2].position == scene.lights[0].position
+    doc.delete("puff", 1)
+    assert len(doc.scene().puffs) == 3
+    doc.undo()
+    doc.undo()
+    doc.undo()
+    assert doc.text == original and not doc.dirty
+    doc.redo()
+    assert len(doc.scene().puffs) == 4
+    # A slider's drag is one step of undo.
+    doc.set([("puff.2.radius", 1.0)])
+    doc.set([("puff.2.radius", 1.1)])
+    doc.undo()
+    assert doc.scene().puffs[1].radius == 1.2
+
+
+def test_bad_edits_are_refused_and_leave_the_document(demo):
+    doc = serve.SceneDocument(demo)
+    original = doc.text
+    cases = [
+        (("puff.9.radius", 1), "no such entry"),
+        (("puff.1.raduis", 1), "no such key"),
+        (("march.lighting", "glowing"), "expected one of emissive, lit"),
+        (("camera.position", [1, 2]), "expected 3 numbers"),
+        (("image.width", 1.5), "expected an integer"),
+    ]
+    for change, message in cases:
+        with pytest.raises(serve.EditError, match=message):
+            doc.set([("puff.1.radius", 2.0), change])
+        assert doc.text == original, change
+    # A value the format refuses is the scene's error, where a file's would be.
+    doc.set([("puff.1.radius", -1)])
+    assert "radius: must be > 0" in doc.state()["error"]
+
+
+def test_files_outside_the_scene_folder_are_refused(demo):
+    doc = serve.SceneDocument(demo)
+    doc.set([("format", 4)])
+    doc.doc.add("points", serve.tomlkit.aot())
+    doc.doc["points"].append({"file": "p.csv"})
+    for outside in ["../p.csv", "/etc/passwd", "sub/../../p.csv"]:
+        with pytest.raises(serve.EditError, match="outside the scene's folder"):
+            doc.set([("points.1.file", outside)])
+    doc.set([("points.1.file", "sub/p.csv")])
+
+
+class Running:
+    """A server on a free port of 127.0.0.1, on a thread of its own."""
+
+    def __init__(self, scene: Path):
+        import uvicorn
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.server = serve.Server(scene, "127.0.0.1", self.port)
+        self.uvicorn = uvicorn.Server(uvicorn.Config(self.server.app, log_level="warning"))
+        self.thread = threading.Thread(target=self.uvicorn.run, kwargs={"sockets": [self.sock]}, daemon=True)
+        self.thread.start()
+        while not self.uvicorn.started:
+            time.sleep(0.01)
+        self.url = self.server.url
+        self.base = f"http://127.0.0.1:{self.port}"
+
+    def stop(self):
+        self.uvicorn.should_exit = True
+        self.thread.join(timeout=10)
+
+
+@pytest.fixture
+def running(demo):
+    r = Running(demo)
+    yield r
+    r.stop()
+
+
+def http_status(url: str, headers: dict | None = None) -> int:
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {})) as response:
+            return response.status
+    except urllib.error.HTTPError as e:
+        return e.code
+
+
+def test_requests_without_the_token_or_from_elsewhere_are_refused(running):
+    token = running.server.token
+    assert http_status(f"{running.base}/?token={token}") == 200
+    assert http_status(f"{running.base}/") == 403
+    assert http_status(f"{running.base}/?token=guess") == 403
+    assert http_status(f"{running.base}/keys?token=guess") == 403
+    assert http_status(f"{running.base}/app.js") == 403
+    assert http_status(f"{running.base}/?token={token}", {"Origin": "http://evil.example"}) == 403
+    assert http_status(f"{running.base}/?token={token}", {"Host": "evil.example"}) == 403
+    assert http_status(f"{running.base}/../demo.toml?token={token}") == 404
+
+    import websockets
+
+    async def refused(url, origin):
+        try:
+            async with websockets.connect(url, origin=origin) as ws:
+                await ws.recv()
+        except websockets.ConnectionClosed as e:
+            return e.rcvd.code
+        except websockets.InvalidStatus as e:
+            return e.response.status_code
+        return None
+
+    ws = f"ws://127.0.0.1:{running.port}/ws"
+    assert asyncio.run(refused(f"{ws}?token={token}", "http://evil.example")) in (1008, 403)
+    assert asyncio.run(refused(f"{ws}?token=guess", running.base)) in (1008, 403)
+
+
+def test_the_websocket_renders_passes_and_saves(running, demo):
+    import websockets
+
+    async def session():
+        async with websockets.connect(f"ws://127.0.0.1:{running.port}/ws?token={running.server.token}",
+                                      origin=running.base, max_size=2**26) as ws:
+            async def until(kind, **want):
+                while True:
+                    m = json.loads(await ws.recv())
+                    if m["type"] == kind and all(m.get(k) == v for k, v in want.items()):
+                        return m
+
+            state = await until("state")
+            assert state["values"]["image"]["width"] == 640 and not state["dirty"]
+            first = await until("image", **{"pass": 1})
+            assert (first["width"], first["height"]) == (80, 45)
+            await until("image", **{"pass": first["passes"]})
+            await ws.send(json.dumps({"op": "set", "changes": [["puff.1.radius", 1.3]]}))
+            state = await until("state")
+            assert state["dirty"] and state["values"]["puff"][0]["radius"] == 1.3
+            last = await until("image", **{"pass": 4})
+            await ws.send(json.dumps({"op": "set", "changes": [["points.1.file", "../x.csv"]]}))
+            error = await until("error")
+            assert "no such entry" in error["message"]
+            await ws.send(json.dumps({"op": "save"}))
+            assert not (await until("state"))["dirty"]
+            return last
+
+    last = asyncio.run(session())
+    assert "radius = 1.3" in demo.read_text()
+    assert last["width"] == 640 and last["warnings"] == []
+
+
+def png_pixels(data: bytes, path: Path) -> np.ndarray:
+    path.write_bytes(data)
+    rgba, _ = pyroclast.read_image(path)
+    return rgba
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian's chromium (scripts/install-deps.sh)")
+def test_the_page_in_a_browser(running, demo, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    shots = os.environ.get("PYROCLAST_SCREENSHOTS")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        page.goto(running.url)
+        numbers = page.locator("#numbers")
+        page.wait_for_function("document.querySelector('#numbers').dataset.pass === '4/4'", timeout=30000)
+        before = page.locator("#render").get_attribute("src")
+        generation = int(numbers.get_attribute("data-generation"))
+
+        # Drag the first puff's radius slider to the right.
+        slider = page.locator('.key[data-path="puff.1.radius"] input[type=range]')
+        slider.scroll_into_view_if_needed()
+        box = slider.bounding_box()
+        page.mouse.move(box["x"] + box["width"] * 0.3, box["y"] + box["height"] / 2)
+        page.mouse.down()
+        page.mouse.move(box["x"] + box["width"] * 0.45, box["y"] + box["height"] / 2, steps=5)
+        page.mouse.up()
+        page.wait_for_function(
+            f"+document.querySelector('#numbers').dataset.generation > {generation} && "
+            "document.querySelector('#numbers').dataset.pass === '4/4'", timeout=30000)
+        assert page.locator("#render").get_attribute("src") != before, "the image changed"
+        assert "ms after the change" in numbers.text_content(), "the time is reported"
+        radius = float(page.locator('.key[data-path="puff.1.radius"] input[type=number]').input_value())
+        assert radius != 1.0
+
+        # Orbit the camera: drag across the image.
+        view = page.locator("#frame").bounding_box()
+        cx, cy = view["x"] + view["width"] / 2, view["y"] + view["height"] / 2
+        page.mouse.move(cx, cy)
+        page.mouse.down()
+        page.mouse.move(cx + 120, cy + 30, steps=8)
+        page.mouse.up()
+        page.wait_for_function(
+            "document.querySelector('#status').textContent === 'unsaved changes' && "
+            "+document.querySelector('.key[data-path=\"camera.position\"] input').value !== 0", timeout=10000)
+        generation = int(numbers.get_attribute("data-generation"))
+        page.wait_for_timeout(300)
+        page.wait_for_function(
+            f"document.querySelector('#numbers').dataset.pass === '4/4' && "
+            f"+document.querySelector('#numbers').dataset.generation >= {generation}", timeout=30000)
+
+        # Save, and the file renders on the command line as the page showed it.
+        page.click("#save")
+        page.wait_for_function("document.querySelector('#status').textContent === 'saved'", timeout=10000)
+        page.wait_for_function("document.querySelector('#numbers').dataset.pass === '4/4'", timeout=30000)
+        if shots:
+            page.locator("#overlay").check()
+            page.wait_for_timeout(500)
+            page.screenshot(path=str(Path(shots) / "serve.png"))
+            page.locator("#overlay").uncheck()
+        shown = page.locator("#render").get_attribute("src").split(",", 1)[1]
+        browser.close()
+
+    saved = pyroclast.Scene.load(demo)
+    assert saved.puffs[0].radius == pytest.approx(radius)
+    assert saved.camera.position != (0.0, 0.6, 8.0), "the orbit was saved"
+    assert "# key: warm, high on the right" in demo.read_text(), "comments kept"
+    cli = os.environ.get("PYROCLAST_CLI", str(REPO / "build" / "pyroclast"))
+    out = tmp_path / "cli.png"
+    subprocess.run([cli, "render", str(demo), "-o", str(out), "-q"], check=True)
+    np.testing.assert_array_equal(png_pixels(base64.b64decode(shown), tmp_path / "page.png"),
+                                  pyroclast.read_image(out)[0])
