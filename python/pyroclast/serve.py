@@ -43,8 +43,11 @@ from . import _pyroclast as core
 STATIC = Path(__file__).parent / "static"
 
 #: Progressive passes: (divisor of the resolution, factor on the steps). The passes coarser
-#: than half the resolution take single scattering and one ray a pixel, for speed.
+#: than half the resolution take single scattering and one ray a pixel, for speed. Where the
+#: last full pass took under QUICK_SECONDS the middle passes are left out: they would delay the
+#: final image more than they show.
 PASSES = ((8, 4.0), (4, 2.0), (2, 1.0), (1, 1.0))
+QUICK_SECONDS = 1.0
 
 #: Edits of the same key within this many seconds are one step of undo (a slider's drag).
 COALESCE_SECONDS = 1.0
@@ -104,6 +107,17 @@ def _check_value(key: dict, value: Any, where: str) -> Any:
     return value
 
 
+def check_files_inside(scene: core.Scene, folder: Path) -> None:
+    """EditError where a [[points]] or [[volume]] entry names a file outside `folder`: the server
+    reads the scene's folder alone."""
+    for table, entries in (("points", scene.points), ("volume", scene.volumes)):
+        for i, e in enumerate(entries, 1):
+            path = Path(e.path).resolve()
+            if not path.is_relative_to(folder):
+                raise EditError(f"[[{table}]] {i} file {e.file!r} is outside the scene's folder; pyroclast serve "
+                                "reads files inside it only (move the file, or serve a scene beside it)")
+
+
 class SceneDocument:
     """The scene file as the page edits it: its TOML document, every edit undoable."""
 
@@ -126,8 +140,11 @@ class SceneDocument:
         return self.text != self.saved_text
 
     def scene(self) -> core.Scene:
-        """The scene the document describes (SceneError where it breaks the format's rules)."""
-        return core.Scene.from_toml(self.text, base_dir=self.folder)
+        """The scene the document describes (SceneError where it breaks the format's rules,
+        EditError where it names a file outside its folder)."""
+        scene = core.Scene.from_toml(self.text, base_dir=self.folder)
+        check_files_inside(scene, self.folder)
+        return scene
 
     def _checkpoint(self, what: str) -> None:
         now = time.monotonic()
@@ -313,6 +330,7 @@ class ProgressiveRenderer:
         self._job: Job | None = None
         self._running: Job | None = None
         self._generation = 0
+        self._full_seconds = float("inf")  # the last full pass's time
         self._stop = False
         self._tmp = Path(tempfile.mkdtemp(prefix="pyroclast-serve-"))
         self._thread = threading.Thread(target=self._run, name="pyroclast-render", daemon=True)
@@ -366,10 +384,13 @@ class ProgressiveRenderer:
     def _render(self, job: Job) -> None:
         try:
             full = core.Scene.from_toml(job.text, base_dir=self.folder)
+            check_files_inside(full, self.folder)
         except (core.SceneError, ValueError) as e:
             self.publish({"type": "error", "generation": job.generation, "message": str(e)})
             return
         passes = [p for p in PASSES if p[0] == 1 or full.image.width / p[0] >= 16]
+        if self._full_seconds < QUICK_SECONDS:
+            passes = [passes[0], passes[-1]] if len(passes) > 1 else passes
         for number, (divisor, factor) in enumerate(passes, 1):
             if job.cancel.is_set():
                 return
@@ -389,6 +410,8 @@ class ProgressiveRenderer:
             except (core.SceneError, MemoryError, ValueError, RuntimeError) as e:
                 self.publish({"type": "error", "generation": job.generation, "message": str(e)})
                 return
+            if divisor == 1:
+                self._full_seconds = seconds
             self.publish({
                 "type": "image", "generation": job.generation, "pass": number, "passes": len(passes),
                 "width": scene.image.width, "height": scene.image.height, "seconds": seconds,
@@ -483,9 +506,10 @@ class Server:
             except Exception:
                 self.clients.discard(ws)
 
-    async def _send_state(self) -> None:
+    async def _send_state(self, generation: int | None = None) -> None:
         state = self.document.state()
         state["frame"] = self.frame
+        state["generation"] = generation
         await self._broadcast(state)
 
     def _rerender(self) -> int:
@@ -501,8 +525,7 @@ class Server:
         self.loop = asyncio.get_running_loop()
         await ws.accept()
         self.clients.add(ws)
-        await self._send_state()
-        self._rerender()
+        await self._send_state(self._rerender())
         try:
             while True:
                 message = json.loads(await ws.receive_text())
@@ -544,9 +567,8 @@ class Server:
         except (EditError, KeyError, TypeError, ValueError) as e:
             await self._broadcast({"type": "error", "message": str(e)})
             return
-        await self._send_state()
-        if render:
-            self._rerender()
+        # The render first: its first pass is under way while the state goes out.
+        await self._send_state(self._rerender() if render else None)
 
     async def _send_overlay(self) -> None:
         """The layout preview of `pyroclast preview`, for the page to lay over the render."""
@@ -560,6 +582,38 @@ class Server:
             await self._broadcast({"type": "error", "message": str(e)})
             return
         await self._broadcast({"type": "overlay", "png": base64.b64encode(data).decode("ascii")})
+
+
+class Running:
+    """A server listening on a thread of its own (for scripts and tests): `url`, `stop()`."""
+
+    def __init__(self, scene: Path, host: str = "127.0.0.1", port: int = 0, threads: int = 0):
+        import socket
+
+        import uvicorn
+
+        self.sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind((host, port))
+        self.port = self.sock.getsockname()[1]
+        self.server = Server(scene, host, self.port, threads=threads)
+        self.url = self.server.url
+        self._uvicorn = uvicorn.Server(uvicorn.Config(self.server.app, log_level="warning"))
+        self._thread = threading.Thread(target=self._uvicorn.run, kwargs={"sockets": [self.sock]}, daemon=True)
+
+    def start(self) -> "Running":
+        self._thread.start()
+        while not self._uvicorn.started and self._thread.is_alive():
+            time.sleep(0.01)
+        return self
+
+    def run(self) -> None:
+        """Serves on this thread until interrupted."""
+        self._uvicorn.run(sockets=[self.sock])
+
+    def stop(self) -> None:
+        self._uvicorn.should_exit = True
+        self._thread.join(timeout=10)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -585,21 +639,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.host not in ("127.0.0.1", "localhost"):
         print(f"pyroclast: warning: listening on {args.host}: anyone who can reach it and has the token can edit "
               f"{args.scene} and read the files of its folder", file=sys.stderr)
-    import socket
-    sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
-        sock.bind((args.host, args.port))
+        running = Running(args.scene, args.host, args.port, threads=args.threads)
     except OSError as e:
         print(f"pyroclast: error: cannot listen on {args.host}:{args.port}: {e.strerror}", file=sys.stderr)
         return 2
-    port = sock.getsockname()[1]
-    server = Server(args.scene, args.host, port, threads=args.threads)
-    print(f"pyroclast serve: {args.scene} at {server.url}", flush=True)
+    print(f"pyroclast serve: {args.scene} at {running.url}", flush=True)
     if args.open:
-        webbrowser.open(server.url)
-    config = uvicorn.Config(server.app, log_level="warning")
-    uvicorn.Server(config).run(sockets=[sock])
+        webbrowser.open(running.url)
+    running.run()
     return 0
 
 

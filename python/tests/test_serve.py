@@ -7,10 +7,7 @@ import difflib
 import json
 import os
 import shutil
-import socket
 import subprocess
-import threading
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -104,34 +101,15 @@ def test_files_outside_the_scene_folder_are_refused(demo):
         with pytest.raises(serve.EditError, match="outside the scene's folder"):
             doc.set([("points.1.file", outside)])
     doc.set([("points.1.file", "sub/p.csv")])
-
-
-class Running:
-    """A server on a free port of 127.0.0.1, on a thread of its own."""
-
-    def __init__(self, scene: Path):
-        import uvicorn
-
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        self.server = serve.Server(scene, "127.0.0.1", self.port)
-        self.uvicorn = uvicorn.Server(uvicorn.Config(self.server.app, log_level="warning"))
-        self.thread = threading.Thread(target=self.uvicorn.run, kwargs={"sockets": [self.sock]}, daemon=True)
-        self.thread.start()
-        while not self.uvicorn.started:
-            time.sleep(0.01)
-        self.url = self.server.url
-        self.base = f"http://127.0.0.1:{self.port}"
-
-    def stop(self):
-        self.uvicorn.should_exit = True
-        self.thread.join(timeout=10)
+    # A scene file that names one outside is shown its error, and not rendered.
+    doc.doc["points"][0]["file"] = "../p.csv"
+    assert "outside the scene's folder" in doc.state()["error"]
 
 
 @pytest.fixture
 def running(demo):
-    r = Running(demo)
+    r = serve.Running(demo).start()
+    r.base = f"http://127.0.0.1:{r.port}"
     yield r
     r.stop()
 
@@ -192,7 +170,9 @@ def test_the_websocket_renders_passes_and_saves(running, demo):
             await ws.send(json.dumps({"op": "set", "changes": [["puff.1.radius", 1.3]]}))
             state = await until("state")
             assert state["dirty"] and state["values"]["puff"][0]["radius"] == 1.3
-            last = await until("image", **{"pass": 4})
+            last = await until("image")
+            while last["pass"] != last["passes"]:
+                last = await until("image")
             await ws.send(json.dumps({"op": "set", "changes": [["points.1.file", "../x.csv"]]}))
             error = await until("error")
             assert "no such entry" in error["message"]
@@ -221,7 +201,7 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         page = browser.new_page(viewport={"width": 1280, "height": 720})
         page.goto(running.url)
         numbers = page.locator("#numbers")
-        page.wait_for_function("document.querySelector('#numbers').dataset.pass === '4/4'", timeout=30000)
+        page.wait_for_function("document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
         before = page.locator("#render").get_attribute("src")
         generation = int(numbers.get_attribute("data-generation"))
 
@@ -235,7 +215,7 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         page.mouse.up()
         page.wait_for_function(
             f"+document.querySelector('#numbers').dataset.generation > {generation} && "
-            "document.querySelector('#numbers').dataset.pass === '4/4'", timeout=30000)
+            "document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
         assert page.locator("#render").get_attribute("src") != before, "the image changed"
         assert "ms after the change" in numbers.text_content(), "the time is reported"
         radius = float(page.locator('.key[data-path="puff.1.radius"] input[type=number]').input_value())
@@ -254,13 +234,13 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         generation = int(numbers.get_attribute("data-generation"))
         page.wait_for_timeout(300)
         page.wait_for_function(
-            f"document.querySelector('#numbers').dataset.pass === '4/4' && "
+            f"document.querySelector('#numbers').dataset.done === 'true' && "
             f"+document.querySelector('#numbers').dataset.generation >= {generation}", timeout=30000)
 
         # Save, and the file renders on the command line as the page showed it.
         page.click("#save")
         page.wait_for_function("document.querySelector('#status').textContent === 'saved'", timeout=10000)
-        page.wait_for_function("document.querySelector('#numbers').dataset.pass === '4/4'", timeout=30000)
+        page.wait_for_function("document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
         if shots:
             page.locator("#overlay").check()
             page.wait_for_timeout(500)

@@ -57,6 +57,20 @@ err_has "pyroclast: error: --threads: Value -1 not in range 0 to 4096"
 no_file "$dir/a.png"
 expect 2 "misspelt subcommand" -- "$bin" rendr "$dir/scene.toml"
 err_has "unknown subcommand 'rendr'; did you mean 'render'?"
+# keys: the key table, whole or one table's; a misspelt table is named.
+expect 0 "keys" -- "$bin" keys march
+out_has "  step: number > 0; default 0.02"
+out_has "  scattering: \"single\" or \"multiple\"; default \"single\"; format 5"
+expect 0 "keys --markdown" -- "$bin" keys --markdown
+out_has '| `[[puff]]` | `center` | [x, y, z] | required |'
+expect 2 "keys of a misspelt table" -- "$bin" keys pufff
+err_has "keys: unknown table 'pufff'; did you mean 'puff'?"
+# serve: a missing scene or a bad port is refused before anything listens.
+expect 2 "serve a missing scene" -- "$bin" serve "$dir/none.toml"
+err_has "none.toml: cannot read scene file"
+expect 2 "serve on a bad port" -- "$bin" serve "$dir/scene.toml" --port 70000
+expect 2 "serve without the package" -- env PYROCLAST_PYTHON=/nonexistent/python "$bin" serve "$dir/scene.toml"
+err_has "serve: cannot start /nonexistent/python"
 expect 2 "missing option" -- "$bin" render "$dir/scene.toml"
 err_has "pyroclast: error: --output is required"
 

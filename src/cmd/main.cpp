@@ -881,6 +881,9 @@ int main(int argc, char **argv) {
         if (*keys_cmd)
             return run_keys(keys_section, keys_markdown);
         if (*serve_cmd) {
+            std::error_code ec;
+            if (!std::filesystem::is_regular_file(serve_scene, ec))
+                throw SceneError(serve_scene, 0, 0, "cannot read scene file: no such file");
             std::vector<std::string> args = {serve_scene, "--port", std::to_string(serve_port), "--host", serve_host,
                                              "--threads", std::to_string(serve_threads)};
             if (serve_open)

@@ -12,7 +12,8 @@ const ADDABLE = ['puff', 'light'];
 let state = null;          // the server's last state
 let structure = '';        // what the panel was built for
 let latest = 0;            // newest render generation shown
-let sentAt = null;         // when the last edit was sent, for the latency figure
+let sentAt = null;         // when the last edit was sent, for the latency figures
+let awaiting = 0;          // the render generation of the last edit
 let firstLatency = null;
 const controls = new Map(); // path -> {key, update(value, isSet, keyed)}
 
@@ -291,6 +292,7 @@ ws.onmessage = (event) => {
   const m = JSON.parse(event.data);
   if (m.type === 'state') {
     state = m;
+    if (m.generation) awaiting = m.generation;
     toolbar();
     refreshPanel();
     showMessages(m.error ? [m.error] : [], []);
@@ -301,11 +303,18 @@ ws.onmessage = (event) => {
     img.src = 'data:image/png;base64,' + m.png;
     const full = state?.values?.image;
     if (full) img.style.setProperty('--image-width', full.width + 'px');
-    if (sentAt !== null && firstLatency === null) firstLatency = performance.now() - sentAt;
+    // From the change to the first and to the last pass of its render.
+    if (sentAt !== null && m.generation >= awaiting) {
+      const ms = performance.now() - sentAt;
+      if (firstLatency === null) firstLatency = ms;
+      $('numbers').dataset.firstMs = firstLatency.toFixed(1);
+      if (m.pass === m.passes) $('numbers').dataset.fullMs = ms.toFixed(1);
+    }
     $('numbers').textContent = `pass ${m.pass}/${m.passes} · ${m.width}×${m.height} · ${(m.seconds * 1000).toFixed(0)} ms · ` +
       `${si(m.camera_samples)} camera + ${si(m.shadow_samples)} shadow samples · caches ${si(m.cache_bytes)}B` +
       (firstLatency !== null ? ` · first image ${firstLatency.toFixed(0)} ms after the change` : '');
     $('numbers').dataset.pass = `${m.pass}/${m.passes}`;
+    $('numbers').dataset.done = m.pass === m.passes;
     $('numbers').dataset.generation = m.generation;
     showMessages([], m.warnings);
   } else if (m.type === 'error') {
