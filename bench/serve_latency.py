@@ -38,10 +38,11 @@ def measure(page, trials, change):
     return statistics.median(first), statistics.median(full)
 
 
-def radius_change(path):
+def radius_change(path, radius):
+    """Sets the radius at `path` to within 10% of `radius`, a new value each trial."""
     def change(page, i):
         box = page.locator(f'.key[data-path="{path}"] input[type=number]')
-        box.fill(f"{0.9 + 0.05 * (i % 4):.2f}")
+        box.fill(f"{radius * (0.9 + 0.05 * (i % 4)):.4g}")
         box.dispatch_event("change")
     return change
 
@@ -74,7 +75,7 @@ def main():
         print("|---|---|---|")
         demo = work / "demo.toml"
         shutil.copy(REPO / "scenes" / "demo.toml", demo)
-        run(demo, trials, radius_change("puff.1.radius"), "demo, 640×360")
+        run(demo, trials, radius_change("puff.1.radius", 1.0), "demo, 640×360")
         subprocess.run([sys.executable, str(REPO / "bench" / "cloud_bank.py"), "3000", str(work)], check=True,
                        stdout=subprocess.DEVNULL)
         bank = work / "bank_3000.toml"
@@ -82,7 +83,7 @@ def main():
         doc.set([("image.width", 640), ("image.height", 360)])
         doc.save()
         # Its full pass takes minutes (issue 12's exact shadows): two changes.
-        run(bank, min(trials, 2), radius_change("points.1.radius"), "cloud bank, 3000 puffs, 640×360")
+        run(bank, min(trials, 2), radius_change("points.1.radius", 0.1), "cloud bank, 3000 puffs, 640×360")
         # The burst's particles beside its scene (the server reads the scene's folder alone).
         subprocess.run([sys.executable, str(REPO / "python" / "examples" / "burst.py"), str(work / "burst")],
                        check=True, stdout=subprocess.DEVNULL)

@@ -44,7 +44,8 @@ STATIC = Path(__file__).parent / "static"
 
 #: Progressive passes: (divisor of the resolution, factor on the steps). The passes coarser
 #: than half the resolution take single scattering and one ray a pixel, for speed. Where the
-#: last full pass took under QUICK_SECONDS the middle passes are left out: they would delay the
+#: last full passes took under QUICK_SECONDS (the least of the last three: one slow pass on a
+#: busy machine does not bring them back) the middle passes are left out: they would delay the
 #: final image more than they show.
 PASSES = ((8, 4.0), (4, 2.0), (2, 1.0), (1, 1.0))
 QUICK_SECONDS = 1.0
@@ -142,7 +143,7 @@ class SceneDocument:
     def scene(self) -> core.Scene:
         """The scene the document describes (SceneError where it breaks the format's rules,
         EditError where it names a file outside its folder)."""
-        scene = core.Scene.from_toml(self.text, base_dir=self.folder)
+        scene = core.Scene.from_toml(self.text, base_dir=self.folder, name=self.path.name)
         check_files_inside(scene, self.folder)
         return scene
 
@@ -322,15 +323,16 @@ class ProgressiveRenderer:
     """Renders each requested scene in PASSES on a thread of its own; a new request cancels the
     pass under way. `publish(message)` is called from that thread with each pass's image."""
 
-    def __init__(self, folder: Path, publish: Callable[[dict], None], threads: int = 0):
+    def __init__(self, folder: Path, publish: Callable[[dict], None], threads: int = 0, name: str = "scene"):
         self.folder = folder
+        self.name = name  # of the scene file, for errors
         self.publish = publish
         self.threads = threads
         self._cv = threading.Condition()
         self._job: Job | None = None
         self._running: Job | None = None
         self._generation = 0
-        self._full_seconds = float("inf")  # the last full pass's time
+        self._full_seconds: list[float] = []  # the last few full passes' times
         self._stop = False
         self._tmp = Path(tempfile.mkdtemp(prefix="pyroclast-serve-"))
         self._thread = threading.Thread(target=self._run, name="pyroclast-render", daemon=True)
@@ -370,7 +372,7 @@ class ProgressiveRenderer:
                     self._running = None
 
     def _pass_scene(self, text: str, divisor: int, step_factor: float) -> core.Scene:
-        scene = core.Scene.from_toml(text, base_dir=self.folder)
+        scene = core.Scene.from_toml(text, base_dir=self.folder, name=self.name)
         if divisor > 1:
             scene.image.width = max(1, round(scene.image.width / divisor))
             scene.image.height = max(1, round(scene.image.height / divisor))
@@ -383,13 +385,13 @@ class ProgressiveRenderer:
 
     def _render(self, job: Job) -> None:
         try:
-            full = core.Scene.from_toml(job.text, base_dir=self.folder)
+            full = core.Scene.from_toml(job.text, base_dir=self.folder, name=self.name)
             check_files_inside(full, self.folder)
         except (core.SceneError, ValueError) as e:
             self.publish({"type": "error", "generation": job.generation, "message": str(e)})
             return
         passes = [p for p in PASSES if p[0] == 1 or full.image.width / p[0] >= 16]
-        if self._full_seconds < QUICK_SECONDS:
+        if self._full_seconds and min(self._full_seconds) < QUICK_SECONDS:
             passes = [passes[0], passes[-1]] if len(passes) > 1 else passes
         for number, (divisor, factor) in enumerate(passes, 1):
             if job.cancel.is_set():
@@ -411,7 +413,7 @@ class ProgressiveRenderer:
                 self.publish({"type": "error", "generation": job.generation, "message": str(e)})
                 return
             if divisor == 1:
-                self._full_seconds = seconds
+                self._full_seconds = self._full_seconds[-2:] + [seconds]
             self.publish({
                 "type": "image", "generation": job.generation, "pass": number, "passes": len(passes),
                 "width": scene.image.width, "height": scene.image.height, "seconds": seconds,
@@ -433,7 +435,8 @@ class Server:
         self.clients: set[WebSocket] = set()
         self.loop: asyncio.AbstractEventLoop | None = None
         self.lock = threading.Lock()
-        self.renderer = ProgressiveRenderer(self.document.folder, self._publish_from_thread, threads)
+        self.renderer = ProgressiveRenderer(self.document.folder, self._publish_from_thread, threads,
+                                            self.document.path.name)
         self.app = Starlette(routes=[
             Route("/", self.page),
             Route("/app.js", self.static_file),

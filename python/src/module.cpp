@@ -498,11 +498,12 @@ NB_MODULE(_pyroclast, m) {
             "Reads a scene file; overrides as the command line's --set (entries counted from 1)")
         .def_static(
             "from_toml",
-            [](const std::string &text, const std::vector<std::string> &overrides, const std::filesystem::path &base_dir) {
-                return parse_scene(text, "scene", overrides, base_dir);
-            },
+            [](const std::string &text, const std::vector<std::string> &overrides, const std::filesystem::path &base_dir,
+               const std::string &name) { return parse_scene(text, name, overrides, base_dir); },
             "text"_a, "overrides"_a = std::vector<std::string>{}, "base_dir"_a = std::filesystem::path(),
-            "Reads a scene from TOML text; [[volume]] files are found from base_dir")
+            "name"_a = "scene",
+            "Reads a scene from TOML text; [[volume]] and [[points]] files are found from base_dir, and "
+            "errors name the text `name` (file:line:column)")
         .def("to_toml", [](const Scene &s) { return to_toml(s); }, "The scene as a complete TOML document")
         .def("at_frame", [](const Scene &s, double frame) { return scene_at_frame(s, frame); }, "frame"_a,
              "The still scene at a frame: keyframes interpolated, evolving noise advanced")

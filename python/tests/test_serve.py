@@ -89,7 +89,7 @@ def test_bad_edits_are_refused_and_leave_the_document(demo):
         assert doc.text == original, change
     # A value the format refuses is the scene's error, where a file's would be.
     doc.set([("puff.1.radius", -1)])
-    assert "radius: must be > 0" in doc.state()["error"]
+    assert "demo.toml:29:10: [[puff]] 1 radius: must be > 0" in doc.state()["error"]
 
 
 def test_files_outside_the_scene_folder_are_refused(demo):
@@ -202,6 +202,8 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         page.goto(running.url)
         numbers = page.locator("#numbers")
         page.wait_for_function("document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
+        if shots:  # the README's picture: the scene as it opens
+            page.screenshot(path=str(Path(shots) / "serve.png"))
         before = page.locator("#render").get_attribute("src")
         generation = int(numbers.get_attribute("data-generation"))
 
@@ -241,11 +243,6 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         page.click("#save")
         page.wait_for_function("document.querySelector('#status').textContent === 'saved'", timeout=10000)
         page.wait_for_function("document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
-        if shots:
-            page.locator("#overlay").check()
-            page.wait_for_timeout(500)
-            page.screenshot(path=str(Path(shots) / "serve.png"))
-            page.locator("#overlay").uncheck()
         shown = page.locator("#render").get_attribute("src").split(",", 1)[1]
         browser.close()
 
