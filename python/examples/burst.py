@@ -12,6 +12,11 @@ are the scene's: y is up, right-handed, and one unit is about a metre of a small
 Columns written: x, y, z (world units), radius, r, g, b (linear albedo), density, seed (the
 particle's id, so that a particle keeps its noise from frame to frame), age (seconds; not a
 key, so `pyroclast check` lists it as ignored).
+
+With --fire (scenes/fireball_burst.toml, scene format 5) each particle also carries a
+`temperature`, its core's in kelvin: 5450 K as it leaves, cooling towards 450 K with a time
+constant of a third of a second (the blackbody then fades from white-yellow through orange to
+an ember), and its smoke is dark soot instead of the cooling orange albedo.
 """
 
 import argparse
@@ -23,8 +28,8 @@ GRAVITY = np.array([0.0, -1.5, 0.0])  # world units / s²
 DRAG = 2.2  # 1/s: k in v' = g − k·v
 
 
-def simulate(count, frames, fps, seed):
-    """Yields (frame, columns) for frames 1…frames."""
+def simulate(count, frames, fps, seed, fire=False):
+    """Yields (frame, columns) for frames 1…frames (a temperature column last with `fire`)."""
     rng = np.random.default_rng(seed)
     # Directions on the upper part of the sphere: a burst from the ground.
     d = rng.normal(size=(count, 3))
@@ -38,6 +43,10 @@ def simulate(count, frames, fps, seed):
     ids = np.arange(1, count + 1)
     hot = np.array([1.0, 0.55, 0.2])
     ash = np.array([0.55, 0.53, 0.5])
+    if fire:  # soot: the fire's own light shows, the smoke only scatters a little of the key's
+        hot = ash = np.array([0.16, 0.15, 0.14])
+    # Each particle's own cooling: some burn a little longer.
+    burn = rng.uniform(0.25, 0.45, size=count)
     for frame in range(1, frames + 1):
         t = (frame - 1) / fps + 0.05  # seconds since the burst
         # x(t) = x0 + (v0 − g/k)(1 − e^(−kt))/k + g·t/k
@@ -50,7 +59,10 @@ def simulate(count, frames, fps, seed):
         density = np.maximum(8.0 * (r0 / radius) ** 1.5, 2.0)
         cool = np.clip(t / 0.8, 0, 1)[..., None] * np.ones((count, 1))
         color = (1 - cool) * hot + cool * ash
-        yield frame, np.column_stack([x, radius, color, density, ids, np.full(count, t)])
+        columns = [x, radius, color, density, ids, np.full(count, t)]
+        if fire:
+            columns.append(450 + 5000 * np.exp(-t / burn))
+        yield frame, np.column_stack(columns)
 
 
 def main():
@@ -60,11 +72,12 @@ def main():
     ap.add_argument("--frames", type=int, default=24)
     ap.add_argument("--fps", type=float, default=24)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--fire", action="store_true", help="a temperature per particle, and soot (scene format 5)")
     args = ap.parse_args()
     os.makedirs(args.out_dir, exist_ok=True)
-    header = "x,y,z,radius,r,g,b,density,seed,age"
-    fmt = ["%.6f"] * 8 + ["%d", "%.4f"]
-    for frame, columns in simulate(args.count, args.frames, args.fps, args.seed):
+    header = "x,y,z,radius,r,g,b,density,seed,age" + (",temperature" if args.fire else "")
+    fmt = ["%.6f"] * 8 + ["%d", "%.4f"] + (["%.1f"] if args.fire else [])
+    for frame, columns in simulate(args.count, args.frames, args.fps, args.seed, args.fire):
         path = os.path.join(args.out_dir, f"burst.{frame:04d}.csv")
         np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt=fmt)
     print(f"wrote {args.frames} frames of {args.count} particles to {args.out_dir}/burst.####.csv")
