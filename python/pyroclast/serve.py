@@ -433,6 +433,7 @@ class Server:
         self.token = token or secrets.token_urlsafe(24)
         self.frame: float | None = None
         self.clients: set[WebSocket] = set()
+        self.refused: list[str] = []  # why each refused request was refused, newest last
         self.loop: asyncio.AbstractEventLoop | None = None
         self.lock = threading.Lock()
         self.renderer = ProgressiveRenderer(self.document.folder, self._publish_from_thread, threads,
@@ -474,6 +475,8 @@ class Server:
 
     def _guard(self, request: Request) -> Response | None:
         why = self.refusal(request.headers, request.query_params)
+        if why:
+            self.refused.append(why)
         return Response(f"refused: {why}\n", status_code=403, media_type="text/plain") if why else None
 
     async def page(self, request: Request) -> Response:
@@ -519,11 +522,12 @@ class Server:
         return self.renderer.request(self.document.text, self.frame)
 
     async def websocket(self, ws: WebSocket) -> None:
-        if why := self.refusal(ws.headers, ws.query_params):
+        why = self.refusal(ws.headers, ws.query_params)
+        if why is None and ws.headers.get("origin") is None:
+            why = "no origin: connect from the page"
+        if why:
+            self.refused.append(why)
             await ws.close(code=1008, reason=why[:120])
-            return
-        if ws.headers.get("origin") is None:
-            await ws.close(code=1008, reason="no origin: connect from the page")
             return
         self.loop = asyncio.get_running_loop()
         await ws.accept()

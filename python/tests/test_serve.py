@@ -4,10 +4,13 @@ browser (Playwright driving Debian's chromium)."""
 import asyncio
 import base64
 import difflib
+import functools
+import http.server
 import json
 import os
 import shutil
 import subprocess
+import threading
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -244,6 +247,28 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         page.wait_for_function("document.querySelector('#status').textContent === 'saved'", timeout=10000)
         page.wait_for_function("document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
         shown = page.locator("#render").get_attribute("src").split(",", 1)[1]
+
+        # The refusals, as a browser meets them: no token, and a page of another origin that
+        # knows the token.
+        other = browser.new_page()
+        response = other.goto(running.url.split("?")[0])
+        assert response.status == 403 and "refused" in other.content()
+        # Another origin: a page served from another port of this machine.
+        site = tmp_path / "elsewhere"
+        site.mkdir()
+        (site / "index.html").write_text("<title>elsewhere</title>")
+        handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
+        elsewhere = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        threading.Thread(target=elsewhere.serve_forever, daemon=True).start()
+        other.goto(f"http://127.0.0.1:{elsewhere.server_address[1]}/index.html")
+        code = other.evaluate("""url => new Promise(done => {
+            const ws = new WebSocket(url);
+            ws.onopen = () => done('open');
+            ws.onclose = (e) => done(e.code);
+        })""", f"ws://127.0.0.1:{running.port}/ws?token={running.server.token}")
+        elsewhere.shutdown()
+        assert code != "open"
+        assert running.server.refused[-1] == f"origin 'http://127.0.0.1:{elsewhere.server_address[1]}' is not this page's"
         browser.close()
 
     saved = pyroclast.Scene.load(demo)
