@@ -76,35 +76,35 @@ class EditError(ValueError):
 
 def _check_value(key: dict, value: Any, where: str) -> Any:
     """The value of a JSON edit as the TOML document takes it, or EditError."""
-    kind, name = key["kind"], where
+    kind = key["kind"]
 
     def number(v):
         return isinstance(v, (int, float)) and not isinstance(v, bool)
 
     if kind == "integer":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise EditError(f"{name}: expected an integer, got {value!r}")
+            raise EditError(f"{where}: expected an integer, got {value!r}")
     elif kind == "number":
         if not number(value):
-            raise EditError(f"{name}: expected a number, got {value!r}")
+            raise EditError(f"{where}: expected a number, got {value!r}")
     elif kind == "boolean":
         if not isinstance(value, bool):
-            raise EditError(f"{name}: expected true or false, got {value!r}")
+            raise EditError(f"{where}: expected true or false, got {value!r}")
     elif kind in ("vec3", "color"):
         if not (isinstance(value, list) and len(value) == 3 and all(number(v) for v in value)):
-            raise EditError(f"{name}: expected 3 numbers, got {value!r}")
+            raise EditError(f"{where}: expected 3 numbers, got {value!r}")
     elif kind == "temperature":
         if not (isinstance(value, list) and len(value) == 2 and all(number(v) for v in value)):
-            raise EditError(f"{name}: expected [T_edge, T_core], got {value!r}")
+            raise EditError(f"{where}: expected [T_edge, T_core], got {value!r}")
     elif kind == "color_or_grid":
         if not (isinstance(value, str) or (isinstance(value, list) and len(value) == 3 and all(number(v) for v in value))):
-            raise EditError(f"{name}: expected 3 numbers or a grid's name, got {value!r}")
+            raise EditError(f"{where}: expected 3 numbers or a grid's name, got {value!r}")
     elif kind == "choice":
         if value not in key["choices"]:
-            raise EditError(f"{name}: expected one of {', '.join(key['choices'])}, got {value!r}")
+            raise EditError(f"{where}: expected one of {', '.join(key['choices'])}, got {value!r}")
     elif kind == "string":
         if not isinstance(value, str) or not value:
-            raise EditError(f"{name}: expected a non-empty string, got {value!r}")
+            raise EditError(f"{where}: expected a non-empty string, got {value!r}")
     return value
 
 
@@ -347,6 +347,17 @@ class ProgressiveRenderer:
             self._cv.notify()
             return self._generation
 
+    def png(self, rgba, background=(0.0, 0.0, 0.0), blend: str = "over") -> bytes:
+        """The PNG file of a render, as write_image makes it (sRGB over the background)."""
+        fd, name = tempfile.mkstemp(suffix=".png", dir=self._tmp)
+        os.close(fd)
+        path = Path(name)
+        try:
+            core.write_image(path, rgba, background=background, blend=blend)
+            return path.read_bytes()
+        finally:
+            path.unlink(missing_ok=True)
+
     def close(self) -> None:
         with self._cv:
             self._stop = True
@@ -402,11 +413,7 @@ class ProgressiveRenderer:
                 start = time.perf_counter()
                 rgba = scene.render(threads=self.threads, frame=job.frame, cancel=job.cancel, stats=stats)
                 seconds = time.perf_counter() - start
-                png = self._tmp / f"pass-{job.generation}-{number}.png"
-                core.write_image(png, rgba, background=scene.image.background,
-                                 blend=scene.image.background_blend)
-                data = png.read_bytes()
-                png.unlink()
+                data = self.png(rgba, scene.image.background, scene.image.background_blend)
             except core.Cancelled:
                 return
             except (core.SceneError, MemoryError, ValueError, RuntimeError) as e:
@@ -582,9 +589,7 @@ class Server:
         try:
             scene = self.document.scene()
             rgba = await asyncio.to_thread(scene.preview, self.frame)
-            png = self.renderer._tmp / "overlay.png"
-            core.write_image(png, rgba)
-            data = png.read_bytes()
+            data = self.renderer.png(rgba)
         except (core.SceneError, ValueError, MemoryError) as e:
             await self._broadcast({"type": "error", "message": str(e)})
             return
