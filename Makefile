@@ -29,15 +29,17 @@ demo: build
 	$(BUILD)/pyroclast render scenes/demo.toml -o out/demo.png
 	@echo "demo: wrote out/demo.png"
 
-$(VENV)/bin/pytest: | deps
+# Made again when this file changes, so that an older environment gets the packages added since.
+$(VENV)/.installed: Makefile | deps
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
 	$(VENV)/bin/pip install -q "scikit-build-core>=0.10" "nanobind>=2.0" numpy pytest "dask[distributed]" \
 	  "starlette>=1.0" "uvicorn>=0.30" "tomlkit>=0.13" "websockets>=13" "playwright>=1.40"
+	touch $@
 
 # `pip install .` of the module into the virtual environment (incremental: its CMake build
 # stays in $(BUILD)/python).
-python: $(VENV)/bin/pytest
+python: $(VENV)/.installed
 	$(VENV)/bin/pip install -q --no-build-isolation .
 
 test: build python
