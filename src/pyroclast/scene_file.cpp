@@ -102,7 +102,6 @@ std::string unknown_name_message(std::string_view what, std::string_view name, s
 using Range = KeyRange;
 
 const Range kAny{};
-const Range kNonNegative{0, std::numeric_limits<double>::infinity(), false, false};
 
 // Reads one table of the scene, key by key, checking types and ranges.
 class TableReader {
@@ -837,6 +836,17 @@ std::string to_toml(const Scene &scene) {
     std::ostringstream os;
     os << toml::toml_formatter(to_table(scene));
     return os.str() + "\n";
+}
+
+std::string toml_text(const KeyValue &v) {
+    toml::table t;
+    insert_value(t, "v", v);
+    const toml::node *n = t.get("v");
+    if (!n)
+        return {};
+    std::ostringstream os;
+    n->visit([&](const auto &x) { os << x; });
+    return os.str();
 }
 
 std::string to_json(const Scene &scene) {

@@ -4,6 +4,7 @@
 
 #include "pyroclast/error.h"
 #include "pyroclast/scene.h"
+#include "pyroclast/scene_keys.h"
 
 #include <filesystem>
 #include <string>
@@ -26,6 +27,10 @@ Scene parse_scene(std::string_view toml_text, std::string_view source_name,
 /// The scene as a complete TOML document, every key written out (what `pyroclast check`
 /// prints and what images carry as metadata). Reading it back gives the same scene.
 std::string to_toml(const Scene &scene);
+
+/// A key's value as the scene file writes it ("0.5", "[ 1.0, 2.0, 3.0 ]", "'lit'"): what
+/// --set takes; "" for an unset optional key.
+std::string toml_text(const KeyValue &v);
 
 /// The same document as JSON.
 std::string to_json(const Scene &scene);

@@ -1,7 +1,5 @@
 #include "pyroclast/scene_keys.h"
 
-#include <toml++/toml.h>
-
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -452,24 +450,6 @@ KeyValue get_key(const Scene &scene, Section section, size_t index, const SceneK
 
 void set_key(Scene &scene, Section section, size_t index, const SceneKey &key, const KeyValue &v) {
     with_entry(scene, section, index, key, [&](auto &e) { key.set(e, v); });
-}
-
-std::string toml_text(const KeyValue &v) {
-    std::ostringstream os;
-    std::visit(
-        [&](const auto &x) {
-            using T = std::decay_t<decltype(x)>;
-            if constexpr (std::is_same_v<T, V3d>)
-                os << toml::array{x.x, x.y, x.z};
-            else if constexpr (std::is_same_v<T, V2d>)
-                os << toml::array{x.x, x.y};
-            else if constexpr (std::is_same_v<T, std::monostate>)
-                os << "";
-            else
-                os << toml::value<T>(x);
-        },
-        v);
-    return os.str();
 }
 
 std::string plain_text(std::string_view md) {

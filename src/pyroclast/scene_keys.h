@@ -127,9 +127,6 @@ KeyValue get_key(const Scene &scene, Section section, size_t index, const SceneK
 /// Sets the value of `key` (a key of `section`) in entry `index` of that section of `scene`.
 void set_key(Scene &scene, Section section, size_t index, const SceneKey &key, const KeyValue &v);
 
-/// The value as a TOML value is written ("0.5", "[1.0, 2.0, 3.0]", "'lit'"): what --set takes.
-std::string toml_text(const KeyValue &v);
-
 /// Markdown as plain text: a link as its text, without backticks or emphasis.
 std::string plain_text(std::string_view markdown);
 

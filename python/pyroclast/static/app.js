@@ -245,7 +245,6 @@ function refreshPanel() {
     else {
       const entry = v[parts[0]][Number(parts[1]) - 1];
       value = entry?.[parts[2]];
-      if (value === undefined && parts[0] === 'points') value = undefined;
       setIn = state.set[parts[0]]?.[Number(parts[1]) - 1];
     }
     const name = parts[parts.length - 1];
