@@ -92,6 +92,7 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/sky.cpp
   src/pyroclast/sky_cache.cpp
   src/pyroclast/multiple_scattering.cpp
+  src/pyroclast/pipeline.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")

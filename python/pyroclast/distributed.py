@@ -48,30 +48,23 @@ def _render_frame(
         volume.file = path
     for points, path in zip(scene.points, points_paths):
         points.path = path  # `file` stays as written: the image's metadata is the local render's
-    path = pyroclast.frame_path(pattern, frame)
-    if skip_existing and os.path.exists(path):
-        return path
-
     progress = None
     if die_at is not None and die_at[0] == frame and not os.path.exists(die_at[1]):
         # The tests' hook: this worker process dies half way through this frame, once.
         pathlib.Path(die_at[1]).touch()
 
-        def progress(fraction: float) -> None:
+        def progress(frame: int, index: int, count: int, fraction: float) -> None:
             if fraction >= 0.5:
                 os._exit(17)
 
-    rgba = scene.render(threads=threads, frame=frame, progress=progress)
-    pyroclast.write_image(
-        path,
-        rgba,
-        background=scene.image.background,
-        blend=scene.image.background_blend,
-        scene=scene,
-        alpha=alpha,
-        frame=frame if scene.format >= 3 else None,
+    # The command line's own pipeline: the same checks, skip, metadata and bytes.
+    report = pyroclast.render_to_file(
+        scene, pattern, frames=[frame], threads=threads, alpha=alpha, skip_existing=skip_existing, progress=progress
     )
-    return path
+    (result,) = report["frames"]
+    if result["status"] == "failed":
+        raise RuntimeError(f"frame {frame}: {result['error']}")
+    return str(result["output"])
 
 
 def render_frames(

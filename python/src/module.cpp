@@ -3,8 +3,10 @@
 #include "pyroclast/animation.h"
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
+#include "pyroclast/light_cache.h"
 #include "pyroclast/memory.h"
 #include "pyroclast/noise.h"
+#include "pyroclast/pipeline.h"
 #include "pyroclast/points.h"
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
@@ -342,13 +344,175 @@ void write_rgba(const std::filesystem::path &path,
         o.aovs.depth = true;
     }
     o.aovs.transmittance = transmittance;
-    o.metadata = {{"Software", std::string("Pyroclast ") + PYROCLAST_VERSION}, {"pyroclast:version", PYROCLAST_VERSION}};
-    if (scene)
-        o.metadata.emplace_back("pyroclast:scene", to_toml(*scene));
-    if (frame)
-        o.metadata.emplace_back("pyroclast:frame", std::to_string(*frame));
+    o.metadata = image_metadata(scene, frame);
     nb::gil_scoped_release release;
     write_image(path, image, o);
+}
+
+const char *status_name(FrameReport::Status s) {
+    switch (s) {
+    case FrameReport::Status::Started:
+        return "started";
+    case FrameReport::Status::Rendered:
+        return "rendered";
+    case FrameReport::Status::Skipped:
+        return "skipped";
+    case FrameReport::Status::Failed:
+        return "failed";
+    case FrameReport::Status::Cancelled:
+        return "cancelled";
+    }
+    return "";
+}
+
+// A job's progress as the worker thread leaves it for the Python thread's poll.
+struct JobProgress {
+    std::mutex m;
+    int frame = 0;
+    size_t index = 0, count = 0;
+    double fraction = 0;
+    uint64_t generation = 0; // bumped at every change
+};
+
+// Runs a pipeline job on its own thread (run_interruptible): `progress(frame, index, count,
+// fraction)` on the Python thread, `cancel` an object with is_set(); raises Cancelled.
+template <class Work>
+void run_job(Work work, nb::object progress, nb::object cancel_event, JobCallbacks &cb, std::atomic<bool> &cancel,
+             std::vector<std::string> &warnings) {
+    JobProgress state;
+    std::mutex warnings_m;
+    cb.cancel = &cancel;
+    cb.warning = [&](const std::string &w) {
+        std::lock_guard lock(warnings_m);
+        if (std::find(warnings.begin(), warnings.end(), w) == warnings.end())
+            warnings.push_back(w);
+    };
+    cb.frame = [&](const FrameReport &r) {
+        std::lock_guard lock(state.m);
+        state.frame = r.frame;
+        state.index = r.index;
+        state.count = r.count;
+        state.fraction = r.status == FrameReport::Status::Started ? 0.0 : 1.0;
+        ++state.generation;
+    };
+    cb.progress = [&](const RenderProgress &p) {
+        std::lock_guard lock(state.m);
+        state.fraction = p.pixels_total > 0 ? double(p.pixels_done) / double(p.pixels_total) : 0.0;
+        ++state.generation;
+    };
+    uint64_t reported = 0;
+    auto report = [&] {
+        if (progress.is_none())
+            return;
+        int frame;
+        size_t index, count;
+        double fraction;
+        {
+            std::lock_guard lock(state.m);
+            if (state.generation == reported)
+                return;
+            reported = state.generation;
+            frame = state.frame;
+            index = state.index;
+            count = state.count;
+            fraction = state.fraction;
+        }
+        progress(frame, index, count, fraction);
+    };
+    bool cancelled = false;
+    run_interruptible(work, cancel, [&] {
+        if (!cancel_event.is_none() && nb::cast<bool>(cancel_event.attr("is_set")())) {
+            cancelled = true;
+            cancel = true;
+        }
+        report();
+    });
+    report(); // the last frame's end, after the poll's last turn
+    if (cancelled)
+        throw RenderCancelled();
+}
+
+nb::dict render_to_file(const Scene &scene, const std::filesystem::path &output, std::optional<std::vector<int>> frames,
+                        int threads, bool alpha, const std::vector<std::string> &aovs, bool skip_existing,
+                        std::optional<std::filesystem::path> stats, nb::object progress, nb::object cancel_event) {
+    if (threads < 0)
+        throw nb::value_error("threads: must be >= 0 (0 = all cores)");
+    RenderJob job;
+    job.output = output;
+    job.frames = std::move(frames);
+    job.threads = threads;
+    job.straight_alpha = alpha;
+    for (const std::string &a : aovs) {
+        if (a == "depth")
+            job.aovs.depth = true;
+        else if (a == "transmittance")
+            job.aovs.transmittance = true;
+        else
+            throw nb::value_error(("aovs: unknown layer '" + a + "' (expected depth, transmittance)").c_str());
+    }
+    job.skip_existing = skip_existing;
+    job.stats = stats.value_or(std::filesystem::path());
+    check_render_job(job);
+    const Scene checked = validated(scene);
+    std::atomic<bool> cancel{false};
+    std::vector<std::string> warnings;
+    JobCallbacks cb;
+    JobReport report;
+    run_job([&] { report = render_job(checked, job, cb); }, progress, cancel_event, cb, cancel, warnings);
+    if (report.cancelled)
+        throw RenderCancelled();
+    nb::list per_frame;
+    for (const FrameReport &r : report.frames) {
+        nb::dict d;
+        d["frame"] = r.frame;
+        d["output"] = r.output;
+        d["status"] = status_name(r.status);
+        d["seconds"] = r.stats.seconds;
+        if (!r.error.empty())
+            d["error"] = r.error;
+        per_frame.append(d);
+    }
+    nb::dict out;
+    out["frames"] = per_frame;
+    out["rendered"] = report.rendered;
+    out["skipped"] = report.skipped;
+    out["failed"] = report.failed;
+    out["seconds"] = report.seconds;
+    out["warnings"] = warnings;
+    return out;
+}
+
+nb::dict flipbook_to_file(const Scene &scene, const std::filesystem::path &output, std::optional<std::vector<int>> frames,
+                          std::optional<std::pair<int, int>> grid, std::optional<std::pair<int, int>> tile, int threads,
+                          nb::object progress, nb::object cancel_event) {
+    if (threads < 0)
+        throw nb::value_error("threads: must be >= 0 (0 = all cores)");
+    FlipbookJob job;
+    job.output = output;
+    job.frames = std::move(frames);
+    job.threads = threads;
+    if (grid)
+        std::tie(job.columns, job.rows) = *grid;
+    if (tile)
+        std::tie(job.tile_width, job.tile_height) = *tile;
+    check_flipbook_job(job);
+    const Scene checked = validated(scene);
+    std::atomic<bool> cancel{false};
+    std::vector<std::string> warnings;
+    JobCallbacks cb;
+    FlipbookReport report;
+    run_job([&] { report = render_flipbook(checked, job, cb); }, progress, cancel_event, cb, cancel, warnings);
+    if (report.cancelled)
+        throw RenderCancelled();
+    nb::dict out;
+    out["frames"] = report.frames;
+    out["grid"] = nb::make_tuple(report.columns, report.rows);
+    out["tile"] = nb::make_tuple(report.tile_width, report.tile_height);
+    out["fps"] = report.fps;
+    out["layout"] = report.layout;
+    out["seconds"] = report.seconds;
+    out["warnings"] = warnings;
+    return out;
 }
 
 nb::dict bake_scene(const Scene &scene, std::optional<std::filesystem::path> path, double voxel_size, int threads,
@@ -395,6 +559,30 @@ nb::dict bake_scene(const Scene &scene, std::optional<std::filesystem::path> pat
     return out;
 }
 
+// Scene.estimate: what `pyroclast check` estimates, before any render.
+nb::dict estimate_scene(const Scene &scene, std::optional<double> frame) {
+    const Scene resolved = validated(scene);
+    const Scene checked = scene_at_frame(resolved, frame.value_or(resolved.animation.start));
+    WorkEstimate est;
+    double memory = 0, cache = 0;
+    MemoryLimit limit;
+    {
+        nb::gil_scoped_release release;
+        est = estimate_work(checked);
+        memory = render_memory(checked);
+        cache = light_cache_memory_budget(checked);
+        limit = memory_limit(0);
+    }
+    nb::dict out;
+    out["camera_samples"] = est.camera_samples;
+    out["shadow_samples"] = est.shadow_samples;
+    out["memory_bytes"] = memory;
+    out["light_cache_bytes"] = cache;
+    out["memory_limit_bytes"] = limit.bytes;
+    out["memory_limit_reason"] = limit.reason;
+    return out;
+}
+
 } // namespace
 
 NB_MODULE(_pyroclast, m) {
@@ -409,6 +597,8 @@ NB_MODULE(_pyroclast, m) {
         PyExc_ValueError, nullptr);
     m.attr("SceneError") = nb::handle(g_scene_error);
     nb::exception<ImageError>(m, "ImageError", PyExc_OSError);
+    // An output path or option that does not fit: a ValueError, as a bad argument is.
+    nb::exception<OutputError>(m, "OutputError", PyExc_ValueError);
     // Work too large for this process's memory: Python's own MemoryError, with the estimate and
     // the limit in its message.
     nb::exception<MemoryLimitError>(m, "MemoryLimitError", PyExc_MemoryError);
@@ -557,6 +747,11 @@ NB_MODULE(_pyroclast, m) {
              "As render, with the command line's --aov layers: a dict of rgba (height, width, 4), depth "
              "(height, width: opacity-weighted camera-space depth, 0 where alpha is 0) and "
              "transmittance (height, width: 1 − alpha)")
+        .def("estimate", &estimate_scene, "frame"_a = nb::none(),
+             "What `pyroclast check` estimates for the frame (None: the first), before any work: "
+             "camera_samples and shadow_samples (upper bounds: no early termination, every shadow ray "
+             "marched), memory_bytes (render_memory: image, puffs, file pixels), light_cache_bytes "
+             "(the cache's budget), memory_limit_bytes and memory_limit_reason (what this process may use)")
         .def("bake", &bake_scene, "path"_a = nb::none(), "voxel_size"_a = 0.0, "threads"_a = 0, "frame"_a = nb::none(),
              "Bakes the density to an OpenVDB file at path (density and color grids), or with no "
              "path to dense arrays: a dict with density (nz, ny, nx), color (nz, ny, nx, 3), "
@@ -584,6 +779,23 @@ NB_MODULE(_pyroclast, m) {
         "and a transparent background instead. scene (and frame): stored as metadata, as the "
         "command line stores them. depth (height, width) and transmittance=True: the .exr's "
         "depth.Z and transmittance.Y layers, as --aov writes them");
+    m.def("render_to_file", &render_to_file, "scene"_a, "output"_a, "frames"_a = nb::none(), "threads"_a = 0,
+          "alpha"_a = false, "aovs"_a = std::vector<std::string>{}, "skip_existing"_a = false, "stats"_a = nb::none(),
+          "progress"_a = nb::none(), "cancel"_a = nb::none(),
+          "Renders scene to image files as `pyroclast render` does (the same bytes, metadata and checks): "
+          "frames None: its first frame to output; a list: a sequence, output's last run of # taking the "
+          "zero-padded frame. alpha: straight-alpha PNG. aovs: 'depth', 'transmittance' (EXR). "
+          "skip_existing: leave frames whose file exists. stats: a path for the JSON summary. "
+          "progress(frame, index, count, fraction) on this thread; cancel: an object with is_set() "
+          "(a threading.Event): raises Cancelled. Returns the report: frames (frame, output, status "
+          "rendered/skipped/failed, seconds, error), rendered, skipped, failed, seconds, warnings. A frame "
+          "of a sequence that fails is reported and the others go on; a single frame raises");
+    m.def("render_flipbook", &flipbook_to_file, "scene"_a, "output"_a, "frames"_a = nb::none(), "grid"_a = nb::none(),
+          "tile"_a = nb::none(), "threads"_a = 0, "progress"_a = nb::none(), "cancel"_a = nb::none(),
+          "Renders frames (None: the scene's range) into one sprite sheet (.png straight alpha, .exr "
+          "premultiplied) and its layout JSON beside it, as `pyroclast flipbook` does. grid (columns, "
+          "rows), tile (width, height) in pixels; None: near-square, the scene's image size. Returns "
+          "frames, grid, tile, fps, layout (the JSON's path), seconds, warnings");
     m.def("parse_frames", [](const std::string &spec) { return parse_frames(spec); }, "spec"_a,
           "The frames of a frame list as the command line's --frames reads it: '1-48', '1-100:4', '1,5,10-12'");
     m.def("frame_path", [](const std::string &pattern, int frame) { return frame_path(pattern, frame); }, "pattern"_a,

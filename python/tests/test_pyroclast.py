@@ -324,6 +324,51 @@ def test_layers_are_the_command_line_aovs(scene, tmp_path):
         pyroclast.write_image(tmp_path / "py.png", rgba, depth=depth)
 
 
+
+def test_render_to_file_is_the_command_lines_render(tmp_path):
+    cli = ROOT / "build" / "pyroclast"
+    if not cli.exists():
+        pytest.skip("build/pyroclast not built")
+    explosion = ROOT / "scenes" / "explosion.toml"
+    small = ["image.width=24", "image.height=16"]
+    args = [a for o in small for a in ("--set", o)]
+    subprocess.run([cli, "render", explosion, "-o", tmp_path / "cli.##.png", "--frames", "2-3", "-q", *args], check=True)
+    scene = pyroclast.Scene.load(explosion, overrides=small)
+    seen = []
+    report = pyroclast.render_to_file(
+        scene, tmp_path / "py.##.png", frames=[2, 3, 99], progress=lambda *p: seen.append(p)
+    )
+    for f in (2, 3):
+        assert (tmp_path / f"py.{f:02}.png").read_bytes() == (tmp_path / f"cli.{f:02}.png").read_bytes()
+    assert [r["status"] for r in report["frames"]] == ["rendered", "rendered"]
+    assert report["rendered"] == 2 and any("outside the scene's range" in w for w in report["warnings"])
+    assert seen[-1] == (3, 1, 2, 1.0), "(frame, index, count, fraction) of the last frame's end"
+    again = pyroclast.render_to_file(scene, tmp_path / "py.##.png", frames=[2, 3, 4], skip_existing=True)
+    assert [r["status"] for r in again["frames"]] == ["skipped", "skipped", "rendered"]
+    with pytest.raises(pyroclast.OutputError, match="need a # run"):
+        pyroclast.render_to_file(scene, tmp_path / "one.png", frames=[1, 2])
+    with pytest.raises(ValueError, match="straight alpha is for .png"):
+        pyroclast.render_to_file(scene, tmp_path / "one.exr", alpha=True)
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(pyroclast.Cancelled):
+        pyroclast.render_to_file(scene, tmp_path / "never.exr", cancel=stop)
+    assert not (tmp_path / "never.exr").exists()
+
+
+def test_render_flipbook_is_the_command_lines_flipbook(tmp_path):
+    cli = ROOT / "build" / "pyroclast"
+    if not cli.exists():
+        pytest.skip("build/pyroclast not built")
+    explosion = ROOT / "scenes" / "explosion.toml"
+    subprocess.run([cli, "flipbook", explosion, "-o", tmp_path / "cli.png", "--frames", "1-7:2", "--tile", "16", "-q"],
+                   check=True)
+    scene = pyroclast.Scene.load(explosion)
+    report = pyroclast.render_flipbook(scene, tmp_path / "py.png", frames=[1, 3, 5, 7], tile=(16, 16))
+    assert report["grid"] == (2, 2) and report["fps"] == scene.fps / 2
+    assert (tmp_path / "py.png").read_bytes() == (tmp_path / "cli.png").read_bytes()
+    assert (tmp_path / "py.json").read_text().replace("py.png", "cli.png") == (tmp_path / "cli.json").read_text()
+
 POINTS_SCENE = """
 format = 4
 [image]

@@ -5,6 +5,7 @@
 #include "pyroclast/bake.h"
 #include "pyroclast/image_io.h"
 #include "pyroclast/memory.h"
+#include "pyroclast/pipeline.h"
 #include "pyroclast/points.h"
 #include "pyroclast/preview.h"
 #include "pyroclast/render.h"
@@ -94,51 +95,6 @@ struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
-// The output path must name a known format, not be a folder, and lie in a folder that exists
-// and takes a new file: checked before any work, by creating and removing the temporary that
-// the write will use (what access() says is not what a read-only or full disk, or root, does).
-void check_output(const fs::path &out, bool image) {
-    std::error_code ec;
-    if (fs::is_directory(out, ec))
-        throw UsageError(out.string() + ": is a folder; name a file in it, as in " + (out / "render.exr").string());
-    if (image && !image_format_for(out))
-        throw UsageError(out.string() + ": unknown image extension '" + out.extension().string() + "' (expected " +
-                         image_extensions() + ")");
-    const fs::path dir = out.parent_path().empty() ? fs::path(".") : out.parent_path();
-    if (!fs::is_directory(dir, ec))
-        throw UsageError(out.string() + ": folder '" + dir.string() + "' does not exist");
-    const fs::path probe = temporary_path_for(out);
-    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
-    if (fd < 0 && errno != EEXIST)
-        throw UsageError(out.string() + ": cannot write in folder '" + dir.string() + "': " + std::strerror(errno));
-    if (fd >= 0) {
-        ::close(fd);
-        ::unlink(probe.c_str());
-    }
-}
-
-ImageWriteOptions write_options(const Scene &scene) {
-    ImageWriteOptions o;
-    o.background = to_color(scene.image.background);
-    o.background_blend = scene.image.background_blend;
-    // No timestamp: identical renders stay identical files.
-    o.metadata = {{"Software", std::string("Pyroclast ") + PYROCLAST_VERSION},
-                  {"pyroclast:version", PYROCLAST_VERSION},
-                  {"pyroclast:scene", to_toml(scene)}};
-    return o;
-}
-
-void write_text_atomically(const fs::path &path, const std::string &text) {
-    const fs::path tmp = temporary_path_for(path);
-    {
-        std::ofstream out(tmp, std::ios::binary);
-        out << text;
-        if (!out.flush())
-            throw std::runtime_error(path.string() + ": cannot write");
-    }
-    fs::rename(tmp, path);
-}
-
 struct CommonOptions {
     std::string scene;
     std::vector<std::string> overrides;
@@ -180,267 +136,119 @@ ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &outp
     return aovs;
 }
 
-// Density samples per second of a render: camera, shadow, light- and sky-cache samples together.
-double samples_per_second(const RenderStats &stats) {
-    const double samples =
-        double(stats.samples.camera_samples + stats.samples.shadow_samples + stats.light_cache_samples +
-               stats.sky_cache_samples);
-    return stats.seconds > 0 ? samples / stats.seconds : 0.0;
-}
-
-// One frame's render and write; false when interrupted (nothing written).
-struct FrameResult {
-    bool written = false;
-    RenderStats stats;
-};
-
-// Renders `scene` under a progress bar labelled `label`; nullopt when interrupted.
-std::optional<Image> render_with_bar(const Scene &scene, int threads, bool quiet, const std::string &label,
-                                     RenderStats &stats) {
-    cmd::ProgressBar bar(!quiet, label);
-    RenderOptions options;
-    options.threads = threads;
-    options.cancel = &g_interrupted;
-    options.progress = [&](const RenderProgress &p) { bar.update(p); };
-    options.warning = warn;
-    Image image = render(scene, options, &stats);
-    bar.finish();
-    if (stats.cancelled || g_interrupted)
-        return std::nullopt;
-    return image;
-}
-
-// "frame 7 (3/24)": the bar's label for the n-th (from 0) of `count` frames.
-std::string frame_label(int frame, size_t n, size_t count) {
-    return "frame " + std::to_string(frame) + " (" + std::to_string(n + 1) + "/" + std::to_string(count) + ")";
-}
-
-// Renders the frame's scene `scene` to `output`; the image's metadata describes `loaded`, the
-// scene as read (keyframes as keys, [[points]] entries as written, not a [[puff]] per point:
-// a particle cache would fill the header), as Python's write_image(scene=...) does.
-FrameResult render_frame(const Scene &scene, const Scene &loaded, const std::string &output, int threads,
-                         const ImageAovs &aovs, bool alpha, bool quiet, const std::string &label, int frame) {
-    FrameResult result;
-    const std::optional<Image> image = render_with_bar(scene, threads, quiet, label, result.stats);
-    if (!image)
-        return result;
-    ImageWriteOptions write = write_options(loaded);
-    if (scene.format >= kAnimationFormat)
-        write.metadata.emplace_back("pyroclast:frame", std::to_string(frame));
-    write.straight_alpha = alpha;
-    write.aovs = aovs;
-    write_image(output, *image, write);
-    result.written = true;
-    const RenderStats &stats = result.stats;
-    if (!quiet) {
-        std::string cache;
-        if (stats.light_cache_bytes > 0) {
-            std::string layout;
-            for (const std::string &l : stats.light_cache_layout)
-                layout += (layout.empty() ? "" : "/") + l;
-            cache = ", light cache " + layout + " " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
-                    cmd::si(double(stats.light_cache_samples)) + " samples)";
-        }
-        if (stats.sky_cache_bytes > 0)
-            cache += ", sky cache " + cmd::si(double(stats.sky_cache_bytes)) + "B (" +
-                     cmd::si(double(stats.sky_cache_samples)) + " samples)";
-        if (stats.scattering_walks > 0)
-            cache += ", multiple scattering " + std::to_string(stats.scattering_grid[0]) + "x" +
-                     std::to_string(stats.scattering_grid[1]) + "x" + std::to_string(stats.scattering_grid[2]) +
-                     " grid (" + cmd::si(double(stats.scattering_walks)) + " walks, " +
-                     cmd::si(double(stats.scattering_events)) + " collisions)";
-        if (!cache.empty())
-            cache += " in " + cmd::duration(stats.light_cache_seconds);
-        std::fprintf(stderr, "%dx%d in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
-                     scene.image.width, scene.image.height, cmd::duration(stats.seconds).c_str(),
-                     cmd::si(double(stats.samples.camera_samples)).c_str(),
-                     cmd::si(double(stats.samples.shadow_samples)).c_str(), cache.c_str(),
-                     cmd::si(samples_per_second(stats)).c_str(),
-                     output.c_str());
+// The light cache, sky cache and multiple-scattering figures of a render, for its summary line.
+std::string cache_text(const RenderStats &stats) {
+    std::string cache;
+    if (stats.light_cache_bytes > 0) {
+        std::string layout;
+        for (const std::string &l : stats.light_cache_layout)
+            layout += (layout.empty() ? "" : "/") + l;
+        cache = ", light cache " + layout + " " + cmd::si(double(stats.light_cache_bytes)) + "B (" +
+                cmd::si(double(stats.light_cache_samples)) + " samples)";
     }
-    return result;
+    if (stats.sky_cache_bytes > 0)
+        cache += ", sky cache " + cmd::si(double(stats.sky_cache_bytes)) + "B (" +
+                 cmd::si(double(stats.sky_cache_samples)) + " samples)";
+    if (stats.scattering_walks > 0)
+        cache += ", multiple scattering " + std::to_string(stats.scattering_grid[0]) + "x" +
+                 std::to_string(stats.scattering_grid[1]) + "x" + std::to_string(stats.scattering_grid[2]) +
+                 " grid (" + cmd::si(double(stats.scattering_walks)) + " walks, " +
+                 cmd::si(double(stats.scattering_events)) + " collisions)";
+    if (!cache.empty())
+        cache += " in " + cmd::duration(stats.light_cache_seconds);
+    return cache;
 }
 
-toml::table stats_table(const RenderStats &stats) {
-    toml::array layout;
-    for (const std::string &l : stats.light_cache_layout)
-        layout.push_back(l);
-    auto numbers = [](const std::vector<double> &v) {
-        toml::array a;
-        for (double x : v)
-            a.push_back(x);
-        return a;
-    };
-    return toml::table{
-        {"light_cache_layout", std::move(layout)},
-        {"light_cache_estimates", toml::table{{"per_puff", numbers(stats.light_cache_cost_per_puff)},
-                                              {"shared", numbers(stats.light_cache_cost_shared)},
-                                              {"exact", numbers(stats.light_cache_cost_exact)}}},
-        {"seconds", stats.seconds},
-        {"camera_rays", int64_t(stats.camera_rays)},
-        {"camera_samples", int64_t(stats.samples.camera_samples)},
-        {"shadow_samples", int64_t(stats.samples.shadow_samples)},
-        {"light_cache_samples", int64_t(stats.light_cache_samples)},
-        {"light_cache_bytes", int64_t(stats.light_cache_bytes)},
-        {"light_cache_seconds", stats.light_cache_seconds},
-        {"sky_cache_samples", int64_t(stats.sky_cache_samples)},
-        {"sky_cache_bytes", int64_t(stats.sky_cache_bytes)},
-        {"scattering_walks", int64_t(stats.scattering_walks)},
-        {"scattering_events", int64_t(stats.scattering_events)},
-        {"scattering_bytes", int64_t(stats.scattering_bytes)},
-        {"samples_per_second", samples_per_second(stats)},
-    };
-}
+// The terminal's side of a job: a progress bar per frame, a line per frame, the warnings.
+struct TerminalJob {
+    bool quiet = false;
+    bool sequence = false;
+    std::optional<cmd::ProgressBar> bar;
+    std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+    int done = 0;
 
-// The frames a sequence asks for that the scene has; the others are skipped with a warning
-// (farm managers sometimes pass a chunk's end past the range).
-std::vector<int> frames_in_range(const Scene &scene, const std::vector<int> &asked, bool quiet) {
-    std::vector<int> frames, outside;
-    for (int f : asked)
-        (f >= scene.animation.start && f <= scene.animation.end ? frames : outside).push_back(f);
-    if (!outside.empty() && !quiet) {
-        std::string list;
-        for (size_t i = 0; i < outside.size() && i < 10; ++i)
-            list += (i ? ", " : "") + std::to_string(outside[i]);
-        if (outside.size() > 10)
-            list += ", ...";
-        std::fprintf(stderr, "pyroclast: warning: skipping %zu frame(s) outside the scene's range %d-%d: %s\n",
-                     outside.size(), scene.animation.start, scene.animation.end, list.c_str());
+    JobCallbacks callbacks() {
+        JobCallbacks cb;
+        cb.cancel = &g_interrupted;
+        cb.warning = warn;
+        cb.progress = [this](const RenderProgress &p) {
+            if (bar)
+                bar->update(p);
+        };
+        cb.frame = [this](const FrameReport &r) { on_frame(r); };
+        return cb;
     }
-    return frames;
-}
 
-int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path,
-               const RenderFlags &flags) {
-    check_output(output, true);
-    const ImageAovs aovs = parse_aovs(flags.aovs, output);
-    if (flags.alpha && image_format_for(output) != ImageFormat::Png)
-        throw UsageError("--alpha: straight alpha is for .png outputs (EXR always carries premultiplied alpha), got '" +
-                         output + "'");
-    if (!stats_path.empty())
-        check_output(stats_path, false);
-    if (flags.frames_given && flags.frames.empty())
-        throw UsageError("--frames: empty frame list (expected frames like 1-48, 1-100:4 or 1,5,10-12)");
-    if (!flags.frames_given && has_frame_field(output))
-        throw UsageError(output + ": the # run is for a frame number, which needs --frames (as in --frames 1-24); "
-                                  "without it name one file");
-    const std::vector<int> asked = flags.frames.empty() ? std::vector<int>{} : parse_frames(flags.frames);
-    if (asked.size() > 1 && !has_frame_field(output))
-        throw UsageError("--frames: " + std::to_string(asked.size()) + " frames need a # run in the output name for "
-                         "the frame number, as in out.####.exr; got '" + output + "'");
-    const Scene scene = load_scene(common.scene, common.overrides);
-    require_memory(render_memory(scene), "a render of " + std::to_string(scene.image.width) + "x" +
-                                             std::to_string(scene.image.height), threads);
-    const bool sequence = !flags.frames.empty();
-    const std::vector<int> frames = sequence ? frames_in_range(scene, asked, common.quiet)
-                                             : std::vector<int>{scene.animation.start};
-
-    toml::array per_frame;
-    RenderStats total;
-    int failed = 0, skipped = 0, done = 0;
-    const auto start = std::chrono::steady_clock::now();
-    for (size_t n = 0; n < frames.size(); ++n) {
-        const int frame = frames[n];
-        const std::string path = sequence ? frame_path(output, frame) : output;
-        if (flags.skip_existing) {
-            remove_stale_temporaries(path);
-            std::error_code ec;
-            if (fs::exists(path, ec)) {
-                ++skipped;
-                if (!common.quiet)
-                    std::fprintf(stderr, "frame %d: %s exists, skipped\n", frame, path.c_str());
-                per_frame.push_back(toml::table{{"frame", frame}, {"output", path}, {"skipped", true}});
-                continue;
-            }
+    void on_frame(const FrameReport &r) {
+        using S = FrameReport::Status;
+        if (r.status == S::Started) {
+            bar.emplace(!quiet, sequence ? "frame " + std::to_string(r.frame) + " (" + std::to_string(r.index + 1) +
+                                               "/" + std::to_string(r.count) + ")"
+                                         : std::string("render"));
+            return;
         }
-        const std::string label = sequence ? frame_label(frame, n, frames.size()) : "render";
-        FrameResult r;
-        try {
-            r = render_frame(scene_at_frame(scene, frame), scene, path, threads, aovs, flags.alpha, common.quiet, label,
-                             frame);
-        } catch (const SceneError &) {
-            throw; // the scene is wrong for every frame
-        } catch (const MemoryLimitError &) {
-            throw; // and too large for every frame
-        } catch (const std::exception &e) {
-            if (!sequence)
-                throw;
-            ++failed;
-            std::fprintf(stderr, "pyroclast: error: frame %d: %s\n", frame, e.what());
-            continue;
+        if (bar) {
+            bar->finish();
+            bar.reset();
         }
-        if (!r.written) {
-            std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", path.c_str());
-            return interrupted_exit();
+        if (r.status == S::Cancelled) {
+            std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", r.output.c_str());
+            return;
         }
+        if (r.status == S::Failed) {
+            std::fprintf(stderr, "pyroclast: error: frame %d: %s\n", r.frame, r.error.c_str());
+            return;
+        }
+        if (quiet)
+            return;
+        if (r.status == S::Skipped) {
+            std::fprintf(stderr, "frame %d: %s exists, skipped\n", r.frame, r.output.c_str());
+            return;
+        }
+        const RenderStats &stats = r.stats;
         ++done;
-        total.seconds += r.stats.seconds;
-        total.samples += r.stats.samples;
-        total.camera_rays += r.stats.camera_rays;
-        total.light_cache_samples += r.stats.light_cache_samples;
-        total.light_cache_bytes = std::max(total.light_cache_bytes, r.stats.light_cache_bytes);
-        total.light_cache_seconds += r.stats.light_cache_seconds;
-        total.sky_cache_samples += r.stats.sky_cache_samples;
-        total.sky_cache_bytes = std::max(total.sky_cache_bytes, r.stats.sky_cache_bytes);
-        total.scattering_walks += r.stats.scattering_walks;
-        total.scattering_events += r.stats.scattering_events;
-        total.scattering_bytes = std::max(total.scattering_bytes, r.stats.scattering_bytes);
-        std::copy(r.stats.scattering_grid, r.stats.scattering_grid + 3, total.scattering_grid);
-        // The layout and estimates of the last frame rendered (a sequence's frames mostly agree).
-        total.light_cache_layout = r.stats.light_cache_layout;
-        total.light_cache_cost_per_puff = r.stats.light_cache_cost_per_puff;
-        total.light_cache_cost_shared = r.stats.light_cache_cost_shared;
-        total.light_cache_cost_exact = r.stats.light_cache_cost_exact;
-        toml::table entry = stats_table(r.stats);
-        entry.insert("frame", frame);
-        entry.insert("output", path);
-        per_frame.push_back(std::move(entry));
-        if (sequence && !common.quiet && n + 1 < frames.size()) {
+        std::fprintf(stderr, "%s in %s: %s camera samples, %s shadow samples%s, %s samples/s -> %s\n",
+                         size_text.c_str(), cmd::duration(stats.seconds).c_str(),
+                         cmd::si(double(stats.samples.camera_samples)).c_str(),
+                         cmd::si(double(stats.samples.shadow_samples)).c_str(), cache_text(stats).c_str(),
+                         cmd::si(samples_per_second(stats)).c_str(), r.output.c_str());
+        if (sequence && r.index + 1 < r.count) {
             const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            const size_t left = frames.size() - n - 1;
-            std::fprintf(stderr, "frames: %d of %zu done, %zu left, %s elapsed, about %s to go\n", done + skipped,
-                         frames.size(), left, cmd::duration(elapsed).c_str(),
+            const size_t left = r.count - r.index - 1;
+            std::fprintf(stderr, "frames: %zu of %zu done, %zu left, %s elapsed, about %s to go\n", r.index + 1,
+                         r.count, left, cmd::duration(elapsed).c_str(),
                          cmd::duration(elapsed / double(done) * double(left)).c_str());
         }
     }
-    if (sequence && !common.quiet) {
-        // The closing line, whatever the last frame did (rendered, skipped or failed).
-        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        std::fprintf(stderr, "frames: %d rendered, %d skipped, %d failed of %zu in %s\n", done, skipped, failed,
-                     frames.size(), cmd::duration(elapsed).c_str());
-    }
-    if (!stats_path.empty()) {
-        toml::table summary = stats_table(total);
-        summary.insert("version", PYROCLAST_VERSION);
-        summary.insert("scene", common.scene);
-        summary.insert("output", output);
-        summary.insert("width", scene.image.width);
-        summary.insert("height", scene.image.height);
-        summary.insert("samples_per_pixel", scene.image.samples);
-        summary.insert("threads", threads > 0 ? threads : int(std::thread::hardware_concurrency()));
-        if (sequence) {
-            summary.insert("frames_rendered", done);
-            summary.insert("frames_skipped", skipped);
-            summary.insert("frames_failed", failed);
-            summary.insert("frames", std::move(per_frame));
-        }
-        std::ostringstream os;
-        os << toml::json_formatter(summary) << "\n";
-        write_text_atomically(stats_path, os.str());
-    }
-    return failed > 0 ? kExitFailure : kExitOk;
-}
 
-// The rate that plays a flipbook's frames in the scene's time: the scene's fps over the stride
-// of evenly spaced frames (1-24:2 at 24 fps plays at 12), the scene's own otherwise.
-double sheet_fps(const Scene &scene, const std::vector<int> &frames) {
-    if (frames.size() < 2)
-        return scene.animation.fps;
-    const int stride = frames[1] - frames[0];
-    for (size_t i = 1; i < frames.size(); ++i)
-        if (frames[i] - frames[i - 1] != stride)
-            return scene.animation.fps;
-    return stride > 0 ? scene.animation.fps / stride : scene.animation.fps;
+    std::string size_text; // "640x360"
+};
+
+int run_render(const CommonOptions &common, const std::string &output, int threads, const std::string &stats_path,
+               const RenderFlags &flags) {
+    RenderJob job;
+    job.output = output;
+    job.threads = threads;
+    job.straight_alpha = flags.alpha;
+    job.aovs = parse_aovs(flags.aovs, output);
+    job.skip_existing = flags.skip_existing;
+    job.stats = stats_path;
+    job.scene_name = common.scene;
+    if (flags.frames_given)
+        job.frames = flags.frames.empty() ? std::vector<int>{} : parse_frames(flags.frames);
+    check_render_job(job);
+    const Scene scene = load_scene(common.scene, common.overrides);
+    TerminalJob terminal;
+    terminal.quiet = common.quiet;
+    terminal.sequence = job.frames.has_value();
+    terminal.size_text = std::to_string(scene.image.width) + "x" + std::to_string(scene.image.height);
+    const JobReport report = render_job(scene, job, terminal.callbacks());
+    if (report.cancelled)
+        return interrupted_exit();
+    if (terminal.sequence && !common.quiet)
+        std::fprintf(stderr, "frames: %d rendered, %d skipped, %d failed of %zu in %s\n", report.rendered,
+                     report.skipped, report.failed, report.frames.size(), cmd::duration(report.seconds).c_str());
+    return report.failed > 0 ? kExitFailure : kExitOk;
 }
 
 struct FlipbookFlags {
@@ -463,93 +271,45 @@ std::pair<int, int> parse_pair(const std::string &option, const std::string &tex
 }
 
 int run_flipbook(const CommonOptions &common, const std::string &output, int threads, const FlipbookFlags &flags) {
-    check_output(output, true);
-    const auto format = image_format_for(output);
-    if (format == ImageFormat::Bmp)
-        throw UsageError(output + ": a flipbook needs alpha: write .png (straight alpha) or .exr (premultiplied)");
-    Scene scene = load_scene(common.scene, common.overrides);
-    const std::vector<int> frames = frames_in_range(
-        scene, parse_frames(flags.frames.empty() ? std::to_string(scene.animation.start) + "-" +
-                                                       std::to_string(scene.animation.end)
-                                                 : flags.frames),
-        common.quiet);
-    if (frames.empty())
-        throw UsageError("--frames: no frame of '" + flags.frames + "' is in the scene's range " +
-                         std::to_string(scene.animation.start) + "-" + std::to_string(scene.animation.end));
-    const int count = int(frames.size());
-    int columns = int(std::ceil(std::sqrt(double(count)))), rows = (count + columns - 1) / columns;
-    if (!flags.grid.empty()) {
-        std::tie(columns, rows) = parse_pair("--grid", flags.grid, false);
-        if (columns * rows < count)
-            throw UsageError("--grid " + flags.grid + " has " + std::to_string(columns * rows) + " cells for " +
-                             std::to_string(count) + " frames");
-    }
+    FlipbookJob job;
+    job.output = output;
+    job.threads = threads;
+    if (!flags.frames.empty())
+        job.frames = parse_frames(flags.frames);
+    if (!flags.grid.empty())
+        std::tie(job.columns, job.rows) = parse_pair("--grid", flags.grid, false);
     if (!flags.tile.empty())
-        std::tie(scene.image.width, scene.image.height) = parse_pair("--tile", flags.tile, true);
-    const int tw = scene.image.width, th = scene.image.height;
-    // The sheet (RGBA) beside each frame's render.
-    require_memory(double(tw) * columns * double(th) * rows * 4 * sizeof(float) + render_memory(scene),
-                   "a sprite sheet of " + std::to_string(tw * columns) + "x" + std::to_string(th * rows), threads);
-    if (double(tw) * columns * double(th) * rows > 1.1e9)
-        throw UsageError("the sheet would be " + std::to_string(tw * columns) + "x" + std::to_string(th * rows) +
-                         " pixels: choose a smaller --tile");
-
-    Image sheet(tw * columns, th * rows);
-    const auto start = std::chrono::steady_clock::now();
-    for (int n = 0; n < count; ++n) {
-        RenderStats stats;
-        const std::optional<Image> tile =
-            render_with_bar(scene_at_frame(scene, frames[size_t(n)]), threads, common.quiet,
-                            frame_label(frames[size_t(n)], size_t(n), size_t(count)), stats);
-        if (!tile) {
-            std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
-            return interrupted_exit();
+        std::tie(job.tile_width, job.tile_height) = parse_pair("--tile", flags.tile, true);
+    check_flipbook_job(job);
+    const Scene scene = load_scene(common.scene, common.overrides);
+    TerminalJob terminal;
+    terminal.quiet = true; // a line per tile says nothing: the sheet's line below does
+    terminal.sequence = true;
+    JobCallbacks cb = terminal.callbacks();
+    cb.frame = [&](const FrameReport &r) {
+        if (r.status == FrameReport::Status::Started)
+            terminal.bar.emplace(!common.quiet, "frame " + std::to_string(r.frame) + " (" +
+                                                    std::to_string(r.index + 1) + "/" + std::to_string(r.count) + ")");
+        else if (terminal.bar) {
+            terminal.bar->finish();
+            terminal.bar.reset();
         }
-        // Row-major from the top left.
-        const int x0 = (n % columns) * tw, y0 = (n / columns) * th;
-        for (int y = 0; y < th; ++y)
-            std::copy(tile->pixel(0, y), tile->pixel(0, y) + 4 * tw, sheet.pixel(x0, y0 + y));
-    }
-    ImageWriteOptions write = write_options(scene);
-    write.straight_alpha = format == ImageFormat::Png;
-    write_image(output, sheet, write);
-
-    // The layout, as flipbook nodes (Unity's Texture Sheet Animation, Unreal's Flipbook) take it.
-    toml::array frame_numbers;
-    for (int f : frames)
-        frame_numbers.push_back(f);
-    const toml::table layout{
-        {"image", fs::path(output).filename().string()},
-        {"frames", count},
-        {"columns", columns},
-        {"rows", rows},
-        {"tile_width", tw},
-        {"tile_height", th},
-        {"width", tw * columns},
-        {"height", th * rows},
-        {"fps", sheet_fps(scene, frames)},
-        {"order", "row-major from the top left"},
-        {"alpha", format == ImageFormat::Png ? "straight" : "premultiplied"},
-        {"frame_numbers", std::move(frame_numbers)},
+        if (r.status == FrameReport::Status::Cancelled)
+            std::fprintf(stderr, "pyroclast: interrupted; %s not written\n", output.c_str());
     };
-    const fs::path json = fs::path(output).replace_extension(".json");
-    std::ostringstream os;
-    os << toml::json_formatter(layout) << "\n";
-    write_text_atomically(json, os.str());
+    const FlipbookReport report = render_flipbook(scene, job, cb);
+    if (report.cancelled)
+        return interrupted_exit();
     if (!common.quiet)
-        std::fprintf(stderr, "%d frames as %dx%d tiles of %dx%d in %s -> %s, %s\n", count, columns, rows, tw, th,
-                     cmd::duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count())
-                         .c_str(),
-                     output.c_str(), json.string().c_str());
+        std::fprintf(stderr, "%d frames as %dx%d tiles of %dx%d in %s -> %s, %s\n", report.frames, report.columns,
+                     report.rows, report.tile_width, report.tile_height, cmd::duration(report.seconds).c_str(),
+                     output.c_str(), report.layout.string().c_str());
     return kExitOk;
 }
 
 int run_bake(const CommonOptions &common, const std::string &output, double voxel_size, int threads,
              std::optional<double> frame) {
-    check_output(output, false);
-    if (fs::path(output).extension() != ".vdb")
-        throw UsageError(output + ": a bake writes an OpenVDB file: expected the extension .vdb, got '" +
-                         fs::path(output).extension().string() + "'");
+    check_output(output, OutputKind::Vdb);
     const Scene loaded = load_scene(common.scene, common.overrides);
     if (frame && (*frame < loaded.animation.start || *frame > loaded.animation.end))
         warn("--frame " + cmd::number(*frame) + " is outside the scene's range " +
@@ -727,13 +487,13 @@ int run_check(const CommonOptions &common) {
 }
 
 int run_preview(const CommonOptions &common, const std::string &output) {
-    check_output(output, true);
+    check_output(output, OutputKind::Image);
     const Scene loaded = load_scene(common.scene, common.overrides);
     const Scene scene = scene_at_frame(loaded, loaded.animation.start);
     for (const std::string &w : preview_warnings(scene))
         warn(w);
     const Image image = render_preview(scene, Cancel(&g_interrupted));
-    ImageWriteOptions options = write_options(scene);
+    ImageWriteOptions options = image_write_options(scene, std::nullopt);
     options.background_blend = BackgroundBlend::Over;
     write_image(output, image, options);
     if (!common.quiet)
@@ -895,6 +655,9 @@ int main(int argc, char **argv) {
         std::fprintf(stderr, "pyroclast: interrupted; nothing written\n");
         return interrupted_exit();
     } catch (const SceneError &e) {
+        std::fprintf(stderr, "pyroclast: error: %s\n", e.what());
+        return kExitUsage;
+    } catch (const OutputError &e) {
         std::fprintf(stderr, "pyroclast: error: %s\n", e.what());
         return kExitUsage;
     } catch (const UsageError &e) {

@@ -35,6 +35,13 @@ class SceneError : public std::runtime_error {
     std::string message_;
 };
 
+/// An output the user can fix: a path that cannot be written, an extension or an option that
+/// does not fit the output's format.
+class OutputError : public std::runtime_error {
+  public:
+    using std::runtime_error::runtime_error;
+};
+
 /// An image file that could not be written or read.
 class ImageError : public std::runtime_error {
   public:
