@@ -8,7 +8,8 @@ own settings, cancelling the pass under way at any change, and saves it back ato
 
 Safe by default: it listens on 127.0.0.1; every request carries the random token of the printed
 URL; a request from another origin or for another host is refused; it reads and writes the
-scene file and files inside its folder alone.
+scene file and files inside its folder alone; an edit whose render would need more memory than
+the machine has, or more camera samples than --max-samples, is refused.
 """
 
 from __future__ import annotations
@@ -258,6 +259,16 @@ class SceneDocument:
             entries[-1].add(tomlkit.nl())
         entries.append(entry)
 
+    def snapshot(self) -> tuple:
+        """The document and its history, for restore()."""
+        return self.text, list(self.undo_stack), list(self.redo_stack), self._last_edit
+
+    def restore(self, snapshot: tuple) -> None:
+        """The document and its history as snapshot() found them."""
+        text, undo, redo, last = snapshot
+        self.doc = tomlkit.parse(text)
+        self.undo_stack, self.redo_stack, self._last_edit = undo, redo, last
+
     def undo(self) -> None:
         if self.undo_stack:
             self.redo_stack.append(self.text)
@@ -430,12 +441,119 @@ class ProgressiveRenderer:
             })
 
 
+#: The most camera samples a full render of an edited scene may take (`check`'s estimate, an
+#: upper bound): about 200 times the demo's, minutes on a laptop. An edit past it is refused.
+MAX_CAMERA_SAMPLES = 2e9
+
+
+def check_bounds(scene: core.Scene, frame: float | None, max_camera_samples: float = MAX_CAMERA_SAMPLES) -> None:
+    """EditError where a render of `scene` would need more memory than this process may use, or
+    more camera samples than `max_camera_samples`, by the command line's own estimates."""
+    est = scene.estimate(frame)
+    need = est["memory_bytes"] + est["light_cache_bytes"]
+    if need > est["memory_limit_bytes"]:
+        raise EditError(f"a render of {scene.image.width}x{scene.image.height} would need {need / 1e9:.1f} GB of "
+                        f"memory; {est['memory_limit_reason']} leaves {est['memory_limit_bytes'] / 1e9:.1f} GB")
+    if est["camera_samples"] > max_camera_samples:
+        raise EditError(f"a render of this would take about {est['camera_samples']:.3g} camera samples, more than "
+                        f"the {max_camera_samples:.3g} that pyroclast serve allows (--max-samples): lower "
+                        "image.width, image.height or image.samples, or raise march.step")
+
+
+def output_inside(folder: Path, output: str) -> Path:
+    """The path of an output the page names, which must lie inside the scene's folder."""
+    if not output or not isinstance(output, str):
+        raise EditError("render to file: name the output file, as in render.exr")
+    target = (folder / output).resolve()
+    if Path(output).is_absolute() or not target.is_relative_to(folder) or target == folder:
+        raise EditError(f"render to file: {output!r} is outside the scene's folder; the page writes files inside "
+                        "it only")
+    return folder / output
+
+
+class FileRender:
+    """The page's "render to file": the command line's render or flipbook of the document as it
+    stands, through the same library calls, on a thread of its own, its progress published."""
+
+    def __init__(self, document: "SceneDocument", request: dict, publish: Callable[[dict], None], threads: int,
+                 max_camera_samples: float):
+        self.folder = document.folder
+        self.publish = publish
+        self.cancel = threading.Event()
+        self.kind = request.get("kind", "render")
+        if self.kind not in ("render", "flipbook"):
+            raise EditError(f"render to file: kind: expected render or flipbook, got {self.kind!r}")
+        self.output = output_inside(self.folder, request.get("output", ""))
+        frames = str(request.get("frames") or "").strip()
+        try:
+            self.frames = core.parse_frames(frames) if frames else None
+        except ValueError as e:
+            raise EditError(f"render to file: {e}") from None
+        self.alpha = bool(request.get("alpha", False))
+        self.skip_existing = bool(request.get("skip_existing", False))
+        self.scene = document.scene()
+        check_bounds(self.scene, None, max_camera_samples)
+        self.threads = threads
+        self.command = self._command_line(document.path.name, frames)
+        self._last = 0.0
+        self.thread = threading.Thread(target=self._run, name="pyroclast-file", daemon=True)
+
+    def _command_line(self, scene_name: str, frames: str) -> str:
+        """The command line that writes the same files (of the saved scene)."""
+        words = ["pyroclast", self.kind, scene_name, "-o", str(self.output.relative_to(self.folder))]
+        if frames:
+            words += ["--frames", frames]
+        if self.alpha and self.kind == "render":
+            words.append("--alpha")
+        if self.skip_existing and self.kind == "render":
+            words.append("--skip-existing")
+        return " ".join(words)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def _progress(self, frame: int, index: int, count: int, fraction: float) -> None:
+        now = time.monotonic()
+        if fraction < 1.0 and now - self._last < 0.1:
+            return
+        self._last = now
+        self.publish({"type": "file", "state": "running", "command": self.command, "frame": frame,
+                      "index": index, "count": count, "fraction": fraction})
+
+    def _run(self) -> None:
+        message: dict[str, Any] = {"type": "file", "command": self.command}
+        try:
+            if self.kind == "flipbook":
+                report = core.render_flipbook(self.scene, self.output, frames=self.frames, threads=self.threads,
+                                              progress=self._progress, cancel=self.cancel)
+                outputs = [self.output, Path(report["layout"])]
+                message.update(state="done", rendered=report["frames"], skipped=0, failed=0)
+            else:
+                report = core.render_to_file(self.scene, self.output, frames=self.frames, threads=self.threads,
+                                             alpha=self.alpha, skip_existing=self.skip_existing,
+                                             progress=self._progress, cancel=self.cancel)
+                outputs = [Path(f["output"]) for f in report["frames"] if f["status"] == "rendered"]
+                failed = [f"frame {f['frame']}: {f['error']}" for f in report["frames"] if f["status"] == "failed"]
+                message.update(state="failed" if failed else "done", rendered=report["rendered"],
+                               skipped=report["skipped"], failed=report["failed"], errors=failed)
+            message.update(seconds=report["seconds"], warnings=report["warnings"],
+                           outputs=[str(Path(o).relative_to(self.folder)) for o in outputs])
+        except core.Cancelled:
+            message.update(state="cancelled")
+        except (core.SceneError, ValueError, MemoryError, OSError, RuntimeError) as e:
+            message.update(state="failed", errors=[str(e)])
+        self.publish(message)
+
+
 class Server:
     """The page, its WebSocket and the security rules around them."""
 
     def __init__(self, scene_path: Path, host: str = "127.0.0.1", port: int = 8000, token: str | None = None,
-                 threads: int = 0):
+                 threads: int = 0, max_camera_samples: float = MAX_CAMERA_SAMPLES):
         self.document = SceneDocument(scene_path)
+        self.threads = threads
+        self.max_camera_samples = max_camera_samples
+        self.file_render: FileRender | None = None
         self.host, self.port = host, port
         self.token = token or secrets.token_urlsafe(24)
         self.frame: float | None = None
@@ -457,6 +575,9 @@ class Server:
     async def _lifespan(self, app):
         self.loop = asyncio.get_running_loop()
         yield
+        if self.file_render:
+            self.file_render.cancel.set()
+            self.file_render.thread.join(timeout=5)
         self.renderer.close()
 
     @property
@@ -556,6 +677,7 @@ class Server:
         render = True
         try:
             with self.lock:
+                before = doc.snapshot()
                 if op == "set":
                     doc.set([(c[0], c[1]) for c in message["changes"]])
                 elif op == "add":
@@ -576,13 +698,46 @@ class Server:
                 elif op == "overlay":
                     await self._send_overlay()
                     return
+                elif op == "render_file":
+                    self._start_file_render(message)
+                    return
+                elif op == "cancel_file":
+                    if self.file_render:
+                        self.file_render.cancel.set()
+                    return
                 else:
                     raise EditError(f"unknown request {op!r}")
+                if op in ("set", "add", "duplicate"):
+                    self._bounded(before)
         except (EditError, KeyError, TypeError, ValueError) as e:
+            if op == "render_file":
+                await self._broadcast({"type": "file", "state": "refused", "errors": [str(e)], "command": None})
             await self._broadcast({"type": "error", "message": str(e)})
             return
         # The render first: its first pass is under way while the state goes out.
         await self._send_state(self._rerender() if render else None)
+
+    def _bounded(self, before: tuple) -> None:
+        """Takes back an edit whose render would be too large (check_bounds), raising EditError."""
+        try:
+            scene = self.document.scene()
+        except (core.SceneError, ValueError):
+            return  # the page shows what is wrong; nothing renders
+        try:
+            check_bounds(scene, self.frame, self.max_camera_samples)
+        except EditError:
+            self.document.restore(before)
+            raise
+
+    def _start_file_render(self, message: dict) -> None:
+        if self.file_render and self.file_render.thread.is_alive():
+            raise EditError("render to file: a render is under way; cancel it first")
+        try:
+            job = FileRender(self.document, message, self._publish_from_thread, self.threads, self.max_camera_samples)
+        except core.SceneError as e:
+            raise EditError(f"render to file: {e}") from None
+        self.file_render = job
+        job.start()
 
     async def _send_overlay(self) -> None:
         """The layout preview of `pyroclast preview`, for the page to lay over the render."""
@@ -599,7 +754,8 @@ class Server:
 class Running:
     """A server listening on a thread of its own (for scripts and tests): `url`, `stop()`."""
 
-    def __init__(self, scene: Path, host: str = "127.0.0.1", port: int = 0, threads: int = 0):
+    def __init__(self, scene: Path, host: str = "127.0.0.1", port: int = 0, threads: int = 0,
+                 max_camera_samples: float = MAX_CAMERA_SAMPLES):
         import socket
 
         import uvicorn
@@ -608,7 +764,7 @@ class Running:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.sock.bind((host, port))
         self.port = self.sock.getsockname()[1]
-        self.server = Server(scene, host, self.port, threads=threads)
+        self.server = Server(scene, host, self.port, threads=threads, max_camera_samples=max_camera_samples)
         self.url = self.server.url
         self._uvicorn = uvicorn.Server(uvicorn.Config(self.server.app, log_level="warning"))
         self._thread = threading.Thread(target=self._uvicorn.run, kwargs={"sockets": [self.sock]}, daemon=True)
@@ -636,7 +792,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="address to listen on (default 127.0.0.1; another exposes the scene folder to that network)")
     parser.add_argument("--open", action="store_true", help="open the page in a browser")
     parser.add_argument("--threads", type=int, default=0, help="render threads (0: every core)")
+    parser.add_argument("--max-samples", type=float, default=MAX_CAMERA_SAMPLES,
+                        help=f"refuse edits whose render would take more camera samples (default {MAX_CAMERA_SAMPLES:g})")
     args = parser.parse_args(argv)
+    if not args.max_samples > 0:
+        print(f"pyroclast: error: --max-samples: must be > 0, got {args.max_samples:g}", file=sys.stderr)
+        return 2
     if not args.scene.is_file():
         print(f"pyroclast: error: {args.scene}: cannot read scene file: no such file", file=sys.stderr)
         return 2
@@ -652,7 +813,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pyroclast: warning: listening on {args.host}: anyone who can reach it and has the token can edit "
               f"{args.scene} and read the files of its folder", file=sys.stderr)
     try:
-        running = Running(args.scene, args.host, args.port, threads=args.threads)
+        running = Running(args.scene, args.host, args.port, threads=args.threads, max_camera_samples=args.max_samples)
     except OSError as e:
         print(f"pyroclast: error: cannot listen on {args.host}:{args.port}: {e.strerror}", file=sys.stderr)
         return 2

@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import threading
 import urllib.error
 import urllib.request
@@ -188,6 +189,65 @@ def test_the_websocket_renders_passes_and_saves(running, demo):
     assert last["width"] == 640 and last["warnings"] == []
 
 
+def test_edits_past_the_work_and_memory_bounds_are_refused(demo):
+    server = serve.Server(demo, port=0, max_camera_samples=1e8)
+    try:
+        before = server.document.text
+        asyncio.run(server.handle({"op": "set", "changes": [["image.width", 16000], ["image.height", 9000]]}))
+        assert server.document.text == before and server.document.undo_stack == [], "taken back, history and all"
+        with pytest.raises(serve.EditError, match=r"camera samples, more than the 1e\+08"):
+            serve.check_bounds(pyroclast.Scene.load(demo, overrides=["image.width=6400", "image.height=3600"]), None, 1e8)
+        # Memory: under an address-space limit of 8 GB (ulimit -v), whatever this machine has, a
+        # 32768x32768 image (47 GB of pixels) is refused.
+        probe = (
+            "import resource, sys, pyroclast\n"
+            "from pyroclast import serve\n"
+            "resource.setrlimit(resource.RLIMIT_AS, (8 << 30, 8 << 30))\n"
+            "scene = pyroclast.Scene.load(sys.argv[1], overrides=['image.width=32768', 'image.height=32768'])\n"
+            "try:\n"
+            "    serve.check_bounds(scene, None, 1e30)\n"
+            "except serve.EditError as e:\n"
+            "    print(e)\n"
+        )
+        out = subprocess.run([sys.executable, "-c", probe, str(demo)], capture_output=True, text=True, check=True)
+        assert "GB of memory; the address-space limit (ulimit -v) leaves" in out.stdout, out.stdout + out.stderr
+        serve.check_bounds(pyroclast.Scene.load(demo), None, 1e8)  # the demo itself: 1.1e7
+    finally:
+        server.renderer.close()
+
+
+def test_render_to_file_over_the_websocket(running, demo):
+    import websockets
+
+    async def session():
+        async with websockets.connect(f"ws://127.0.0.1:{running.port}/ws?token={running.server.token}",
+                                      origin=running.base, max_size=2**26) as ws:
+            async def file_message(*states):
+                while True:
+                    m = json.loads(await ws.recv())
+                    if m["type"] == "file" and m["state"] in states:
+                        return m
+
+            await ws.send(json.dumps({"op": "set", "changes": [["image.width", 64], ["image.height", 36]]}))
+            await ws.send(json.dumps({"op": "render_file", "output": "../outside.png"}))
+            refused = await file_message("refused")
+            await ws.send(json.dumps({"op": "render_file", "output": "missing/x.png"}))
+            failed = await file_message("failed")
+            await ws.send(json.dumps({"op": "render_file", "output": "small.exr"}))
+            done = await file_message("done")
+            return refused, failed, done
+
+    refused, failed, done = asyncio.run(session())
+    assert "outside the scene's folder" in refused["errors"][0]
+    assert not (demo.parent.parent / "outside.png").exists()
+    assert "does not exist" in failed["errors"][0]
+    assert done["outputs"] == ["small.exr"] and done["command"] == "pyroclast render demo.toml -o small.exr"
+    rgba, metadata = pyroclast.read_image(demo.parent / "small.exr")
+    assert rgba.shape == (36, 64, 4), "the unsaved edit is rendered"
+    assert "width = 64\n" in metadata["pyroclast:scene"]
+    assert "width = 64\n" not in demo.read_text(), "and the file is not saved by it"
+
+
 def png_pixels(data: bytes, path: Path) -> np.ndarray:
     path.write_bytes(data)
     rgba, _ = pyroclast.read_image(path)
@@ -248,6 +308,18 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
         page.wait_for_function("document.querySelector('#numbers').dataset.done === 'true'", timeout=30000)
         shown = page.locator("#render").get_attribute("src").split(",", 1)[1]
 
+        # Render to file: a path outside the folder is refused, one inside is written.
+        page.fill("#fileOutput", "../outside.png")
+        page.click("#fileStart")
+        page.wait_for_function("document.querySelector('#fileStatus').dataset.state === 'refused'", timeout=10000)
+        assert "outside the scene's folder" in page.locator("#fileStatus").text_content()
+        page.fill("#fileOutput", "page.png")
+        page.click("#fileStart")
+        page.wait_for_function("document.querySelector('#fileStatus').dataset.state === 'done'", timeout=60000)
+        assert "pyroclast render demo.toml -o page.png" in page.locator("#fileStatus").text_content()
+        if shots:  # the README's second picture: a file written from the page
+            page.locator("#view").screenshot(path=str(Path(shots) / "serve_render_to_file.png"))
+
         # The refusals, as a browser meets them: no token, and a page of another origin that
         # knows the token.
         other = browser.new_page()
@@ -278,5 +350,7 @@ def test_the_page_in_a_browser(running, demo, tmp_path):
     cli = os.environ.get("PYROCLAST_CLI", str(REPO / "build" / "pyroclast"))
     out = tmp_path / "cli.png"
     subprocess.run([cli, "render", str(demo), "-o", str(out), "-q"], check=True)
+    assert (demo.parent / "page.png").read_bytes() == out.read_bytes(), "the page's file is the command line's"
+    assert not (demo.parent.parent / "outside.png").exists()
     np.testing.assert_array_equal(png_pixels(base64.b64decode(shown), tmp_path / "page.png"),
                                   pyroclast.read_image(out)[0])

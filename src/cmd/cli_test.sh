@@ -69,6 +69,8 @@ err_has "keys: unknown table 'pufff'; did you mean 'puff'?"
 expect 2 "serve a missing scene" -- "$bin" serve "$dir/none.toml"
 err_has "none.toml: cannot read scene file"
 expect 2 "serve on a bad port" -- "$bin" serve "$dir/scene.toml" --port 70000
+expect 2 "serve with no work allowed" -- "$bin" serve "$dir/scene.toml" --max-samples 0
+err_has "max-samples"
 expect 2 "serve without the package" -- env PYROCLAST_PYTHON=/nonexistent/python "$bin" serve "$dir/scene.toml"
 err_has "serve: cannot start /nonexistent/python"
 expect 2 "missing option" -- "$bin" render "$dir/scene.toml"

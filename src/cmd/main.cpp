@@ -591,6 +591,11 @@ int main(int argc, char **argv) {
         ->default_val("127.0.0.1");
     serve_cmd->add_flag("--open", serve_open, "Open the page in a browser");
     serve_cmd->add_option("-t,--threads", serve_threads, "Render threads (0: every core)")->check(CLI::NonNegativeNumber);
+    double serve_max_samples = 2e9;
+    serve_cmd->add_option("--max-samples", serve_max_samples,
+                          "Refuse edits whose render would take more camera samples (check's estimate)")
+        ->check(CLI::PositiveNumber)
+        ->default_val(2e9);
 
     // A first word that is no subcommand: name the closest (CLI11 would say "A subcommand is
     // required" for `pyroclast rendr`).
@@ -645,7 +650,8 @@ int main(int argc, char **argv) {
             if (!std::filesystem::is_regular_file(serve_scene, ec))
                 throw SceneError(serve_scene, 0, 0, "cannot read scene file: no such file");
             std::vector<std::string> args = {serve_scene, "--port", std::to_string(serve_port), "--host", serve_host,
-                                             "--threads", std::to_string(serve_threads)};
+                                             "--threads", std::to_string(serve_threads), "--max-samples",
+                                             cmd::number(serve_max_samples)};
             if (serve_open)
                 args.push_back("--open");
             return run_serve(args);

@@ -294,6 +294,7 @@ ws.onmessage = (event) => {
     if (m.generation) awaiting = m.generation;
     toolbar();
     refreshPanel();
+    defaultOutput();
     showMessages(m.error ? [m.error] : [], []);
   } else if (m.type === 'image') {
     if (m.generation < latest) return;
@@ -318,11 +319,60 @@ ws.onmessage = (event) => {
     showMessages([], m.warnings);
   } else if (m.type === 'error') {
     showMessages([m.message], []);
+  } else if (m.type === 'file') {
+    showFileRender(m);
   } else if (m.type === 'overlay') {
     $('layout').src = 'data:image/png;base64,' + m.png;
     $('layout').hidden = !$('overlay').checked;
   }
 };
+// "Render to file": the command line's render or flipbook of the scene as it stands here.
+function showFileRender(m) {
+  const status = $('fileStatus');
+  const running = m.state === 'running';
+  $('fileStart').disabled = running;
+  $('fileCancel').disabled = !running;
+  $('fileProgress').hidden = !running;
+  status.className = m.state === 'refused' ? 'failed' : m.state;
+  status.dataset.state = m.state;
+  const command = document.createElement('code');
+  command.textContent = m.command ?? '';
+  if (running) {
+    $('fileProgress').value = (m.index + m.fraction) / Math.max(1, m.count);
+    status.replaceChildren(`frame ${m.frame} (${m.index + 1}/${m.count}) ${(100 * m.fraction).toFixed(0)}% · as `, command);
+  } else if (m.state === 'cancelled') {
+    status.replaceChildren('cancelled: the frame under way was not written · ', command);
+  } else {
+    const counts = `${m.rendered ?? 0} rendered, ${m.skipped ?? 0} skipped, ${m.failed ?? 0} failed in ${(m.seconds ?? 0).toFixed(1)} s`;
+    const outputs = (m.outputs ?? []).slice(0, 4).join(', ') + ((m.outputs ?? []).length > 4 ? ', …' : '');
+    const errors = (m.errors ?? []).join('; ');
+    if (m.state === 'refused') status.replaceChildren(`refused: ${errors}`);
+    else status.replaceChildren(`${m.state === 'done' ? 'done' : 'failed'}: ${counts}${outputs ? ' → ' + outputs : ''}` +
+      `${errors ? ' · ' + errors : ''} · as `, command);
+    status.dataset.outputs = JSON.stringify(m.outputs ?? []);
+  }
+}
+
+function defaultOutput() {
+  if ($('fileOutput').value || !state) return;
+  const stem = state.file.replace(/\.toml$/, '');
+  const [start, end] = state.frames ?? [1, 1];
+  $('fileOutput').placeholder = end > start ? `${stem}.####.exr` : `${stem}.exr`;
+  $('fileFrames').placeholder = end > start ? `${start}-${end}` : 'frames, as 1-24';
+}
+
+$('fileRender').onsubmit = (e) => {
+  e.preventDefault();
+  const kind = $('fileKind').value;
+  const output = $('fileOutput').value || $('fileOutput').placeholder.replace('.####.exr', kind === 'flipbook' ? '_sheet.png' : '.####.exr');
+  const [start, end] = state?.frames ?? [1, 1];
+  const frames = $('fileFrames').value || (end > start ? `${start}-${end}` : '');
+  $('fileStatus').className = '';
+  $('fileStatus').textContent = 'starting…';
+  send('render_file', { kind, output, frames, alpha: $('fileAlpha').checked, skip_existing: $('fileSkip').checked });
+};
+$('fileCancel').onclick = () => send('cancel_file');
+
 ws.onclose = () => { $('status').textContent = 'disconnected from pyroclast serve'; };
 
 $('undo').onclick = () => send('undo');
