@@ -50,6 +50,10 @@ if(PYROCLAST_CLI)
 endif()
 find_package(Imath CONFIG REQUIRED)
 find_package(hwy CONFIG REQUIRED)
+# OpenColorIO through pkg-config: Debian's CMake config lies in /usr/share/cmake and works
+# out its prefix from there as "/", naming /include for the headers.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OpenColorIO REQUIRED IMPORTED_TARGET OpenColorIO>=2.1)
 # Debian's OpenVDB has no CMake config: its FindOpenVDB module lives in the library folder.
 list(APPEND CMAKE_MODULE_PATH /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED COMPONENTS openvdb)
@@ -93,11 +97,12 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/sky_cache.cpp
   src/pyroclast/multiple_scattering.cpp
   src/pyroclast/pipeline.cpp
+  src/pyroclast/display.cpp
 )
 target_include_directories(pyroclast_lib PUBLIC src)
 target_compile_definitions(pyroclast_lib PUBLIC PYROCLAST_VERSION="${PROJECT_VERSION}")
 target_link_libraries(pyroclast_lib PUBLIC TBB::tbb Imath::Imath tomlplusplus::tomlplusplus hwy::hwy
-  PRIVATE OpenImageIO::OpenImageIO OpenVDB::openvdb)
+  PRIVATE OpenImageIO::OpenImageIO OpenVDB::openvdb PkgConfig::OpenColorIO)
 set_target_properties(pyroclast_lib PROPERTIES OUTPUT_NAME pyroclast POSITION_INDEPENDENT_CODE ON)
 
 if(PYROCLAST_CLI)

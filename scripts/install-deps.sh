@@ -8,7 +8,7 @@ set -euo pipefail
 packages=(
   g++ cmake ninja-build pkg-config make
   libopenimageio-dev openimageio-tools libopenvdb-dev libboost-iostreams-dev libtbb-dev
-  libtomlplusplus-dev libcli11-dev libgtest-dev libbenchmark-dev libhwy-dev
+  libtomlplusplus-dev libcli11-dev libgtest-dev libbenchmark-dev libhwy-dev libopencolorio-dev
   python3-imath python3-dev python3-venv
   chromium
 )

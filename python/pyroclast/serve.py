@@ -112,6 +112,10 @@ def _check_value(key: dict, value: Any, where: str) -> Any:
 def check_files_inside(scene: core.Scene, folder: Path) -> None:
     """EditError where a [[points]] or [[volume]] entry names a file outside `folder`: the server
     reads the scene's folder alone."""
+    config = scene.image.ocio_config
+    if config and not (folder / config).resolve().is_relative_to(folder):
+        raise EditError(f"[image] ocio_config {config!r} is outside the scene's folder; pyroclast serve reads files "
+                        "inside it only (copy the config beside the scene, or set $OCIO before starting serve)")
     for table, entries in (("points", scene.points), ("volume", scene.volumes)):
         for i, e in enumerate(entries, 1):
             path = Path(e.path).resolve()
@@ -206,7 +210,7 @@ class SceneDocument:
                         del container[name]
                     continue
                 value = _check_value(key, value, path)
-                if name == "file":
+                if name in ("file", "ocio_config"):
                     self._check_inside(value, path)
                 container[name] = value
         except Exception:
@@ -358,13 +362,18 @@ class ProgressiveRenderer:
             self._cv.notify()
             return self._generation
 
-    def png(self, rgba, background=(0.0, 0.0, 0.0), blend: str = "over") -> bytes:
-        """The PNG file of a render, as write_image makes it (sRGB over the background)."""
+    def png(self, rgba, scene: core.Scene | None = None) -> bytes:
+        """The PNG file of a render, as write_image makes it: over the scene's background,
+        through its display and view (the sRGB curve without a config)."""
         fd, name = tempfile.mkstemp(suffix=".png", dir=self._tmp)
         os.close(fd)
         path = Path(name)
         try:
-            core.write_image(path, rgba, background=background, blend=blend)
+            if scene is None:
+                core.write_image(path, rgba)
+            else:
+                core.write_image(path, rgba, background=scene.image.background, blend=scene.image.background_blend,
+                                 scene=scene)
             return path.read_bytes()
         finally:
             path.unlink(missing_ok=True)
@@ -424,7 +433,7 @@ class ProgressiveRenderer:
                 start = time.perf_counter()
                 rgba = scene.render(threads=self.threads, frame=job.frame, cancel=job.cancel, stats=stats)
                 seconds = time.perf_counter() - start
-                data = self.png(rgba, scene.image.background, scene.image.background_blend)
+                data = self.png(rgba, scene)
             except core.Cancelled:
                 return
             except (core.SceneError, MemoryError, ValueError, RuntimeError) as e:
@@ -480,6 +489,7 @@ class FileRender:
         self.folder = document.folder
         self.publish = publish
         self.cancel = threading.Event()
+        self.finished = threading.Event()  # set before the last message goes out
         self.kind = request.get("kind", "render")
         if self.kind not in ("render", "flipbook"):
             raise EditError(f"render to file: kind: expected render or flipbook, got {self.kind!r}")
@@ -542,6 +552,7 @@ class FileRender:
             message.update(state="cancelled")
         except (core.SceneError, ValueError, MemoryError, OSError, RuntimeError) as e:
             message.update(state="failed", errors=[str(e)])
+        self.finished.set()
         self.publish(message)
 
 
@@ -730,7 +741,7 @@ class Server:
             raise
 
     def _start_file_render(self, message: dict) -> None:
-        if self.file_render and self.file_render.thread.is_alive():
+        if self.file_render and not self.file_render.finished.is_set():
             raise EditError("render to file: a render is under way; cancel it first")
         try:
             job = FileRender(self.document, message, self._publish_from_thread, self.threads, self.max_camera_samples)

@@ -151,14 +151,20 @@ PyObject *g_scene_error = nullptr;
 // the generated TOML mean nothing to the user, so errors name the entry and key alone.
 Scene validated(const Scene &scene) {
     Scene out;
+    // The config as it was found from the scene's folder: the text below has no folder.
+    Scene located = scene;
+    if (!scene.image.ocio_config_path.empty())
+        located.image.ocio_config = scene.image.ocio_config_path;
     try {
-        out = parse_scene(to_toml(scene), "scene");
+        out = parse_scene(to_toml(located), "scene");
     } catch (const SceneError &e) {
         // Only a message about an entry needs the note on how entries are counted.
         const bool entry = e.message().find("[[") != std::string::npos;
         throw SceneError("scene", 0, 0,
                          e.message() + (entry ? " (entries counted from 1 here: puffs[0] is [[puff]] 1)" : ""));
     }
+    out.image.ocio_config = scene.image.ocio_config;
+    out.image.ocio_config_path = scene.image.ocio_config_path;
     for (size_t i = 0; i < out.volumes.size(); ++i)
         out.volumes[i].path = scene.volumes[i].path;
     // Files as they were found from the scene's folder, and errors about them where they are
@@ -345,6 +351,8 @@ void write_rgba(const std::filesystem::path &path,
     }
     o.aovs.transmittance = transmittance;
     o.metadata = image_metadata(scene, frame);
+    // PNG and BMP through the scene's display and view (or $OCIO's defaults, or the sRGB curve).
+    o.display.emplace(display_settings(scene ? validated(*scene).image : ImageSettings{}));
     nb::gil_scoped_release release;
     write_image(path, image, o);
 }
@@ -617,7 +625,15 @@ NB_MODULE(_pyroclast, m) {
         }
     });
 
-    EntryBinding<ImageSettings>(m, "ImageSettings", "The [image] table").keys(Section::Image);
+    EntryBinding<ImageSettings>(m, "ImageSettings", "The [image] table")
+        .key(
+            "ocio_config", [](const ImageSettings &im) { return im.ocio_config; },
+            [](ImageSettings &im, nb::handle h) {
+                im.ocio_config = im.ocio_config_path = key_value<std::string>("ImageSettings", "ocio_config", h);
+            },
+            "the OpenColorIO config of PNG and BMP pixels ('': $OCIO, or the sRGB curve); set from Python, a "
+            "relative path is from the current folder")
+        .keys(Section::Image, {"ocio_config"});
 
     EntryBinding<CameraSettings>(m, "CameraSettings", "The [camera] table (world space)").keys(Section::Camera);
 
@@ -775,7 +791,9 @@ NB_MODULE(_pyroclast, m) {
         "path"_a, "rgba"_a, "background"_a = Imath::V3d(0, 0, 0), "blend"_a = "over", "scene"_a = nb::none(),
         "alpha"_a = false, "frame"_a = nb::none(), "depth"_a = nb::none(), "transmittance"_a = false,
         "Writes a (height, width, 4) premultiplied linear RGBA array: .exr as float RGBA as it is, "
-        ".png and .bmp as 8-bit sRGB over background; atomically. alpha: a .png with straight alpha "
+        ".png and .bmp as 8-bit pixels over background through the display transform (scene's "
+        "[image] ocio_config, display, view and exposure, else $OCIO's defaults, else the sRGB "
+        "curve); atomically. alpha: a .png with straight alpha "
         "and a transparent background instead. scene (and frame): stored as metadata, as the "
         "command line stores them. depth (height, width) and transmittance=True: the .exr's "
         "depth.Z and transmittance.Y layers, as --aov writes them");

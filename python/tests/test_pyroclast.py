@@ -369,6 +369,65 @@ def test_render_flipbook_is_the_command_lines_flipbook(tmp_path):
     assert (tmp_path / "py.png").read_bytes() == (tmp_path / "cli.png").read_bytes()
     assert (tmp_path / "py.json").read_text().replace("py.png", "cli.png") == (tmp_path / "cli.json").read_text()
 
+
+OCIO_CONFIG = """ocio_profile_version: 2
+roles:
+  default: linear
+  scene_linear: linear
+displays:
+  sRGB:
+    - !<View> {name: Gamma 2.2, colorspace: gamma22}
+    - !<View> {name: Raw, colorspace: linear}
+colorspaces:
+  - !<ColorSpace>
+    name: linear
+    isdata: false
+  - !<ColorSpace>
+    name: gamma22
+    from_scene_reference: !<ExponentTransform> {value: [2.2, 2.2, 2.2, 1], direction: inverse}
+"""
+
+
+def test_colour_management_through_a_config(tmp_path):
+    (tmp_path / "config.ocio").write_text(OCIO_CONFIG)
+    (tmp_path / "s.toml").write_text("format = 6\n" + SMALL.replace("[image]", '[image]\nocio_config = "config.ocio"'))
+    scene = pyroclast.Scene.load(tmp_path / "s.toml")
+    rgba = scene.render()
+    pyroclast.write_image(tmp_path / "py.png", rgba, background=scene.image.background, scene=scene, frame=1)
+    pixels, metadata = pyroclast.read_image(tmp_path / "py.png")
+    assert metadata["oiio:ColorSpace"] == "gamma22" and metadata["pyroclast:view"] == "Gamma 2.2"
+    # The pixel is floor(255·L^(1/2.2) + 0.5) of the linear render (over a black background).
+    expected = np.floor(255 * np.clip(rgba[..., :3], 0, 1) ** (1 / 2.2) + 0.5) / 255
+    assert np.abs(pixels[..., :3] - expected).max() <= 1 / 255 + 1e-6, "within one code: OCIO's pow is a float32 one"
+    plain = pyroclast.Scene.from_toml(SMALL)
+    pyroclast.write_image(tmp_path / "srgb.png", rgba, scene=plain)
+    assert pyroclast.read_image(tmp_path / "srgb.png")[1]["oiio:ColorSpace"] == "sRGB"
+    assert not np.array_equal(pyroclast.read_image(tmp_path / "srgb.png")[0], pixels)
+    scene.image.view = "Raw"
+    scene.image.exposure = 1.0
+    pyroclast.write_image(tmp_path / "raw.png", rgba, scene=scene)
+    raw = pyroclast.read_image(tmp_path / "raw.png")[0]
+    assert np.abs(raw[..., :3] - np.floor(255 * np.clip(2 * rgba[..., :3], 0, 1) + 0.5) / 255).max() < 1e-6
+    scene.image.view = "Filmic"
+    with pytest.raises(pyroclast.SceneError, match="expected one of: Gamma 2.2, Raw"):
+        scene.render()
+    cli = ROOT / "build" / "pyroclast"
+    if not cli.exists():
+        pytest.skip("build/pyroclast not built")
+    subprocess.run([cli, "render", tmp_path / "s.toml", "-o", tmp_path / "cli.png", "-q"], check=True)
+    assert (tmp_path / "cli.png").read_bytes() == (tmp_path / "py.png").read_bytes()
+    # $OCIO, as every OCIO application reads it, for a scene that names no config.
+    (tmp_path / "plain.toml").write_text(SMALL)
+    env = dict(os.environ, OCIO=str(tmp_path / "config.ocio"))
+    subprocess.run([cli, "render", tmp_path / "plain.toml", "-o", tmp_path / "env.png", "-q"], check=True, env=env)
+    assert np.array_equal(pyroclast.read_image(tmp_path / "env.png")[0], pixels)
+    env["OCIO"] = str(tmp_path / "missing.ocio")
+    bad = subprocess.run([cli, "render", tmp_path / "plain.toml", "-o", tmp_path / "bad.png", "-q"], env=env,
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "$OCIO" in bad.stderr and not (tmp_path / "bad.png").exists()
+    bad = subprocess.run([cli, "render", tmp_path / "plain.toml", "-o", tmp_path / "bad.exr", "-q"], env=env)
+    assert bad.returncode == 2, "checked before any render, whatever the output"
+
 POINTS_SCENE = """
 format = 4
 [image]
@@ -558,7 +617,7 @@ KEY_CLASSES = {"image": "ImageSettings", "camera": "CameraSettings", "march": "M
                "points": "Points"}
 PYTHON_NAMES = {("points", "seed"): "seed_offset"}
 # Bound by hand, with docs of their own: a file set from Python, a colour or a colour grid.
-HAND_BOUND = {("volume", "file"), ("points", "file"), ("volume", "color"), ("points", "seed")}
+HAND_BOUND = {("volume", "file"), ("points", "file"), ("volume", "color"), ("points", "seed"), ("image", "ocio_config")}
 
 
 def test_every_scene_key_is_an_attribute_with_its_doc():

@@ -224,7 +224,7 @@ def test_render_to_file_over_the_websocket(running, demo):
                                       origin=running.base, max_size=2**26) as ws:
             async def file_message(*states):
                 while True:
-                    m = json.loads(await ws.recv())
+                    m = json.loads(await asyncio.wait_for(ws.recv(), 60))
                     if m["type"] == "file" and m["state"] in states:
                         return m
 
@@ -246,6 +246,45 @@ def test_render_to_file_over_the_websocket(running, demo):
     assert rgba.shape == (36, 64, 4), "the unsaved edit is rendered"
     assert "width = 64\n" in metadata["pyroclast:scene"]
     assert "width = 64\n" not in demo.read_text(), "and the file is not saved by it"
+
+
+def test_the_page_shows_the_scenes_view_and_reads_no_config_outside(tmp_path):
+    import websockets
+
+    from test_pyroclast import OCIO_CONFIG, SMALL
+
+    (tmp_path / "config.ocio").write_text(OCIO_CONFIG)
+    scene = tmp_path / "s.toml"
+    scene.write_text("format = 6\n" + SMALL.replace("[image]", '[image]\nocio_config = "config.ocio"\nexposure = 0.5'))
+    running = serve.Running(scene).start()
+    base = f"http://127.0.0.1:{running.port}"
+
+    try:
+        shown = None
+
+        async def run():
+            nonlocal shown
+            async with websockets.connect(f"ws://127.0.0.1:{running.port}/ws?token={running.server.token}",
+                                          origin=base, max_size=2**26) as ws:
+                while True:
+                    m = json.loads(await ws.recv())
+                    if m["type"] == "image" and m["pass"] == m["passes"]:
+                        shown = base64.b64decode(m["png"])
+                        break
+                await ws.send(json.dumps({"op": "set", "changes": [["image.ocio_config", "../config.ocio"]]}))
+                while (m := json.loads(await ws.recv()))["type"] != "error":
+                    pass
+                return m
+
+        error = asyncio.run(run())
+    finally:
+        running.stop()
+    assert "outside the scene's folder" in error["message"]
+    cli = os.environ.get("PYROCLAST_CLI", str(REPO / "build" / "pyroclast"))
+    subprocess.run([cli, "render", str(scene), "-o", str(tmp_path / "cli.png"), "-q"], check=True)
+    page = png_pixels(shown, tmp_path / "page.png")
+    np.testing.assert_array_equal(page, pyroclast.read_image(tmp_path / "cli.png")[0])
+    assert pyroclast.read_image(tmp_path / "page.png")[1]["oiio:ColorSpace"] == "gamma22"
 
 
 def png_pixels(data: bytes, path: Path) -> np.ndarray:

@@ -24,10 +24,15 @@ class SceneError : public std::runtime_error {
 
   private:
     static std::string format(const std::string &source, uint32_t line, uint32_t column, const std::string &message) {
+        // Appended piece by piece: GCC 12 warns falsely (-Wrestrict) on where + ": " + message.
         std::string where = source;
         if (line > 0)
-            where += ":" + std::to_string(line) + ":" + std::to_string(column);
-        return where.empty() ? message : where + ": " + message;
+            where.append(":").append(std::to_string(line)).append(":").append(std::to_string(column));
+        if (where.empty())
+            return message;
+        where.append(": ");
+        where.append(message);
+        return where;
     }
 
     std::string source_;

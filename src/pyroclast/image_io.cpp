@@ -124,16 +124,22 @@ void write_file(const fs::path &file, ImageFormat format, const Image &image, co
     const int nc = int(channels.size());
     OIIO::ImageSpec spec(w, h, nc, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
     spec.channelnames = channels;
+    const DisplayTransform *display = options.display ? &*options.display : nullptr;
     if (exr) {
         spec.alpha_channel = 3;
         spec.z_channel = options.aovs.depth ? 4 : -1;
-        spec.attribute("oiio:ColorSpace", "Linear");
+        spec.attribute("oiio:ColorSpace", display ? display->linear_space() : std::string("Linear"));
         spec.attribute("compression", "zip");
         // OpenImageIO stamps EXR files with the time of writing unless DateTime is set; empty
         // leaves it out, so that identical renders stay identical files.
         spec.attribute("DateTime", "");
     } else {
-        spec.attribute("oiio:ColorSpace", "sRGB");
+        spec.attribute("oiio:ColorSpace", display ? display->color_space() : std::string("sRGB"));
+    }
+    if (!exr && display && display->uses_config()) {
+        spec.attribute("pyroclast:ocio_config", display->config());
+        spec.attribute("pyroclast:display", display->display());
+        spec.attribute("pyroclast:view", display->view());
     }
     if (straight) {
         spec.alpha_channel = 3;
@@ -158,6 +164,35 @@ void write_file(const fs::path &file, ImageFormat format, const Image &image, co
                 o[c++] = 1.0f - px[3];
         }
         ok = out->write_image(OIIO::TypeDesc::FLOAT, pixels.data());
+    } else if (ok && display) {
+        // Through the display transform: the pixels' colour (composited, or straight L/A) as
+        // floats, the transform over all of them, then the 8-bit codes.
+        std::vector<float> rgb(n * 3);
+        std::vector<unsigned char> alpha(straight ? n : 0);
+        for (size_t i = 0; i < n; ++i) {
+            const float *rgba = &image.data()[i * 4];
+            if (straight) {
+                const float A = std::clamp(rgba[3], 0.0f, 1.0f);
+                const float inv = A > 0 ? 1.0f / A : 0.0f;
+                for (int c = 0; c < 3; ++c)
+                    rgb[i * 3 + size_t(c)] = rgba[c] * inv;
+                alpha[i] = static_cast<unsigned char>(std::floor(255.0f * A + 0.5f));
+            } else {
+                const Color c = composite(rgba, options.background, options.background_blend);
+                rgb[i * 3] = c.x;
+                rgb[i * 3 + 1] = c.y;
+                rgb[i * 3 + 2] = c.z;
+            }
+        }
+        display->apply(rgb.data(), n);
+        std::vector<unsigned char> bytes(n * size_t(nc));
+        for (size_t i = 0; i < n; ++i) {
+            for (int c = 0; c < 3; ++c)
+                bytes[i * size_t(nc) + size_t(c)] = display->display_code(rgb[i * 3 + size_t(c)]);
+            if (straight)
+                bytes[i * size_t(nc) + 3] = alpha[i];
+        }
+        ok = out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
     } else if (ok) {
         std::vector<unsigned char> bytes(n * size_t(nc));
         for (int y = 0; y < h; ++y)

@@ -1,6 +1,7 @@
 // Image files through OpenImageIO, written atomically.
 #pragma once
 
+#include "pyroclast/display.h"
 #include "pyroclast/error.h"
 #include "pyroclast/image.h"
 
@@ -37,11 +38,14 @@ struct ImageWriteOptions {
     /// as sRGB, A linear; for sprites and compositing over anything.
     bool straight_alpha = false;
     ImageAovs aovs; ///< EXR only
+    /// PNG and BMP: the display transform their 8-bit pixels go through; none: the sRGB curve.
+    /// EXR: names the scene-linear colour space in its metadata, its pixels untouched.
+    std::optional<DisplayTransform> display;
 };
 
 /// Writes `image` to `path`, the format from its extension: EXR as 32-bit float RGBA, linear
-/// and premultiplied without the background; PNG and BMP as 8-bit sRGB RGB of the composited
-/// pixel. The file appears whole or not at all: it is written to a hidden temporary file in
+/// and premultiplied without the background; PNG and BMP as 8-bit RGB of the composited pixel
+/// through the display transform (the sRGB curve without one). The file appears whole or not at all: it is written to a hidden temporary file in
 /// the same folder, then renamed. Throws ImageError.
 void write_image(const std::filesystem::path &path, const Image &image, const ImageWriteOptions &options = {});
 

@@ -150,6 +150,13 @@ ImageMetadata image_metadata(const Scene *loaded, std::optional<int> frame) {
 
 ImageWriteOptions image_write_options(const Scene &loaded, std::optional<int> frame) {
     ImageWriteOptions o;
+    const DisplaySettings display = display_settings(loaded.image);
+    try {
+        o.display.emplace(display);
+    } catch (const SceneError &e) {
+        // The file's own keys were checked as it was read: this is $OCIO's config.
+        throw SceneError(display.from_environment ? "$OCIO" : "[image]", 0, 0, e.message());
+    }
     o.background = to_color(loaded.image.background);
     o.background_blend = loaded.image.background_blend;
     o.metadata = image_metadata(&loaded, loaded.format >= kAnimationFormat ? frame : std::nullopt);
@@ -208,6 +215,8 @@ JobReport render_job(const Scene &loaded, const RenderJob &job, const JobCallbac
     const bool sequence = job.frames.has_value();
     const std::vector<int> frames =
         sequence ? frames_in_range(loaded, *job.frames, cb.warning) : std::vector<int>{loaded.animation.start};
+    // The display transform made once, before any work: a bad $OCIO fails now, not after a render.
+    const ImageWriteOptions written = image_write_options(loaded, std::nullopt);
     JobReport report;
     const auto start = std::chrono::steady_clock::now();
     for (size_t n = 0; n < frames.size(); ++n) {
@@ -240,7 +249,9 @@ JobReport render_job(const Scene &loaded, const RenderJob &job, const JobCallbac
                 report.frames.push_back(std::move(r));
                 break;
             }
-            ImageWriteOptions write = image_write_options(loaded, r.frame);
+            ImageWriteOptions write = written;
+            write.metadata = image_metadata(&loaded, loaded.format >= kAnimationFormat ? std::optional(r.frame)
+                                                                                       : std::nullopt);
             write.straight_alpha = job.straight_alpha;
             write.aovs = job.aovs;
             write_image(r.output, *image, write);
@@ -317,6 +328,7 @@ void check_flipbook_job(const FlipbookJob &job) {
 FlipbookReport render_flipbook(const Scene &loaded, const FlipbookJob &job, const JobCallbacks &cb) {
     check_flipbook_job(job);
     const auto start = std::chrono::steady_clock::now();
+    ImageWriteOptions write = image_write_options(loaded, std::nullopt);
     Scene scene = loaded;
     std::vector<int> all;
     for (int f = scene.animation.start; f <= scene.animation.end; ++f)
@@ -378,7 +390,7 @@ FlipbookReport render_flipbook(const Scene &loaded, const FlipbookJob &job, cons
             cb.frame(r);
     }
     const bool png = image_format_for(job.output) == ImageFormat::Png;
-    ImageWriteOptions write = image_write_options(scene, std::nullopt);
+    write.metadata = image_metadata(&scene, std::nullopt);
     write.straight_alpha = png;
     write_image(job.output, sheet, write);
 

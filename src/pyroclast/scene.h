@@ -20,8 +20,12 @@ using Rgb = Imath::V3d;
 
 /// The newest scene format this renderer reads. Format 2 adds [[volume]], format 3 animation
 /// ([animation], keyframes, evolving noise), format 4 [[points]], format 5 the looks (light
-/// types, phase, sky, emission); an older file means what it always meant.
-inline constexpr int kSceneFormat = 5;
+/// types, phase, sky, emission), format 6 colour management; an older file means what it
+/// always meant.
+inline constexpr int kSceneFormat = 6;
+
+/// The first scene format with colour management: [image] ocio_config, display, view, exposure.
+inline constexpr int kDisplayFormat = 6;
 
 /// The first scene format with the looks: light types, phase, sky, emission.
 inline constexpr int kLooksFormat = 5;
@@ -48,6 +52,14 @@ struct ImageSettings {
     Rgb background{0, 0, 0};                            ///< linear RGB behind the volume
     BackgroundBlend background_blend = BackgroundBlend::Over; ///< over: L + T·bg; add: L + bg
     int samples = 1;                                    ///< camera rays per pixel, a square k²
+    /// PNG, BMP and the live view (format 6): an OpenColorIO config as written (empty: $OCIO,
+    /// and without that the sRGB curve), a display and view of it (empty: its defaults), and
+    /// an exposure in stops. EXR stays scene-linear.
+    std::string ocio_config;
+    std::string ocio_config_path; ///< the config as opened (relative to the scene's folder)
+    std::string display;
+    std::string view;
+    double exposure = 0;
 };
 
 struct CameraSettings {

@@ -1,5 +1,7 @@
 #include "pyroclast/scene_file.h"
 
+#include "pyroclast/display.h"
+
 #include "pyroclast/scene_keys.h"
 
 #include <toml++/toml.h>
@@ -474,6 +476,21 @@ Scene read_scene(const toml::table &root, const std::filesystem::path &base_dir)
         if (k * k != im.samples)
             fail(r.find("samples")->source(),
                  "[image] samples: must be a square k² (1, 4, 9, 16, ...), got " + std::to_string(im.samples));
+        if (!im.ocio_config.empty())
+            im.ocio_config_path = (base_dir / std::filesystem::path(im.ocio_config)).lexically_normal().string();
+        // A config, display or view the file names is checked here, where its line is known.
+        if (r.find("ocio_config") || r.find("display") || r.find("view")) {
+            try {
+                DisplayTransform{display_settings(im)};
+            } catch (const SceneError &e) {
+                const std::string &m = e.message();
+                const char *key = m.starts_with("[image] view") ? "view"
+                                  : m.starts_with("[image] display") ? "display"
+                                                                     : "ocio_config";
+                const toml::node *n = r.find(key) ? r.find(key) : r.find("ocio_config");
+                fail(n ? n->source() : r.table().source(), m);
+            }
+        }
     }
 
     {
@@ -747,7 +764,9 @@ toml::table write_keys(Section section, int format, const Entry &e, unsigned lig
             v = k->get(e);
             d = k->get(Entry{});
         }
-        if (format >= k->format || v != d)
+        // An unset string (a config that $OCIO names, a default view) is left out, not written "".
+        const bool unset = std::holds_alternative<std::string>(v) && std::get<std::string>(v).empty();
+        if ((format >= k->format && !unset) || v != d)
             insert_value(t, k->name, v);
     }
     return t;

@@ -160,7 +160,7 @@ TEST(SceneFile, OutOfRangeValues) {
         {"[[puff]]\ncenter = [0,0,0]\nsoftness = 0\n", "softness: must be > 0"},
         {"[[puff]]\ncenter = [0,0,0]\ndensity = -0.5\n", "density: must be >= 0"},
         {"[[puff]]\ncenter = [0,0,0]\ncolor = [1, -1, 0]\n", "each component must be >= 0, got -1"},
-        {"format = 6\n", "format 6 is newer than this Pyroclast reads (5)"},
+        {"format = 7\n", "format 7 is newer than this Pyroclast reads (6)"},
     };
     for (const Case &c : cases) {
         const SceneError e = error_of(c.text);

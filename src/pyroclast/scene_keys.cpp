@@ -57,10 +57,10 @@ std::vector<SceneKey> make_keys() {
     using S = Section;
     std::vector<SceneKey> keys = {
         {.section = S::Top, .name = "format", .kind = K::Integer, .range = {1, double(kSceneFormat)},
-         .type_text = "integer, 1 to 5", .default_text = "1",
+         .type_text = "integer, 1 to 6", .default_text = "1",
          .doc = "scene format the file needs: 2 for `[[volume]]`, 3 for animation ([docs/animation.md](animation.md)), "
-                "4 for `[[points]]`, 5 for the looks (light types, phase, sky, emission, multiple scattering); a "
-                "newer one than this Pyroclast reads is an error",
+                "4 for `[[points]]`, 5 for the looks (light types, phase, sky, emission, multiple scattering), 6 for "
+                "colour management; a newer one than this Pyroclast reads is an error",
          .access = member(&Scene::format)},
 
         {.section = S::Image, .name = "width", .kind = K::Integer, .range = {1, 32768}, .default_text = "300",
@@ -79,6 +79,21 @@ std::vector<SceneKey> make_keys() {
          .type_text = "integer k², 1 to 1024", .default_text = "1",
          .doc = "camera rays per pixel on a k×k grid of sub-pixel cells, averaged in linear light",
          .access = member(&ImageSettings::samples)},
+        {.section = S::Image, .name = "ocio_config", .kind = K::String, .format = 6,
+         .type_text = "the path of an OpenColorIO config", .default_text = "`$OCIO`",
+         .doc = "the OpenColorIO config that PNG, BMP and `serve` encode through, relative to the scene file's "
+                "folder; unset: the one `$OCIO` names; neither: the sRGB curve ([colour](#colour-management-format-6))",
+         .access = member(&ImageSettings::ocio_config)},
+        {.section = S::Image, .name = "display", .kind = K::String, .format = 6, .type_text = "a display of the config",
+         .default_text = "the config's default",
+         .doc = "the OpenColorIO display that PNG and BMP pixels are for", .access = member(&ImageSettings::display)},
+        {.section = S::Image, .name = "view", .kind = K::String, .format = 6, .type_text = "a view of the display",
+         .default_text = "the display's default",
+         .doc = "the OpenColorIO view (a look such as Filmic or ACES, or Raw)", .access = member(&ImageSettings::view)},
+        {.section = S::Image, .name = "exposure", .kind = K::Number, .range = {-32, 32}, .format = 6,
+         .default_text = "0",
+         .doc = "stops: PNG and BMP show linear light × 2^exposure (EXR keeps the renderer's values)",
+         .access = member(&ImageSettings::exposure)},
 
         {.section = S::Camera, .name = "position", .kind = K::Vec3, .default_text = "[0, 0, 0]",
          .doc = "pinhole position, world space", .access = member(&CameraSettings::position)},

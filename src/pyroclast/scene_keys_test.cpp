@@ -2,6 +2,7 @@
 
 #include "pyroclast/animation.h"
 #include "pyroclast/scene_file.h"
+#include "test_ocio.h"
 
 #include <gtest/gtest.h>
 
@@ -12,11 +13,21 @@
 namespace pyroclast {
 namespace {
 
-// A format-5 scene with one entry of every section, each key at its default (a spot light
-// where a key is the spot's alone), so that any one key can be changed on its own.
+// The test's OpenColorIO config, for the colour keys' values.
+std::string test_config() {
+    static const std::string path =
+        write_test_ocio_config(std::filesystem::path(testing::TempDir()) / "scene_keys_test").string();
+    return path;
+}
+
+// A scene of the newest format with one entry of every section, each key at its default (a
+// spot light where a key is the spot's alone, a config where a key needs one), so that any
+// one key can be changed on its own.
 Scene base_scene(const SceneKey &key) {
     Scene s;
     s.format = kSceneFormat;
+    if (key.name == "display" || key.name == "view")
+        s.image.ocio_config = test_config();
     Light light = point_light(V3d(3, 4, 5));
     if (!(key.light_types & light_bit(LightType::Point)))
         light.type = key.light_types & light_bit(LightType::Spot) ? LightType::Spot : LightType::Directional;
@@ -58,6 +69,11 @@ KeyValue other_value(const SceneKey &key, const KeyValue &now) {
                 return std::string(c);
         break;
     case KeyKind::String:
+        // The colour keys: the test config, its display "other" and its default display's "Raw".
+        if (key.name == "ocio_config")
+            return test_config();
+        if (key.name == "view")
+            return std::string("Raw");
         return std::string("other") + (key.name == "file" ? ".csv" : "");
     case KeyKind::Temperature:
         return V2d(1000, 3000);
@@ -198,6 +214,8 @@ TEST(SceneKeys, AKeyBeforeItsFormatIsAnError) {
             older.volumes.clear();
         if (older.format < kAnimationFormat && section != Section::Animation)
             older.animation = Animation{};
+        if (older.format < kDisplayFormat && key->name != "ocio_config")
+            older.image.ocio_config.clear();
         try {
             parse_scene(to_toml(older), "scene.toml");
             ADD_FAILURE() << label(*key) << " read in format " << older.format;
