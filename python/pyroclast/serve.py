@@ -320,6 +320,7 @@ class SceneDocument:
             out["values"] = tomlkit.parse(scene.to_toml()).unwrap()
             out["frames"] = list(scene.frames)
             out["fps"] = scene.fps
+            out["displays"] = scene.display_views()  # for the display and view controls
         except (core.SceneError, ValueError) as e:
             out["error"] = str(e)
             out["values"] = None

@@ -763,6 +763,18 @@ NB_MODULE(_pyroclast, m) {
              "As render, with the command line's --aov layers: a dict of rgba (height, width, 4), depth "
              "(height, width: opacity-weighted camera-space depth, 0 where alpha is 0) and "
              "transmittance (height, width: 1 − alpha)")
+        .def(
+            "display_views",
+            [](const Scene &s) {
+                nb::dict out;
+                const DisplaySettings d = display_settings(validated(s).image);
+                if (!d.ocio_config.empty())
+                    for (const auto &[display, views] : display_views(d.ocio_config))
+                        out[display.c_str()] = views;
+                return out;
+            },
+            "The displays of the scene's OpenColorIO config ([image] ocio_config, else $OCIO) and each "
+            "one's views, defaults first: {display: [view, ...]}; empty without a config")
         .def("estimate", &estimate_scene, "frame"_a = nb::none(),
              "What `pyroclast check` estimates for the frame (None: the first), before any work: "
              "camera_samples and shadow_samples (upper bounds: no early termination, every shadow ray "

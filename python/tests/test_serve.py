@@ -262,12 +262,16 @@ def test_the_page_shows_the_scenes_view_and_reads_no_config_outside(tmp_path):
     try:
         shown = None
 
+        displays = None
+
         async def run():
-            nonlocal shown
+            nonlocal shown, displays
             async with websockets.connect(f"ws://127.0.0.1:{running.port}/ws?token={running.server.token}",
                                           origin=base, max_size=2**26) as ws:
                 while True:
                     m = json.loads(await ws.recv())
+                    if m["type"] == "state" and displays is None:
+                        displays = m["displays"]
                     if m["type"] == "image" and m["pass"] == m["passes"]:
                         shown = base64.b64decode(m["png"])
                         break
@@ -280,6 +284,7 @@ def test_the_page_shows_the_scenes_view_and_reads_no_config_outside(tmp_path):
     finally:
         running.stop()
     assert "outside the scene's folder" in error["message"]
+    assert displays == {"sRGB": ["Gamma 2.2", "Raw"]}, "the view control's choices"
     cli = os.environ.get("PYROCLAST_CLI", str(REPO / "build" / "pyroclast"))
     subprocess.run([cli, "render", str(scene), "-o", str(tmp_path / "cli.png"), "-q"], check=True)
     page = png_pixels(shown, tmp_path / "page.png")

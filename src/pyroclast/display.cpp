@@ -45,6 +45,31 @@ DisplaySettings display_settings(const ImageSettings &image) {
     return s;
 }
 
+std::vector<std::pair<std::string, std::vector<std::string>>> display_views(const std::string &config_path) {
+    OCIO::ConstConfigRcPtr config;
+    try {
+        config = OCIO::Config::CreateFromFile(config_path.c_str());
+    } catch (const OCIO::Exception &e) {
+        throw SceneError("", 0, 0, config_path + ": not a usable OpenColorIO config: " + e.what());
+    }
+    std::vector<std::pair<std::string, std::vector<std::string>>> out;
+    // The default display first, then the others in the config's order.
+    const std::string first = config->getDefaultDisplay();
+    std::vector<std::string> displays = {first};
+    for (int i = 0; i < config->getNumDisplays(); ++i)
+        if (config->getDisplay(i) != first)
+            displays.emplace_back(config->getDisplay(i));
+    for (const std::string &d : displays) {
+        const std::string default_view = config->getDefaultView(d.c_str());
+        std::vector<std::string> views = {default_view};
+        for (int i = 0; i < config->getNumViews(d.c_str()); ++i)
+            if (config->getView(d.c_str(), i) != default_view)
+                views.emplace_back(config->getView(d.c_str(), i));
+        out.emplace_back(d, std::move(views));
+    }
+    return out;
+}
+
 DisplayTransform::DisplayTransform(const DisplaySettings &s) {
     auto impl = std::make_shared<Impl>();
     if (!std::isfinite(s.exposure))

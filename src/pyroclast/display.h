@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace pyroclast {
@@ -24,6 +25,10 @@ struct ImageSettings;
 /// The display settings of a scene's [image]: its config as opened, or else the file $OCIO
 /// names (read now), its display, view and exposure.
 DisplaySettings display_settings(const ImageSettings &image);
+
+/// The displays of the OpenColorIO config at `config` and each one's views: the default
+/// display first, then the config's order, and in each the default view first. Throws SceneError.
+std::vector<std::pair<std::string, std::vector<std::string>>> display_views(const std::string &config);
 
 /// A display transform, made once and applied to many images. Copies share one processor.
 class DisplayTransform {

@@ -86,6 +86,15 @@ TEST(Display, AnUnknownDisplayOrViewListsTheChoices) {
     EXPECT_THROW(DisplayTransform{missing}, SceneError);
 }
 
+TEST(Display, TheConfigsDisplaysAndViewsAreListedDefaultsFirst) {
+    const auto all = display_views(write_test_ocio_config(config_dir()).string());
+    ASSERT_EQ(all.size(), 2u);
+    EXPECT_EQ(all[0].first, "sRGB");
+    EXPECT_EQ(all[0].second, (std::vector<std::string>{"Gamma 2.2", "Raw"}));
+    EXPECT_EQ(all[1].first, "other");
+    EXPECT_THROW(display_views((config_dir() / "none.ocio").string()), SceneError);
+}
+
 TEST(Display, ASceneNamesItsConfigRelativeToItsFolderWithItsKeysLines) {
     write_test_ocio_config(config_dir());
     const std::string text = "format = 6\n[image]\nocio_config = \"config.ocio\"\nview = \"Raw\"\n";

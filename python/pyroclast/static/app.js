@@ -149,6 +149,22 @@ function keyRow(path, k) {
     t.onchange = () => setKey(path, t.value);
     box.append(t);
     update = (v) => { if (document.activeElement !== t) t.value = v ?? ''; };
+    if (path === 'image.display' || path === 'image.view') {
+      // The config's displays, or the chosen display's views, as suggestions (defaults first).
+      const list = document.createElement('datalist');
+      list.id = `choices-${path}`;
+      t.setAttribute('list', list.id);
+      box.append(list);
+      const text = update;
+      update = (v) => {
+        text(v);
+        const displays = state?.displays ?? {};
+        const display = state?.values?.image?.display || Object.keys(displays)[0];
+        const names = path === 'image.display' ? Object.keys(displays) : (displays[display] ?? []);
+        list.replaceChildren(...names.map((n) => new Option(n, n)));
+        t.placeholder = names[0] ? `${names[0]} (default)` : 'needs an OpenColorIO config';
+      };
+    }
   }
   const keyed = document.createElement('span');
   keyed.className = 'keyed';
@@ -158,7 +174,8 @@ function keyRow(path, k) {
     update(value, isSet, isKeyed) {
       row.classList.toggle('set', isSet);
       if (isKeyed) { box.replaceChildren(keyed); return; }
-      if (value !== undefined) update(value);
+      // An unset string (a default view) is left out of the resolved scene: shown empty.
+      if (value !== undefined || k.kind === 'string') update(value);
     },
   };
 }
