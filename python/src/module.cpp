@@ -450,14 +450,7 @@ nb::dict render_to_file(const Scene &scene, const std::filesystem::path &output,
     job.frames = std::move(frames);
     job.threads = threads;
     job.straight_alpha = alpha;
-    for (const std::string &a : aovs) {
-        if (a == "depth")
-            job.aovs.depth = true;
-        else if (a == "transmittance")
-            job.aovs.transmittance = true;
-        else
-            throw nb::value_error(("aovs: unknown layer '" + a + "' (expected depth, transmittance)").c_str());
-    }
+    job.aovs = parse_aovs(aovs);
     job.skip_existing = skip_existing;
     job.stats = stats.value_or(std::filesystem::path());
     check_render_job(job);

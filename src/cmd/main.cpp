@@ -15,7 +15,6 @@
 #include "pyroclast/sky.h"
 
 #include <CLI/CLI.hpp>
-#include <toml++/toml.h>
 
 #include <atomic>
 #include <cerrno>
@@ -26,17 +25,13 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <sstream>
 #include <string_view>
 #include <optional>
 #include <set>
 #include <thread>
 #include <tuple>
 
-#include <fcntl.h>
-#include <sys/types.h>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -111,8 +106,7 @@ void add_common(CLI::App &cmd, CommonOptions &o) {
     cmd.add_flag("-q,--quiet", o.quiet, "No progress and no summary");
 }
 
-// An image this large would not fit in this machine's memory: a clear error now rather than
-// an allocation failure, or the kernel's out-of-memory killer, later.
+// The render subcommand's own flags.
 struct RenderFlags {
     bool alpha = false;
     std::vector<std::string> aovs;
@@ -121,20 +115,6 @@ struct RenderFlags {
     bool skip_existing = false;
 };
 
-ImageAovs parse_aovs(const std::vector<std::string> &names, const fs::path &output) {
-    ImageAovs aovs;
-    for (const std::string &name : names) {
-        if (name == "depth")
-            aovs.depth = true;
-        else if (name == "transmittance")
-            aovs.transmittance = true;
-        else
-            throw UsageError("--aov: unknown layer '" + name + "' (expected depth, transmittance)");
-    }
-    if (!names.empty() && image_format_for(output) != ImageFormat::Exr)
-        throw UsageError("--aov: extra layers need an .exr output, got '" + output.string() + "'");
-    return aovs;
-}
 
 // The light cache, sky cache and multiple-scattering figures of a render, for its summary line.
 std::string cache_text(const RenderStats &stats) {
@@ -230,7 +210,7 @@ int run_render(const CommonOptions &common, const std::string &output, int threa
     job.output = output;
     job.threads = threads;
     job.straight_alpha = flags.alpha;
-    job.aovs = parse_aovs(flags.aovs, output);
+    job.aovs = parse_aovs(flags.aovs);
     job.skip_existing = flags.skip_existing;
     job.stats = stats_path;
     job.scene_name = common.scene;

@@ -187,6 +187,19 @@ double samples_per_second(const RenderStats &stats) {
     return stats.seconds > 0 ? samples / stats.seconds : 0.0;
 }
 
+ImageAovs parse_aovs(const std::vector<std::string> &names) {
+    ImageAovs aovs;
+    for (const std::string &name : names) {
+        if (name == "depth")
+            aovs.depth = true;
+        else if (name == "transmittance")
+            aovs.transmittance = true;
+        else
+            throw OutputError("--aov: unknown layer '" + name + "' (expected depth, transmittance)");
+    }
+    return aovs;
+}
+
 void check_render_job(const RenderJob &job) {
     const std::string out = job.output.string();
     check_output(job.output, OutputKind::Image);

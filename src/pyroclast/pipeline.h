@@ -77,6 +77,10 @@ struct RenderJob {
     std::string scene_name;     ///< the scene file, as the summary names it
 };
 
+/// The extra layers named as --aov and Python's aovs= name them ("depth", "transmittance").
+/// Throws OutputError for any other name.
+ImageAovs parse_aovs(const std::vector<std::string> &names);
+
 /// Checks a job's options and outputs before the scene is read: extensions, alpha and layers
 /// for the format, a # run when there are several frames (and frames when there is a # run).
 /// Throws OutputError.
