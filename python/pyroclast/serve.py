@@ -456,6 +456,12 @@ class ProgressiveRenderer:
 MAX_CAMERA_SAMPLES = 2e9
 
 
+#: The tables whose keys set what a render costs (resolution, samples, steps): an edit of one
+#: is checked against check_bounds. Others (a puff's radius, the camera) are not: the estimate
+#: takes 0.4 s for 3000 puffs, too long for every drag of a slider or of the camera.
+BOUNDED_TABLES = ("image", "march", "format")
+
+
 def check_bounds(scene: core.Scene, frame: float | None, max_camera_samples: float = MAX_CAMERA_SAMPLES) -> None:
     """EditError where a render of `scene` would need more memory than this process may use, or
     more camera samples than `max_camera_samples`, by the command line's own estimates."""
@@ -719,7 +725,8 @@ class Server:
                     return
                 else:
                     raise EditError(f"unknown request {op!r}")
-                if op in ("set", "add", "duplicate"):
+                if op in ("add", "duplicate") or (op == "set" and any(
+                        str(c[0]).split(".")[0] in BOUNDED_TABLES for c in message["changes"])):
                     self._bounded(before)
         except (EditError, KeyError, TypeError, ValueError) as e:
             if op == "render_file":

@@ -352,7 +352,7 @@ void write_rgba(const std::filesystem::path &path,
     o.aovs.transmittance = transmittance;
     o.metadata = image_metadata(scene, frame);
     // PNG and BMP through the scene's display and view (or $OCIO's defaults, or the sRGB curve).
-    o.display.emplace(display_settings(scene ? validated(*scene).image : ImageSettings{}));
+    o.display.emplace(display_settings(scene ? scene->image : ImageSettings{}));
     nb::gil_scoped_release release;
     write_image(path, image, o);
 }
