@@ -729,9 +729,11 @@ class Server:
                         str(c[0]).split(".")[0] in BOUNDED_TABLES for c in message["changes"])):
                     self._bounded(before)
         except (EditError, KeyError, TypeError, ValueError) as e:
+            # A refused file render is said beside its form; any other refusal in the messages.
             if op == "render_file":
                 await self._broadcast({"type": "file", "state": "refused", "errors": [str(e)], "command": None})
-            await self._broadcast({"type": "error", "message": str(e)})
+            else:
+                await self._broadcast({"type": "error", "message": str(e)})
             return
         # The render first: its first pass is under way while the state goes out.
         await self._send_state(self._rerender() if render else None)
