@@ -133,6 +133,16 @@ void fbm_batch(const FbmBatchTables &tables, const float *x, const float *y, con
 void fbm4_batch(const FbmBatchTables &tables, float w, int w_period, const float *x, const float *y, const float *z,
                 size_t n, float *out);
 
+/// sum[i] += octave `octave`'s term of fbm_batch at (x, y, z)[i] (weight·perlin(u·freq), octave 0
+/// the first), i < n: the terms added octave by octave from sum = 0 give fbm_batch's bits, so
+/// that points whose remaining octaves cannot matter may stop early.
+void fbm_octave_batch(const FbmBatchTables &tables, int octave, const float *x, const float *y, const float *z, size_t n,
+                      float *sum);
+
+/// The same for fbm4_batch at (w, w_period).
+void fbm4_octave_batch(const FbmBatchTables &tables, int octave, float w, int w_period, const float *x, const float *y,
+                       const float *z, size_t n, float *sum);
+
 /// The SIMD unit fbm_batch runs on ("AVX3", "AVX2", "SSE4", "EMU128", …).
 const char *simd_target();
 

@@ -151,32 +151,65 @@ HWY_INLINE VF Perlin4(DF df, const int32_t *HWY_RESTRICT perm, const int32_t *HW
                 Lerp(v, Lerp(u, corner(0, 0, 1), corner(1, 0, 1)), Lerp(u, corner(0, 1, 1), corner(1, 1, 1))));
 }
 
+// The lattice of an evolving noise's w, as perlin4 finds it: one for every lane and octave.
+template <class DF> struct WLattice {
+    hn::Vec<hn::RebindToSigned<DF>> W0, W1;
+    bool adjacent; // W1 = W0 + 1 in the table: one gather reads both layers
+    hn::Vec<DF> wf, t; // w's fraction and its fade
+
+    WLattice(DF df, float w, int w_period) {
+        const hn::RebindToSigned<DF> di;
+        const float fw = std::floor(w);
+        int w0 = static_cast<int>(fw), w1 = w0 + 1;
+        if (w_period > 0) {
+            w0 = ((w0 % w_period) + w_period) % w_period;
+            w1 = (w0 + 1) % w_period;
+        }
+        W0 = hn::Set(di, w0 & 255);
+        W1 = hn::Set(di, w1 & 255);
+        adjacent = (w1 & 255) == (w0 & 255) + 1;
+        wf = hn::Sub(hn::Set(df, w), hn::Set(df, fw));
+        t = Fade(df, wf);
+    }
+};
+
+// Octave ℓ's term of fbm4<float>: weight·perlin4(u·freq, w).
+template <class DF, class VF>
+HWY_INLINE VF Octave4(DF df, const int32_t *HWY_RESTRICT perm, const int32_t *HWY_RESTRICT pair, const WLattice<DF> &w,
+                      float weight, float freq, VF x, VF y, VF z) {
+    const VF f = hn::Set(df, freq);
+    return hn::Mul(hn::Set(df, weight),
+                   Perlin4(df, perm, pair, hn::Mul(x, f), hn::Mul(y, f), hn::Mul(z, f), w.W0, w.W1, w.adjacent, w.wf, w.t));
+}
+
+// Octave ℓ's term of fbm<float>: weight·perlin(u·freq).
+template <class DF, class VF>
+HWY_INLINE VF Octave(DF df, const int32_t *HWY_RESTRICT pair, float weight, float freq, VF x, VF y, VF z) {
+    const VF f = hn::Set(df, freq);
+    return hn::Mul(hn::Set(df, weight), Perlin(df, pair, hn::Mul(x, f), hn::Mul(y, f), hn::Mul(z, f)));
+}
+
 void Fbm4Batch(const int32_t *HWY_RESTRICT perm, const int32_t *HWY_RESTRICT pair, const float *HWY_RESTRICT weights,
                const float *HWY_RESTRICT freqs, int octaves, float w, int w_period, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,
                const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT out) {
     const hn::ScalableTag<float> df;
-    const hn::RebindToSigned<decltype(df)> di;
-    // The w lattice, as perlin4 finds it, once for every lane and octave.
-    const float fw = std::floor(w);
-    int W0 = static_cast<int>(fw), W1 = W0 + 1;
-    if (w_period > 0) {
-        W0 = ((W0 % w_period) + w_period) % w_period;
-        W1 = (W0 + 1) % w_period;
-    }
-    const auto vW0 = hn::Set(di, W0 & 255), vW1 = hn::Set(di, W1 & 255);
-    const bool w_adjacent = (W1 & 255) == (W0 & 255) + 1;
-    const auto wf = hn::Sub(hn::Set(df, w), hn::Set(df, fw));
-    const auto t = Fade(df, wf);
+    const WLattice<hn::ScalableTag<float>> lattice(df, w, w_period);
     auto fbm = [&](auto x, auto y, auto z) {
         auto sum = hn::Zero(df);
-        for (int l = 0; l < octaves; ++l) {
-            const auto freq = hn::Set(df, freqs[l]);
-            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin4(df, perm, pair, hn::Mul(x, freq), hn::Mul(y, freq),
-                                                                         hn::Mul(z, freq), vW0, vW1, w_adjacent, wf, t)));
-        }
+        for (int l = 0; l < octaves; ++l)
+            sum = hn::Add(sum, Octave4(df, perm, pair, lattice, weights[l], freqs[l], x, y, z));
         return sum;
     };
     ForEachVector(df, xs, ys, zs, n, out, fbm);
+}
+
+void Fbm4OctaveBatch(const int32_t *HWY_RESTRICT perm, const int32_t *HWY_RESTRICT pair, float weight, float freq, float w,
+                     int w_period, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs,
+                     size_t n, float *HWY_RESTRICT sum) {
+    const hn::ScalableTag<float> df;
+    const WLattice<hn::ScalableTag<float>> lattice(df, w, w_period);
+    ForEachVector<true>(df, xs, ys, zs, n, sum,
+                        [&](auto x, auto y, auto z) { return Octave4(df, perm, pair, lattice, weight, freq, x, y, z); });
 }
 
 void FbmBatch(const int32_t *HWY_RESTRICT pair, const float *HWY_RESTRICT weights, const float *HWY_RESTRICT freqs,
@@ -185,14 +218,17 @@ void FbmBatch(const int32_t *HWY_RESTRICT pair, const float *HWY_RESTRICT weight
     const hn::ScalableTag<float> df;
     auto fbm = [&](auto x, auto y, auto z) {
         auto sum = hn::Zero(df);
-        for (int l = 0; l < octaves; ++l) {
-            const auto freq = hn::Set(df, freqs[l]);
-            sum = hn::Add(sum, hn::Mul(hn::Set(df, weights[l]), Perlin(df, pair, hn::Mul(x, freq), hn::Mul(y, freq),
-                                                                        hn::Mul(z, freq))));
-        }
+        for (int l = 0; l < octaves; ++l)
+            sum = hn::Add(sum, Octave(df, pair, weights[l], freqs[l], x, y, z));
         return sum;
     };
     ForEachVector(df, xs, ys, zs, n, out, fbm);
+}
+
+void FbmOctaveBatch(const int32_t *HWY_RESTRICT pair, float weight, float freq, const float *HWY_RESTRICT xs,
+                    const float *HWY_RESTRICT ys, const float *HWY_RESTRICT zs, size_t n, float *HWY_RESTRICT sum) {
+    const hn::ScalableTag<float> df;
+    ForEachVector<true>(df, xs, ys, zs, n, sum, [&](auto x, auto y, auto z) { return Octave(df, pair, weight, freq, x, y, z); });
 }
 
 } // namespace HWY_NAMESPACE
@@ -204,6 +240,8 @@ namespace pyroclast {
 
 HWY_EXPORT(FbmBatch);
 HWY_EXPORT(Fbm4Batch);
+HWY_EXPORT(FbmOctaveBatch);
+HWY_EXPORT(Fbm4OctaveBatch);
 
 FbmBatchTables::FbmBatchTables(const PermutationTable &p, const FbmParams &params) : octaves(params.octaves) {
     for (size_t i = 0; i < p.size(); ++i) {
@@ -229,6 +267,17 @@ void fbm4_batch(const FbmBatchTables &t, float w, int w_period, const float *x, 
                 float *out) {
     HWY_DYNAMIC_DISPATCH(Fbm4Batch)(t.perm.data(), t.pair.data(), t.weights.data(), t.freqs.data(), t.octaves, w, w_period, x, y, z, n,
                                     out);
+}
+
+void fbm_octave_batch(const FbmBatchTables &t, int octave, const float *x, const float *y, const float *z, size_t n,
+                      float *sum) {
+    HWY_DYNAMIC_DISPATCH(FbmOctaveBatch)(t.pair.data(), t.weights[size_t(octave)], t.freqs[size_t(octave)], x, y, z, n, sum);
+}
+
+void fbm4_octave_batch(const FbmBatchTables &t, int octave, float w, int w_period, const float *x, const float *y,
+                       const float *z, size_t n, float *sum) {
+    HWY_DYNAMIC_DISPATCH(Fbm4OctaveBatch)(t.perm.data(), t.pair.data(), t.weights[size_t(octave)], t.freqs[size_t(octave)], w,
+                                          w_period, x, y, z, n, sum);
 }
 
 std::vector<int64_t> simd_targets() { return hwy::SupportedAndGeneratedTargets(); }

@@ -183,6 +183,12 @@ TEST(FbmBatch, SameBitsAsScalarOnEverySimdUnit) {
         float one = 0;
         fbm_batch(tables, &x[5], &y[5], &z[5], 1, &one);
         EXPECT_EQ(std::memcmp(&one, &expected[5], sizeof(float)), 0) << simd_target_name(target);
+        // The same sum an octave at a time, as a puff takes it to stop early.
+        std::vector<float> sum(x.size(), 0.0f);
+        for (int l = 0; l < params.octaves; ++l)
+            fbm_octave_batch(tables, l, x.data(), y.data(), z.data(), x.size(), sum.data());
+        EXPECT_EQ(std::memcmp(sum.data(), expected.data(), sum.size() * sizeof(float)), 0)
+            << simd_target_name(target) << ": the octaves one by one differ from fbm<float>";
     }
     force_simd_target(0);
 }
@@ -215,6 +221,11 @@ TEST(Noise, EvolvingFbmBatchIsTheScalarCodeOnEverySimdUnit) {
             fbm4_batch(tables, w, period, x.data(), y.data(), z.data(), x.size(), out.data());
             EXPECT_EQ(std::memcmp(out.data(), expected.data(), out.size() * sizeof(float)), 0)
                 << simd_target_name(target) << " at w = " << w << ", period " << period;
+            std::vector<float> sum(x.size(), 0.0f);
+            for (int l = 0; l < params.octaves; ++l)
+                fbm4_octave_batch(tables, l, w, period, x.data(), y.data(), z.data(), x.size(), sum.data());
+            EXPECT_EQ(std::memcmp(sum.data(), expected.data(), sum.size() * sizeof(float)), 0)
+                << simd_target_name(target) << " octave by octave at w = " << w << ", period " << period;
         }
         force_simd_target(0);
     }

@@ -40,7 +40,16 @@ PuffDensity::PuffDensity(const Puff &puff, bool bounds)
       bound_radius2_(static_cast<float>(bound_radius_ * bound_radius_)),
       inv_r2_(static_cast<float>(1.0 / (puff.radius * puff.radius))), thickness_(static_cast<float>(puff.thickness)),
       density_(static_cast<float>(puff.density)), inv_softness_(static_cast<float>(1.0 / puff.softness)),
-      core2_(static_cast<float>(puff.thickness - puff.softness)) {
+      core2_(static_cast<float>(puff.thickness - puff.softness)),
+      full_margin_(static_cast<float>(puff.softness + kEmptyMargin)) {
+    // What the octaves after ℓ can add to |fBm| at most: B·Σ_{j>ℓ} |A^j|, from the float weights
+    // the sum uses, rounded up (the margins cover the sum's own rounding).
+    const double B = evolving_ ? kPerlin4Bound : kPerlinBound;
+    double rest = 0;
+    for (int l = fbm_.octaves - 1; l >= 0; --l) {
+        rest_[size_t(l)] = static_cast<float>(B * rest * (1 + 1e-6));
+        rest += std::abs(double(batch_tables_.weights[size_t(l)]));
+    }
     if (bounds)
         build_bound();
 }
@@ -231,10 +240,40 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho, float *f_
     }
     if (kept == 0)
         return;
-    if (fbm_.octaves > 0)
-        fbm_of_directions(nx, ny, nz, kept, noise);
-    else
-        std::fill(noise, noise + kept, 0.0f);
+    // fBm an octave at a time, the same sum in the same order: after each octave a point whose
+    // remaining octaves cannot bring f into the ramp is done, ρ = 0 where f ≤ 0 whatever they
+    // add, ρ = density where f ≥ softness (unless f itself is wanted), and only the others go
+    // on. Most of a bounding sphere lies far outside the boundary, where the coarse octaves
+    // already decide.
+    std::fill(noise, noise + kept, 0.0f);
+    for (int l = 0; l < fbm_.octaves && kept > 0; ++l) {
+        if (evolving_)
+            fbm4_octave_batch(batch_tables_, l, w_, w_period_, nx, ny, nz, kept, noise);
+        else
+            fbm_octave_batch(batch_tables_, l, nx, ny, nz, kept, noise);
+        if (l + 1 == fbm_.octaves)
+            break;
+        const float rest = rest_[size_t(l)];
+        size_t live = 0;
+        for (size_t k = 0; k < kept; ++k) {
+            const float s = std::abs(noise[k]);
+            if (q[k] >= thickness_ + (s + rest) + kEmptyMargin)
+                continue; // ρ stays 0
+            if (!f_out && thickness_ + (s - rest) - q[k] >= full_margin_) {
+                rho[which[k]] = density_;
+                continue;
+            }
+            nx[live] = nx[k];
+            ny[live] = ny[k];
+            nz[live] = nz[k];
+            q[live] = q[k];
+            which[live] = which[k];
+            core[live] = core[k];
+            noise[live] = noise[k];
+            ++live;
+        }
+        kept = live;
+    }
     for (size_t k = 0; k < kept; ++k) {
         const float f = std::abs(noise[k]) + thickness_ - q[k];
         if (f_out)

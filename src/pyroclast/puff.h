@@ -7,6 +7,8 @@
 #include "pyroclast/noise.h"
 #include "pyroclast/scene.h"
 
+#include <array>
+
 namespace pyroclast {
 
 /// Appends a PuffDensity (without its bound: set_up decides) for each of the scene's puffs.
@@ -140,6 +142,8 @@ class PuffDensity final : public DensitySource {
     float density_;       // scale of ρ
     float inv_softness_;  // 1/softness
     float core2_;         // (d/r)² below which f ≥ softness for any fBm: ρ = density exactly
+    float full_margin_;   // softness + kEmptyMargin: f above it saturates the ramp, ρ = density exactly
+    std::array<float, 16> rest_{}; // per octave ℓ: a bound of |Σ_{j>ℓ} A^j·noise_j|, the octaves still to add
 };
 
 } // namespace pyroclast

@@ -1,5 +1,7 @@
 #include "pyroclast/puff.h"
 
+#include "pyroclast/noise.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -161,6 +163,57 @@ TEST(Puff, DisplacementBoundHoldsTheNoiseEverywhere) {
     EXPECT_LT(bound.max_bound(), float(fbm_bound(params))) << "tighter than the format's bound";
     std::printf("displacement bound: max %.3f (the format's %.3f), largest gap %.3f\n", bound.max_bound(),
                 fbm_bound(params), worst_gap);
+}
+
+TEST(Puff, BatchStopsTheNoiseEarlyWithTheFormulasBits) {
+    // density_batch sums fBm an octave at a time and stops where the octaves left cannot move f
+    // into the ramp: every density must be the scalar formula's float, and every sample (a
+    // blackbody's emission needs f itself) the same whether its point comes in a full batch or
+    // alone, for still and evolving noise, a large gain and a small softness, on every SIMD
+    // unit, at points over the whole bounding sphere.
+    for (const int variant : {0, 1, 2, 3}) {
+        Puff puff = default_puff();
+        puff.evolve = variant == 1 ? 2.0 : 0.0;
+        puff.noise_w = 1.37;
+        if (variant == 2) {
+            puff.blackbody = true;
+            puff.temperature_edge = 800;
+            puff.temperature_core = 3000;
+        }
+        if (variant == 3) {
+            puff.amplitude = 0.8;
+            puff.softness = 0.01;
+        }
+        const PuffDensity plain(puff, false);
+        std::mt19937 rng(17);
+        const double R = plain.bounding_radius();
+        std::uniform_real_distribution<double> c(-R, R);
+        std::vector<V3d> points(5000);
+        for (V3d &p : points)
+            p = puff.center + V3d(c(rng), c(rng), c(rng));
+        for (int64_t target : simd_targets()) {
+            force_simd_target(target);
+            size_t full = 0, ramp = 0;
+            for (size_t b = 0; b < points.size(); b += PuffDensity::kMaxBatch) {
+                const size_t n = std::min(PuffDensity::kMaxBatch, points.size() - b);
+                MediumSample out[PuffDensity::kMaxBatch] = {};
+                plain.add_sample_batch(&points[b], n, out);
+                for (size_t k = 0; k < n; ++k) {
+                    const float rho = plain.density(points[b + k]);
+                    ASSERT_EQ(std::memcmp(&out[k].rho, &rho, sizeof(float)), 0)
+                        << "variant " << variant << " on " << simd_target_name(target) << " at point " << b + k;
+                    MediumSample one;
+                    plain.add_sample_batch(&points[b + k], 1, &one);
+                    ASSERT_EQ(std::memcmp(&out[k], &one, sizeof(MediumSample)), 0) << "emission, variant " << variant;
+                    full += rho == float(puff.density);
+                    ramp += rho > 0 && rho < float(puff.density);
+                }
+            }
+            EXPECT_GT(full, 100u) << "points at full density";
+            EXPECT_GT(ramp, variant == 3 ? 0u : 10u) << "points in the ramp (a thin one at softness 0.01)";
+        }
+        force_simd_target(0);
+    }
 }
 
 TEST(Puff, MappedDensityIsTheDensityWithinTheMapsError) {
