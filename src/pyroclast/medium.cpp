@@ -39,6 +39,38 @@ bool misses(const V3d &c, double R, const Box &b) {
     return d2 > R * R;
 }
 
+// The stretch of `ray` inside the sphere (center, R), R a safe radius, into `hits` if it has
+// one: every point whose float distance could put it inside the source's own sphere lies on
+// it; the slack covers the roots' rounding at a grazing ray.
+void add_hit(std::vector<Medium::SourceHit> &hits, uint32_t i, const Ray &ray, const V3d &center, double R) {
+    // |o + t·dir − c|² = R² with |dir| = 1.
+    const V3d oc = ray.origin - center;
+    const double b = oc.dot(ray.dir), disc = b * b - (oc.length2() - R * R);
+    if (disc <= 0)
+        return;
+    const double root = std::sqrt(disc), slack = 1e-9 * std::max(1.0, std::abs(b) + R);
+    hits.push_back({i, -b - root - slack, -b + root + slack});
+}
+
+// Calls add(source, lo, hi) for each hit, in order, whose stretch holds some of the points
+// s[0] < … < s[n − 1] (n ≥ 1): they are s[lo] … s[hi − 1]; the source adds nothing at the others.
+template <class Add> void for_each_stretch(const std::vector<Medium::SourceHit> &hits, const double *s, size_t n, const Add &add) {
+    for (const Medium::SourceHit &h : hits) {
+        if (h.t1 < s[0] || h.t0 > s[n - 1])
+            continue;
+        const size_t lo = size_t(std::lower_bound(s, s + n, h.t0) - s);
+        const size_t hi = size_t(std::upper_bound(s, s + n, h.t1) - s);
+        if (lo < hi)
+            add(h.source, lo, hi);
+    }
+}
+
+std::vector<Medium::SourceHit> &hit_scratch() {
+    thread_local std::vector<Medium::SourceHit> hits;
+    hits.clear();
+    return hits;
+}
+
 } // namespace
 
 Medium::Medium(const Scene &scene, const SampleEstimate &samples, const Cancel &cancel)
@@ -113,20 +145,20 @@ void Medium::sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const {
             sources_[s]->add_sample_batch(ws_p, n, out);
 }
 
-void Medium::sample_along(const V3d *ws_p, size_t n, MediumSample *out) const {
-    if (n == 0)
-        return;
+void Medium::sample_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
+                           MediumSample *out) const {
     for (size_t i = 0; i < n; ++i)
         out[i] = MediumSample{};
-    // The points are monotone in each coordinate: the first and the last bound them all.
-    const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
-    for (uint32_t s : sources_near(box.lo, box.hi))
-        if (!misses(spheres_[s].center, safe_radius_[s], box))
-            sources_[s]->add_sample_batch(ws_p, n, out);
+    if (n == 0)
+        return;
+    // Source by source, in order, so that the sums are sample_batch's floats.
+    for_each_stretch(hits, s, n, [&](uint32_t i, size_t lo, size_t hi) {
+        sources_[i]->add_sample_batch(ws_p + lo, hi - lo, out + lo);
+    });
 }
 
-void Medium::sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, size_t m, const CosinesOf &cosines,
-                                 Color *scatter) const {
+void Medium::sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
+                                  MediumSample *out, size_t m, const CosinesOf &cosines, Color *scatter) const {
     if (n == 0)
         return;
     thread_local std::vector<double> mu;
@@ -135,18 +167,15 @@ void Medium::sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, s
     for (size_t i = 0; i < n; ++i)
         out[i] = MediumSample{};
     std::fill(scatter, scatter + n * m, Color(0, 0, 0));
-    const Box box = box_around(std::array<V3d, 2>{ws_p[0], ws_p[n - 1]}.data(), 2);
-    for (uint32_t s : sources_near(box.lo, box.hi)) {
-        if (misses(spheres_[s].center, safe_radius_[s], box))
-            continue;
+    for_each_stretch(hits, s, n, [&](uint32_t src, size_t lo, size_t hi) {
         // The source alone first: adding its one term to zero and then to the sums gives the
-        // same floats as adding it in place, so ρ and ρc keep sample_along's bits.
+        // same floats as adding it in place, so ρ and ρc keep sample_on_ray's bits.
         thread_local std::vector<MediumSample> own(kMaxBatch);
         std::fill_n(own.begin(), n, MediumSample{});
-        sources_[s]->add_sample_batch(ws_p, n, own.data());
-        const PhaseEvaluator &P = evaluators_[s];
-        const bool isotropic = phases_[s].isotropic();
-        for (size_t i = 0; i < n; ++i) {
+        sources_[src]->add_sample_batch(ws_p + lo, hi - lo, own.data() + lo);
+        const PhaseEvaluator &P = evaluators_[src];
+        const bool isotropic = phases_[src].isotropic();
+        for (size_t i = lo; i < hi; ++i) {
             if (!(own[i].rho > 0))
                 continue;
             out[i].rho += own[i].rho;
@@ -159,7 +188,7 @@ void Medium::sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, s
             for (size_t j = 0; j < m; ++j)
                 scatter[i * m + j] += isotropic ? own[i].rho_c : own[i].rho_c * float(P(mu[i * m + j]));
         }
-    }
+    });
 }
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
@@ -170,6 +199,25 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
     for (uint32_t s : sources_near(box.lo, box.hi))
         if (!misses(spheres_[s].center, safe_radius_[s], box))
             sources_[s]->add_density_batch(ws_p, n, rho);
+}
+
+
+const std::vector<Medium::SourceHit> &Medium::sources_on_ray(const Ray &ray, double t_min, double t_max) const {
+    std::vector<SourceHit> &hits = hit_scratch();
+    for (uint32_t i : sources_along(ray, t_min, t_max))
+        add_hit(hits, i, ray, spheres_[i].center, safe_radius_[i]);
+    return hits;
+}
+
+void Medium::density_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
+                            float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
+    if (n == 0)
+        return;
+    // Source by source in order, as density_batch.
+    for_each_stretch(hits, s, n, [&](uint32_t i, size_t lo, size_t hi) {
+        sources_[i]->add_density_batch(ws_p + lo, hi - lo, rho + lo);
+    });
 }
 
 void Medium::build_cache_tables(const std::vector<double> &coarsening, const Cancel &cancel) {
@@ -251,6 +299,22 @@ void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<I
     const size_t first = out.size();
     for (uint32_t s : sources_along(ray, t_min, t_max))
         sources_[s]->intersect(ray, t_min, t_max, out);
+    merge_intervals(out, first);
+}
+
+const std::vector<Medium::SourceHit> &Medium::intersect_with_hits(const Ray &ray, double t_min, double t_max,
+                                                                  std::vector<Interval> &out) const {
+    std::vector<SourceHit> &hits = hit_scratch();
+    const size_t first = out.size();
+    for (uint32_t s : sources_along(ray, t_min, t_max)) {
+        sources_[s]->intersect(ray, t_min, t_max, out);
+        add_hit(hits, s, ray, spheres_[s].center, safe_radius_[s]);
+    }
+    merge_intervals(out, first);
+    return hits;
+}
+
+void Medium::merge_intervals(std::vector<Interval> &out, size_t first) {
     std::sort(out.begin() + first, out.end(), [](const Interval &a, const Interval &b) { return a.t0 < b.t0; });
     size_t last = first;
     for (size_t i = first + 1; i < out.size(); ++i) {

@@ -35,10 +35,24 @@ class Medium {
     /// points at once (a puff's noise on the SIMD unit).
     void sample_batch(const V3d *ws_p, size_t n, MediumSample *out) const;
 
-    /// sample_batch at points that lie in order along one ray (each coordinate monotone, as the
-    /// samples (i + ζ)·Δs of a camera ray are): the same samples, the sources near them found
-    /// from the first and the last point alone.
-    void sample_along(const V3d *ws_p, size_t n, MediumSample *out) const;
+    /// A source whose bounding sphere, widened to safe_radius, a ray crosses: its index and the
+    /// stretch [t0, t1] of the ray inside that sphere, world units along the ray.
+    struct SourceHit {
+        uint32_t source;
+        double t0, t1;
+    };
+
+    /// The sources whose widened bounding spheres the ray crosses within [t_min, t_max], in
+    /// order, with their stretches (this thread's scratch list, valid until its next query of
+    /// this kind, as intersect_with_hits's).
+    const std::vector<SourceHit> &sources_on_ray(const Ray &ray, double t_min, double t_max) const;
+
+    /// sample_batch at points of one ray, ws_p[i] = ray.origin + s[i]·ray.dir with s
+    /// increasing, i < n ≤ kMaxBatch, and the same floats: each source of `hits` (the ray's
+    /// sources_on_ray) is asked for the points of its stretch alone, so that a batch that passes
+    /// many small spheres costs what they hold rather than what its box would meet.
+    void sample_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
+                       MediumSample *out) const;
 
     /// Whether some source emits light of its own (MediumSample::rho_e).
     bool emits() const { return emits_; }
@@ -53,16 +67,19 @@ class Medium {
     /// Fills mu[j], j < m, for point i: the cosines at which it is asked for its phase.
     using CosinesOf = std::function<void(size_t i, double *mu)>;
 
-    /// sample_along, and for each point i and each of `m` directions j the phase-weighted
+    /// sample_on_ray, and for each point i and each of `m` directions j the phase-weighted
     /// colour scatter[i·m + j] = Σ_s ρ_s·c_s·P_s(μ_ij) over the sources s (the density-weighted
     /// mixture of their phases, scene format 5), μ_ij the cosine between the direction towards
     /// light j and the ray's, asked of `cosines` once per point with density (the others'
     /// scatter stays 0).
-    void sample_along_phased(const V3d *ws_p, size_t n, MediumSample *out, size_t m, const CosinesOf &cosines,
-                             Color *scatter) const;
+    void sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
+                              MediumSample *out, size_t m, const CosinesOf &cosines, Color *scatter) const;
 
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
+
+    /// density_batch at points of one ray, as sample_on_ray takes them: the same floats.
+    void density_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n, float *rho) const;
 
     /// Builds every source's light-cache tables (DensitySource::build_cache_tables), in
     /// parallel; `coarsening` per source (≥ 1), empty for 1 each. Throws Cancelled when
@@ -88,6 +105,12 @@ class Medium {
     /// SphereIntersect; a volume's active leaves): ρ = 0 everywhere else on the ray.
     void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const;
 
+    /// intersect, and the sources the ray crosses with their stretches as sources_on_ray finds
+    /// them (this thread's scratch list, valid until its next query of this kind), from one
+    /// search of the hierarchy.
+    const std::vector<SourceHit> &intersect_with_hits(const Ray &ray, double t_min, double t_max,
+                                                      std::vector<Interval> &out) const;
+
     /// Σ over sources of the length of their intersect() intervals in [t_min, t_max], world
     /// units: divided by the length of intersect()'s merged intervals, how many sources a sample
     /// on the ray lies in, on average (what a sample costs).
@@ -108,6 +131,9 @@ class Medium {
     double finest_feature() const;
 
   private:
+    // Sorts out[first…] by start and merges the overlapping intervals.
+    static void merge_intervals(std::vector<Interval> &out, size_t first);
+
     // The sources whose bounding spheres may meet the box [lo, hi], in order (this thread's
     // scratch list, valid until its next query).
     const std::vector<uint32_t> &sources_near(const V3d &lo, const V3d &hi) const;
@@ -118,7 +144,7 @@ class Medium {
     SphereBvh bvh_; // over the bounding spheres
     std::vector<uint32_t> all_; // 0, 1, … n − 1: the answer for a scene of one leaf
     std::vector<Phase> phases_; // per source
-    std::vector<PhaseEvaluator> evaluators_; // per source, for sample_along_phased
+    std::vector<PhaseEvaluator> evaluators_; // per source, for sample_on_ray_phased
     bool anisotropic_ = false;  // some phase is not isotropic
     bool emits_ = false;        // some source emits
     bool uniform_ = true;       // every phase is phase_

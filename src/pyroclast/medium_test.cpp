@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -60,34 +61,105 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
 }
 
-TEST(Medium, SampleAlongARayIsTheBatch) {
-    // Camera-ray samples with the box from their ends: the same floats as the batch's search,
-    // rays in every direction through the demo's three overlapping puffs.
-    const Medium medium(scene_of(demo_puffs()));
-    std::mt19937 rng(37);
-    std::normal_distribution<double> g;
-    std::uniform_real_distribution<double> u(-2.5, 2.5);
-    size_t nonzero = 0;
-    for (int r = 0; r < 1000; ++r) {
-        const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
-        const size_t n = 1 + size_t(r) % Medium::kMaxBatch;
-        V3d ws_p[Medium::kMaxBatch];
-        for (size_t k = 0; k < n; ++k)
-            ws_p[k] = ray.origin + ((double(k) + 0.37) * 0.02) * ray.dir;
-        MediumSample batch[Medium::kMaxBatch], along[Medium::kMaxBatch];
-        medium.sample_batch(ws_p, n, batch);
-        medium.sample_along(ws_p, n, along);
-        for (size_t k = 0; k < n; ++k) {
-            ASSERT_EQ(std::memcmp(&batch[k], &along[k], sizeof(MediumSample)), 0) << "ray " << r << " point " << k;
-            nonzero += batch[k].rho > 0;
-        }
+// Samples (k + 0.37)·ds along `ray` from k0, as a march takes them: their positions and distances.
+void points_on_ray(const Ray &ray, int64_t k0, double ds, size_t n, V3d *ws_p, double *s) {
+    for (size_t k = 0; k < n; ++k) {
+        s[k] = (double(k0 + int64_t(k)) + 0.37) * ds;
+        ws_p[k] = ray.origin + s[k] * ray.dir;
     }
-    EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
+}
+
+TEST(Medium, SamplesOnARayAreTheBatch) {
+    // Samples of one ray, each source asked for its stretch alone: the same floats as the
+    // batch's search, for rays in every direction through the demo's three overlapping puffs
+    // (one leaf of the hierarchy) and through a bank of 400 small ones (many leaves, a batch
+    // passing many spheres), grazing ones included.
+    std::vector<Puff> bank;
+    std::mt19937 rng(37);
+    std::uniform_real_distribution<double> u(-2.5, 2.5);
+    for (int i = 0; i < 400; ++i) {
+        Puff p;
+        p.center = {u(rng), 0.4 * u(rng), 0.4 * u(rng)};
+        p.radius = 0.12;
+        p.seed = uint32_t(i + 1);
+        bank.push_back(p);
+    }
+    for (const auto &puffs : {demo_puffs(), bank}) {
+        // The bank's puffs without their bounds (a thumbnail's), the demo's with them.
+        const Medium medium = puffs.size() > 3 ? Medium(scene_of(puffs), Medium::no_samples)
+                                               : Medium(scene_of(puffs));
+        std::normal_distribution<double> g;
+        size_t nonzero = 0;
+        for (int r = 0; r < 1000; ++r) {
+            // Through a puff's centre, give or take a radius, from 0.6 before it.
+            const V3d dir = V3d(g(rng), g(rng), g(rng)).normalized();
+            const V3d target = puffs[size_t(r) % puffs.size()].center + 0.1 * V3d(g(rng), g(rng), g(rng));
+            const Ray ray{target - 0.6 * dir, dir};
+            const size_t n = 1 + size_t(r) % Medium::kMaxBatch;
+            const int64_t k0 = r % 7;
+            V3d ws_p[Medium::kMaxBatch];
+            double s[Medium::kMaxBatch];
+            points_on_ray(ray, k0, 0.02, n, ws_p, s);
+            std::vector<Medium::SourceHit> hits = medium.sources_on_ray(ray, 0.0, 1e3);
+            MediumSample batch[Medium::kMaxBatch], on_ray[Medium::kMaxBatch];
+            float rho_batch[Medium::kMaxBatch], rho_on_ray[Medium::kMaxBatch];
+            medium.sample_batch(ws_p, n, batch);
+            medium.sample_on_ray(hits, ws_p, s, n, on_ray);
+            medium.density_batch(ws_p, n, rho_batch);
+            medium.density_on_ray(hits, ws_p, s, n, rho_on_ray);
+            for (size_t k = 0; k < n; ++k) {
+                ASSERT_EQ(std::memcmp(&batch[k], &on_ray[k], sizeof(MediumSample)), 0) << "ray " << r << " point " << k;
+                ASSERT_EQ(std::memcmp(&rho_batch[k], &rho_on_ray[k], sizeof(float)), 0) << "ray " << r << " point " << k;
+                nonzero += batch[k].rho > 0;
+            }
+        }
+        EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
+    }
+}
+
+TEST(Medium, HitsHoldEverySphereTheRayCrosses) {
+    // intersect_with_hits: the same intervals as intersect, and a hit for every sphere the ray
+    // passes within its safe radius, found by testing each one.
+    std::vector<Puff> bank;
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-2, 2);
+    for (int i = 0; i < 200; ++i) {
+        Puff p;
+        p.center = {u(rng), u(rng), u(rng)};
+        p.radius = 0.2;
+        bank.push_back(p);
+    }
+    const Medium medium(scene_of(bank), Medium::no_samples);
+    std::normal_distribution<double> g;
+    for (int r = 0; r < 300; ++r) {
+        const Ray ray{{u(rng), u(rng), u(rng)}, V3d(g(rng), g(rng), g(rng)).normalized()};
+        std::vector<Interval> plain, with;
+        medium.intersect(ray, 0.0, 3.0, plain);
+        const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, 3.0, with);
+        ASSERT_EQ(plain.size(), with.size());
+        for (size_t i = 0; i < plain.size(); ++i)
+            ASSERT_TRUE(plain[i].t0 == with[i].t0 && plain[i].t1 == with[i].t1);
+        size_t expected = 0;
+        for (uint32_t i = 0; i < medium.spheres().size(); ++i) {
+            const Sphere &sp = medium.spheres()[i];
+            const double t = std::clamp((sp.center - ray.origin).dot(ray.dir), 0.0, 3.0);
+            if ((ray.origin + t * ray.dir - sp.center).length() >= safe_radius(sp))
+                continue;
+            ++expected;
+            const auto it = std::find_if(hits.begin(), hits.end(), [&](const Medium::SourceHit &h) { return h.source == i; });
+            ASSERT_NE(it, hits.end()) << "ray " << r << " misses sphere " << i;
+            EXPECT_LE(it->t0, t);
+            EXPECT_GE(it->t1, t);
+        }
+        EXPECT_LE(expected, hits.size());
+        for (size_t i = 1; i < hits.size(); ++i)
+            EXPECT_LT(hits[i - 1].source, hits[i].source) << "hits come in the sources' order";
+    }
 }
 
 TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
     // Three overlapping puffs, one isotropic, one forward and one two-lobed: ρ and ρc keep
-    // sample_along's bits, and the scattered colour is Σ ρ_i·c_i·P_i(μ) over the puffs, each
+    // sample_on_ray's bits, and the scattered colour is Σ ρ_i·c_i·P_i(μ) over the puffs, each
     // found alone (a one-puff medium) at the same points.
     std::vector<Puff> puffs = demo_puffs();
     puffs[1].anisotropy = 0.7;
@@ -117,10 +189,14 @@ TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
             for (size_t j = 0; j < m; ++j)
                 mu[k * m + j] = c(rng);
         }
+        double s[n];
+        for (size_t k = 0; k < n; ++k)
+            s[k] = (double(k) + 0.5) * 0.05;
+        const std::vector<Medium::SourceHit> hits = medium.sources_on_ray(ray, 0.0, 10.0);
         MediumSample along[n], phased[n];
         Color scatter[n * m];
-        medium.sample_along(ws_p, n, along);
-        medium.sample_along_phased(ws_p, n, phased, m, [&](size_t i, double *out) {
+        medium.sample_on_ray(hits, ws_p, s, n, along);
+        medium.sample_on_ray_phased(hits, ws_p, s, n, phased, m, [&](size_t i, double *out) {
             for (size_t j = 0; j < m; ++j)
                 out[j] = mu[i * m + j];
         }, scatter);

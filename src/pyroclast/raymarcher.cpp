@@ -194,7 +194,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
     }
     emits_ = medium_.emits();
     // The phase: none to apply (isotropic, the default), one the sources share (P(μ) per sample
-    // and light), or their density-weighted mixture (Medium::sample_along_phased).
+    // and light), or their density-weighted mixture (Medium::sample_on_ray_phased).
     if (lit_ && (!lights_.empty() || sky_) && medium_.anisotropic()) {
         uniform_phase_ = medium_.uniform_phase();
         mixed_phases_ = !uniform_phase_;
@@ -501,7 +501,9 @@ void RayMarcher::marched_sky(const V3d &ws_x, float *Q, MarchStats &stats) const
 
 RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) const {
     std::vector<Interval> &intervals = interval_scratch(0);
-    medium_.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
+    // The sources the ray crosses, copied: the shadow rays' queries reuse the scratch list.
+    thread_local std::vector<Medium::SourceHit> hits;
+    hits = medium_.intersect_with_hits(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
 
     RaySample out;
     double T = 1;
@@ -530,9 +532,12 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
             cancel_.check(); // a relaxed load a batch: far below a sample's cost
             const size_t n = size_t(std::min<int64_t>(int64_t(kCameraBatch), i1 - b0 + 1));
             V3d ws_x[kCameraBatch];
+            double s_of[kCameraBatch];
             MediumSample m[kCameraBatch];
-            for (size_t k = 0; k < n; ++k)
-                ws_x[k] = ray.origin + ((double(b0 + int64_t(k)) + zeta) * step_) * ray.dir;
+            for (size_t k = 0; k < n; ++k) {
+                s_of[k] = (double(b0 + int64_t(k)) + zeta) * step_;
+                ws_x[k] = ray.origin + s_of[k] * ray.dir;
+            }
             if (phased) {
                 // Where some source is anisotropic, each sample's colour is weighted by the
                 // phase towards each light: μ = ω_l · n̂ from where the lights lie, found for
@@ -540,7 +545,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 const size_t L = lights_.size(), M = phase_dirs_;
                 arrivals.resize(n * M);
                 scatter.resize(n * M);
-                medium_.sample_along_phased(ws_x, n, m, M, [&](size_t k, double *mu) {
+                medium_.sample_on_ray_phased(hits, ws_x, s_of, n, m, M, [&](size_t k, double *mu) {
                     for (size_t l = 0; l < L; ++l) {
                         arrivals[k * M + l] = lights_[l]->at(ws_x[k]);
                         mu[l] = arrivals[k * M + l].omega.dot(ray.dir);
@@ -549,7 +554,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                         mu[c] = sky_->channels()[c - L].omega.dot(ray.dir);
                 }, scatter.data());
             } else {
-                medium_.sample_along(ws_x, n, m);
+                medium_.sample_on_ray(hits, ws_x, s_of, n, m);
             }
             stats.camera_samples += n;
             // T before each sample depends on ρ alone: find it, and where the ray stops, first.
@@ -664,7 +669,13 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, do
                                             : std::numeric_limits<int64_t>::max() - 1;
     const int64_t k_end = std::min(k_last, max_steps - 1); // last step to take
     std::vector<Interval> &intervals = interval_scratch(1);
-    medium_.intersect(shadow, 0.0, std::min(D, double(k_end + 1) * ds), intervals);
+    const double t_end = std::min(D, double(k_end + 1) * ds);
+    // An exact march reads the sources it crosses with their stretches, found with its intervals.
+    const std::vector<Medium::SourceHit> *hits = nullptr;
+    if (mapped)
+        medium_.intersect(shadow, 0.0, t_end, intervals);
+    else
+        hits = &medium_.intersect_with_hits(shadow, 0.0, t_end, intervals);
     if (intervals.empty())
         return 0.0;
 
@@ -698,7 +709,7 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, do
                 }
                 continue;
             }
-            double w[kShadowBatch];
+            double w[kShadowBatch], s_of[kShadowBatch];
             V3d ws_p[kShadowBatch];
             for (size_t j = 0; j < n; ++j) {
                 const int64_t k = b0 + int64_t(j);
@@ -708,12 +719,13 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, do
                     s = 0.5 * (double(k) * ds + D);
                     w[j] = D - double(k) * ds;
                 }
+                s_of[j] = s;
                 ws_p[j] = ws_x + s * shadow.dir;
             }
             if (mapped)
                 medium_.density_mapped_batch(ws_p, n, rho);
             else
-                medium_.density_batch(ws_p, n, rho);
+                medium_.density_on_ray(*hits, ws_p, s_of, n, rho);
             stats.shadow_samples += n;
             // Stop at the first sample past the threshold, wherever the batches and intervals
             // fall, so that the result depends on the samples alone.

@@ -128,7 +128,7 @@ class RayMarcher {
     // before each, dT its step's transmittance. Q_last[l]: the last Q found towards light l
     // along the ray (NaN: none), budget[l]: what is left of the ray's budget towards it; both
     // updated. With `phased` (anisotropic media: arrivals[k·L + l] and the phase-weighted
-    // colours scatter[k·L + l] of Medium::sample_along_phased, L lights) each term is instead
+    // colours scatter[k·L + l] of Medium::sample_on_ray_phased, L lights) each term is instead
     // F_l·V_l·Q_l ⊙ scatter/ρ, the sample's whole scattered colour.
     // With a sky, the phased arrays hold phase_dirs_ entries per sample: the lights', then the
     // sky's channels' (scatter only).
