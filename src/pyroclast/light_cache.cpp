@@ -105,7 +105,11 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 const double u = -tan_half + 2 * tan_half * i / (n - 1);
                 const Ray ray = ortho ? Ray{light_ + u * e1 + v * e2, axis} : Ray{light_, (axis + u * e1 + v * e2).normalized()};
                 intervals.clear();
-                medium.intersect(ray, 0.0, t_far, intervals);
+                // Its points are found in float, from each puff's offset: hits widened by that rounding.
+                const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
+                const double rounding = 1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
+                                                         std::abs(far.x), std::abs(far.y), std::abs(far.z)});
+                const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding);
                 Span span{int32_t(Qs.size()), 0, 0};
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the
@@ -134,7 +138,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                     for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
                         const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
                         float rho[kBatch];
-                        medium.density_mapped_along(ray, b0, ds, count, rho);
+                        medium.density_mapped_on_ray(hits, ray, b0, ds, count, rho);
                         row_samples[size_t(j)] += count;
                         for (size_t k = 0; !opaque; ++k) {
                             // Most of a ray's samples have no density (before the puff, in its

@@ -119,11 +119,11 @@ const std::vector<uint32_t> &Medium::sources_near(const V3d &lo, const V3d &hi) 
     return out;
 }
 
-const std::vector<uint32_t> &Medium::sources_along(const Ray &ray, double t_min, double t_max) const {
+const std::vector<uint32_t> &Medium::sources_along(const Ray &ray, double t_min, double t_max, double pad) const {
     if (sources_.size() <= SphereBvh::kLeafSize)
         return all_;
     std::vector<uint32_t> &out = candidates();
-    bvh_.along(ray, t_min, t_max, out);
+    bvh_.along(ray, t_min, t_max, out, pad);
     return out;
 }
 
@@ -262,6 +262,19 @@ void Medium::density_mapped_along(const Ray &ray, int64_t k0, double ds, size_t 
     }
 }
 
+void Medium::density_mapped_on_ray(const std::vector<SourceHit> &hits, const Ray &ray, int64_t k0, double ds, size_t n,
+                                   float *rho) const {
+    std::fill(rho, rho + n, 0.0f);
+    if (n == 0)
+        return;
+    // The sources whose (widened) stretch meets the segment: each finds its own steps in it, as
+    // for density_mapped_along.
+    const double s0 = (double(k0) + 0.5) * ds, s1 = (double(k0 + int64_t(n)) - 0.5) * ds;
+    for (const SourceHit &h : hits)
+        if (h.t1 >= s0 && h.t0 <= s1)
+            sources_[h.source]->add_cache_density_along(ray, k0, ds, n, rho);
+}
+
 size_t Medium::cache_tables_bytes() const {
     size_t bytes = 0;
     for (const auto &s : sources_)
@@ -303,12 +316,12 @@ void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<I
 }
 
 const std::vector<Medium::SourceHit> &Medium::intersect_with_hits(const Ray &ray, double t_min, double t_max,
-                                                                  std::vector<Interval> &out) const {
+                                                                  std::vector<Interval> &out, double widen) const {
     std::vector<SourceHit> &hits = hit_scratch();
     const size_t first = out.size();
-    for (uint32_t s : sources_along(ray, t_min, t_max)) {
+    for (uint32_t s : sources_along(ray, t_min, t_max, widen)) {
         sources_[s]->intersect(ray, t_min, t_max, out);
-        add_hit(hits, s, ray, spheres_[s].center, safe_radius_[s]);
+        add_hit(hits, s, ray, spheres_[s].center, safe_radius_[s] + widen);
     }
     merge_intervals(out, first);
     return hits;

@@ -107,9 +107,16 @@ class Medium {
 
     /// intersect, and the sources the ray crosses with their stretches as sources_on_ray finds
     /// them (this thread's scratch list, valid until its next query of this kind), from one
-    /// search of the hierarchy.
+    /// search of the hierarchy; `widen` (world units) enlarges the spheres of the stretches
+    /// further, for points found in float (density_mapped_on_ray).
     const std::vector<SourceHit> &intersect_with_hits(const Ray &ray, double t_min, double t_max,
-                                                      std::vector<Interval> &out) const;
+                                                      std::vector<Interval> &out, double widen = 0) const;
+
+    /// density_mapped_along with the sources taken from `hits` (the ray's intersect_with_hits,
+    /// widened by at least the points' float rounding, 10⁻⁶·max(1, |x|) for the farthest
+    /// coordinate x on the ray): the same floats, from no search of its own.
+    void density_mapped_on_ray(const std::vector<SourceHit> &hits, const Ray &ray, int64_t k0, double ds, size_t n,
+                               float *rho) const;
 
     /// Σ over sources of the length of their intersect() intervals in [t_min, t_max], world
     /// units: divided by the length of intersect()'s merged intervals, how many sources a sample
@@ -121,9 +128,10 @@ class Medium {
     /// Their bounding spheres, world space, in the same order.
     const std::vector<Sphere> &spheres() const { return spheres_; }
 
-    /// The sources whose bounding spheres the ray may meet within [t_min, t_max], in order
-    /// (a superset; this thread's scratch list, valid until its next query of this kind).
-    const std::vector<uint32_t> &sources_along(const Ray &ray, double t_min, double t_max) const;
+    /// The sources whose bounding spheres, `pad` world units larger, the ray may meet within
+    /// [t_min, t_max], in order (a superset; this thread's scratch list, valid until its next
+    /// query of this kind).
+    const std::vector<uint32_t> &sources_along(const Ray &ray, double t_min, double t_max, double pad = 0) const;
 
     /// The largest max_density() of the sources (0 for none).
     double max_density() const;

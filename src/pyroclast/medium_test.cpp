@@ -61,6 +61,49 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
 }
 
+TEST(Medium, MappedDensityOnARayIsTheSegmentsBitForBit) {
+    // A cache ray's batches with the sources found once for the whole ray (widened by the
+    // points' float rounding): the same floats as each batch's own search, for rays from near
+    // and from a light 1000 units off through a bank of 400 small puffs.
+    std::vector<Puff> bank;
+    std::mt19937 rng(43);
+    std::uniform_real_distribution<double> u(-2.5, 2.5);
+    for (int i = 0; i < 400; ++i) {
+        Puff p;
+        p.center = {u(rng), 0.4 * u(rng), 0.4 * u(rng)};
+        p.radius = 0.12;
+        p.seed = uint32_t(i + 1);
+        bank.push_back(p);
+    }
+    Medium medium(scene_of(bank), Medium::no_samples);
+    medium.build_cache_tables(std::vector<double>(bank.size(), 4.0));
+    std::normal_distribution<double> g;
+    size_t nonzero = 0;
+    for (int r = 0; r < 400; ++r) {
+        const V3d target = bank[size_t(r) % bank.size()].center + 0.1 * V3d(g(rng), g(rng), g(rng));
+        const double distance = r % 2 ? 1000.0 : 3.0;
+        const V3d origin = target + distance * V3d(g(rng), g(rng), g(rng)).normalized();
+        const Ray ray{origin, (target - origin).normalized()};
+        const double ds = 0.01, t_far = distance + 3.0;
+        const V3d far = ray.origin + t_far * ray.dir;
+        const double rounding = 1e-6 * std::max({1.0, std::abs(origin.x), std::abs(origin.y), std::abs(origin.z),
+                                                 std::abs(far.x), std::abs(far.y), std::abs(far.z)});
+        std::vector<Interval> intervals;
+        const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding);
+        for (const Interval &iv : intervals)
+            for (int64_t b0 = int64_t(std::floor(iv.t0 / ds)); b0 < int64_t(std::ceil(iv.t1 / ds)); b0 += 48) {
+                float along[Medium::kMaxBatch], on_ray[Medium::kMaxBatch];
+                medium.density_mapped_along(ray, b0, ds, 48, along);
+                medium.density_mapped_on_ray(hits, ray, b0, ds, 48, on_ray);
+                for (size_t k = 0; k < 48; ++k) {
+                    ASSERT_EQ(std::memcmp(&along[k], &on_ray[k], sizeof(float)), 0) << "ray " << r << " step " << b0 + int64_t(k);
+                    nonzero += along[k] > 0;
+                }
+            }
+    }
+    EXPECT_GT(nonzero, 2000u) << "the rays must meet the puffs";
+}
+
 // Samples (k + 0.37)·ds along `ray` from k0, as a march takes them: their positions and distances.
 void points_on_ray(const Ray &ray, int64_t k0, double ds, size_t n, V3d *ws_p, double *s) {
     for (size_t k = 0; k < n; ++k) {

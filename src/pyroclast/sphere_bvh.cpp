@@ -115,7 +115,7 @@ void SphereBvh::overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> 
         out);
 }
 
-void SphereBvh::along(const Ray &ray, double t_min, double t_max, std::vector<uint32_t> &out) const {
+void SphereBvh::along(const Ray &ray, double t_min, double t_max, std::vector<uint32_t> &out, double pad) const {
     double inv[3];
     for (int a = 0; a < 3; ++a)
         inv[a] = 1.0 / ray.dir[a]; // ±∞ for an axis-parallel ray: the slab test still holds
@@ -124,7 +124,7 @@ void SphereBvh::along(const Ray &ray, double t_min, double t_max, std::vector<ui
         [&](const double *lo, const double *hi) {
             double t0 = t_min, t1 = t_max;
             for (int a = 0; a < 3; ++a) {
-                double ta = (lo[a] - ray.origin[a]) * inv[a], tb = (hi[a] - ray.origin[a]) * inv[a];
+                double ta = (lo[a] - pad - ray.origin[a]) * inv[a], tb = (hi[a] + pad - ray.origin[a]) * inv[a];
                 if (ta > tb)
                     std::swap(ta, tb);
                 if (ta > t0)

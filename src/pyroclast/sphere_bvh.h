@@ -35,9 +35,9 @@ class SphereBvh {
     /// Appends to `out`, in increasing order, every sphere whose box meets the box [lo, hi].
     void overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const;
 
-    /// Appends to `out`, in increasing order, every sphere whose box the ray meets within
-    /// [t_min, t_max] (t_max may be ∞).
-    void along(const Ray &ray, double t_min, double t_max, std::vector<uint32_t> &out) const;
+    /// Appends to `out`, in increasing order, every sphere whose box, `pad` world units larger
+    /// on every side, the ray meets within [t_min, t_max] (t_max may be ∞).
+    void along(const Ray &ray, double t_min, double t_max, std::vector<uint32_t> &out, double pad = 0) const;
 
     /// The number of spheres.
     size_t size() const { return count_; }
