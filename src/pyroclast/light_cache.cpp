@@ -303,10 +303,16 @@ const char *to_string(CacheLayout v) {
 
 namespace {
 
-// What a density sample of a march with fBm costs, in cache-build samples (read from the
-// displacement maps): the fBm of the default puff takes 22 ns a sample on the SIMD unit, a
-// mapped sample about 5.
+// What an evaluation of a puff's whole fBm costs (a displacement map's texel), in cache-build
+// samples (read from the maps): the fBm of the default puff takes 22 ns a sample on the SIMD
+// unit, a mapped sample about 5.
 constexpr double kFbmSampleCost = 4.0;
+
+// What a sample of an exact shadow ray costs, in cache-build samples: most stop their fBm after
+// the first octaves (PuffDensity::density_batch). Measured on the cloud banks at 160×90 and
+// 320×180 and on the 3-puff bank, seconds per estimated unit: a cached layout's unit took 1.5–2.8
+// times an exact one's at 4 (the 300-puff bank took 15.2 s cached against 9.3 s marched).
+constexpr double kExactSampleCost = 2.0;
 
 // Where a cache's rays are read along camera rays, per camera sample with density: a lookup
 // and its share of the hops, in cache-build samples.
@@ -533,7 +539,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             shared += rays * (overlap * mean / step + kRayCost);
             shared_bytes += rays * (mean / step * sizeof(uint16_t) + kSpanBytes);
         }
-        const double exact = l < exact_samples.size() ? overlap * kFbmSampleCost * exact_samples[l]
+        const double exact = l < exact_samples.size() ? overlap * kExactSampleCost * exact_samples[l]
                                                       : std::numeric_limits<double>::infinity();
         // The maps and the reads are the same for both cached layouts: their frustums decide.
         CacheLayout layout = shared - common < 0.5 * (per_puff - common) ? CacheLayout::Shared : CacheLayout::PerPuff;

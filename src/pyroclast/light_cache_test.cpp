@@ -146,8 +146,8 @@ TEST(LightCache, ASpotThatReachesOnlyARaysTailIsLookedUpThere) {
     // cone: the tail must find a Q of its own (it once read "none yet", a NaN, into the pixel).
     Scene s = parse_scene(R"(format = 5
 [image]
-width = 48
-height = 48
+width = 96
+height = 96
 [camera]
 position = [0, 0, 6]
 look_at = [0, 0, 0]
