@@ -155,6 +155,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             places.push_back(source->place());
             lights_.push_back(std::move(source));
         }
+    tail_ = lit_ && scene.march.shadows == Shadows::Cached;
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         // The cache's layout per light and its spacing per puff follow what the camera sees;
         // a light whose cache would cost more than marching its shadow rays is marched.
@@ -354,7 +355,7 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         return;
     // Samples [0, head) are looked up or blended; T falls along the ray, so the rest are the tail.
     size_t head = count;
-    if (cache_)
+    if (tail_)
         while (head > 0 && T_cam[lit[head - 1]] < kTailTransmittance && !std::isnan(Q_last[0]))
             --head;
     // Knots: every stride-th sample with density, and those next to an empty one, so that no

@@ -51,7 +51,7 @@ inline constexpr double kKnotAgreement = 0.6;
 inline constexpr double kLightCacheBudget = 2e-3;
 
 /// Behind this camera transmittance a sample takes the last Q found along its ray instead of
-/// asking the light cache (shadows "cached"): what all such samples add is at most this
+/// asking the light cache or marching (shadows "cached", whatever the plan): what all such samples add is at most this
 /// fraction of a fully lit opaque pixel (Σ (1 − ΔT_i)·T_i ≤ T), so their Q can be off by up to
 /// 1 and the pixel by at most 0.2%. A quarter of a dense puff's samples lie there (from
 /// T = 2·10⁻³ down to kMinTransmittance is 2.9 of the 9.2 units of optical depth a ray takes).
@@ -182,6 +182,7 @@ class RayMarcher {
     std::vector<double> agreement_;     // per light: the cache's agreement at a ray's front
     std::vector<double> budget_;        // per light: a camera ray's budget (kLightCacheBudget / F)
     size_t knot_stride_ = 1;            // camera samples with density per cached Q found
+    bool tail_ = false;                 // shadows "cached": past kTailTransmittance a sample keeps its ray's last Q
     bool mixed_phases_ = false;         // lit, and the sources' phases differ: their mixture per sample
     bool uniform_phase_ = false;        // lit, and every source has the same anisotropic phase
     bool emits_ = false;                // some source emits (MediumSample::rho_e)
