@@ -324,6 +324,10 @@ constexpr double kSpanBytes = 12;
 // What finding a cache ray's intervals costs, in cache-build samples.
 constexpr double kRayCost = 4.0;
 
+// The per-puff estimate measures the length of at most this many sources' central rays through
+// the medium; with more sources each measured one stands for its neighbours (plan_light_cache).
+constexpr size_t kLengthSamples = 4096;
+
 // Cache rays no farther apart than this many camera rays at a puff's nearest depth, and no more
 // than kMaxCoarsening times the noise's own spacing (light_cache_spacing): what a pixel can
 // show of a shadow without the cache's blend leaving the 1% contract. Measured on the cloud
@@ -484,19 +488,27 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         const double common = map_cost + kLookupCost * camera_samples;
         double per_puff = common, per_puff_bytes = 0;
         bool per_puff_fits = true, shared_fits = true; // every window within kMaxResolution rays a side
+        // Every source's rays and bytes, and the length of its central ray in the medium from
+        // every stride-th one (the length is a search through the medium: 100 000
+        // particles took seconds), each standing for its neighbours in the sources' order.
+        const size_t stride = (spheres.size() + kLengthSamples - 1) / kLengthSamples;
+        double length = 0;
         for (size_t i = 0; i < spheres.size(); ++i) {
             const double R = spheres[i].radius, h = plan.source_spacing[i];
             if (!(R > 0))
                 continue; // no density, no frustum
-            double length, rays;
+            double rays;
+            const bool measure = i % stride == 0;
             if (parallel) {
                 const double start = parallel_start(reach, x_l, spheres[i].center, R);
-                length = length_in_medium(medium, {spheres[i].center + start * x_l, -x_l}, start + R, cap, scratch);
+                if (measure)
+                    length = length_in_medium(medium, {spheres[i].center + start * x_l, -x_l}, start + R, cap, scratch);
                 rays = parallel_rays(R, h, per_puff_fits);
             } else {
                 const V3d to = spheres[i].center - x_l;
                 const double dist = to.length();
-                length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
+                if (measure)
+                    length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
                 rays = frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
             }
             const double step = cache_step_for(h, shadow_step, extinction_step);
