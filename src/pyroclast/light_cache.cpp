@@ -105,11 +105,13 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 const double u = -tan_half + 2 * tan_half * i / (n - 1);
                 const Ray ray = ortho ? Ray{light_ + u * e1 + v * e2, axis} : Ray{light_, (axis + u * e1 + v * e2).normalized()};
                 intervals.clear();
-                // Its points are found in float, from each puff's offset: hits widened by that rounding.
+                // Its points are found in float, from each puff's offset: hits widened by that
+                // rounding. A step's midpoint may lie up to half a step past t_far, in a source
+                // beyond it: hits reach a step further.
                 const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
                 const double rounding = 1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
                                                          std::abs(far.x), std::abs(far.y), std::abs(far.z)});
-                const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding);
+                const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds);
                 Span span{int32_t(Qs.size()), 0, 0};
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the

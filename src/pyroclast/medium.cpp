@@ -316,10 +316,12 @@ void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<I
 }
 
 const std::vector<Medium::SourceHit> &Medium::intersect_with_hits(const Ray &ray, double t_min, double t_max,
-                                                                  std::vector<Interval> &out, double widen) const {
+                                                                  std::vector<Interval> &out, double widen,
+                                                                  double beyond) const {
     std::vector<SourceHit> &hits = hit_scratch();
     const size_t first = out.size();
-    for (uint32_t s : sources_along(ray, t_min, t_max, widen)) {
+    // A source past t_max adds no interval (intersect clips to [t_min, t_max]), only its hit.
+    for (uint32_t s : sources_along(ray, t_min, t_max + beyond, widen)) {
         sources_[s]->intersect(ray, t_min, t_max, out);
         add_hit(hits, s, ray, spheres_[s].center, safe_radius_[s] + widen);
     }

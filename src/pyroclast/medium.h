@@ -107,10 +107,12 @@ class Medium {
 
     /// intersect, and the sources the ray crosses with their stretches as sources_on_ray finds
     /// them (this thread's scratch list, valid until its next query of this kind), from one
-    /// search of the hierarchy; `widen` (world units) enlarges the spheres of the stretches
-    /// further, for points found in float (density_mapped_on_ray).
+    /// search of the hierarchy: those within [t_min, t_max + beyond], where a march's last
+    /// sample may lie past the intervals' end. `widen` (world units) enlarges the spheres of
+    /// the stretches further, for points found in float (density_mapped_on_ray).
     const std::vector<SourceHit> &intersect_with_hits(const Ray &ray, double t_min, double t_max,
-                                                      std::vector<Interval> &out, double widen = 0) const;
+                                                      std::vector<Interval> &out, double widen = 0,
+                                                      double beyond = 0) const;
 
     /// density_mapped_along with the sources taken from `hits` (the ray's intersect_with_hits,
     /// widened by at least the points' float rounding, 10⁻⁶·max(1, |x|) for the farthest

@@ -61,12 +61,11 @@ TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     EXPECT_GT(nonzero, 1000u) << "the rays must meet the puffs";
 }
 
-TEST(Medium, MappedDensityOnARayIsTheSegmentsBitForBit) {
-    // A cache ray's batches with the sources found once for the whole ray (widened by the
-    // points' float rounding): the same floats as each batch's own search, for rays from near
-    // and from a light 1000 units off through a bank of 400 small puffs.
+// 400 puffs of radius 0.12 in a slab 5 × 2 × 2 around the origin, each its own seed: many
+// leaves of the hierarchy, and batches that pass many spheres.
+std::vector<Puff> small_puff_bank() {
     std::vector<Puff> bank;
-    std::mt19937 rng(43);
+    std::mt19937 rng(29);
     std::uniform_real_distribution<double> u(-2.5, 2.5);
     for (int i = 0; i < 400; ++i) {
         Puff p;
@@ -75,6 +74,15 @@ TEST(Medium, MappedDensityOnARayIsTheSegmentsBitForBit) {
         p.seed = uint32_t(i + 1);
         bank.push_back(p);
     }
+    return bank;
+}
+
+TEST(Medium, MappedDensityOnARayIsTheSegmentsBitForBit) {
+    // A cache ray's batches with the sources found once for the whole ray (widened by the
+    // points' float rounding): the same floats as each batch's own search, for rays from near
+    // and from a light 1000 units off through a bank of 400 small puffs.
+    const std::vector<Puff> bank = small_puff_bank();
+    std::mt19937 rng(43);
     Medium medium(scene_of(bank), Medium::no_samples);
     medium.build_cache_tables(std::vector<double>(bank.size(), 4.0));
     std::normal_distribution<double> g;
@@ -84,18 +92,22 @@ TEST(Medium, MappedDensityOnARayIsTheSegmentsBitForBit) {
         const double distance = r % 2 ? 1000.0 : 3.0;
         const V3d origin = target + distance * V3d(g(rng), g(rng), g(rng)).normalized();
         const Ray ray{origin, (target - origin).normalized()};
-        const double ds = 0.01, t_far = distance + 3.0;
+        // t_far short of the bank's far side, as a frustum over one puff ends: puffs lie past it.
+        const double ds = 0.01, t_far = distance + 0.05 * double(r % 8);
         const V3d far = ray.origin + t_far * ray.dir;
         const double rounding = 1e-6 * std::max({1.0, std::abs(origin.x), std::abs(origin.y), std::abs(origin.z),
                                                  std::abs(far.x), std::abs(far.y), std::abs(far.z)});
+        // As ShadowFrustum's build takes them: the steps of each interval, whose last midpoint
+        // may lie half a step past t_far, the hits a step further.
         std::vector<Interval> intervals;
-        const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding);
+        const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds);
         for (const Interval &iv : intervals)
-            for (int64_t b0 = int64_t(std::floor(iv.t0 / ds)); b0 < int64_t(std::ceil(iv.t1 / ds)); b0 += 48) {
+            for (int64_t b0 = int64_t(std::floor(iv.t0 / ds)), m1 = int64_t(std::ceil(iv.t1 / ds)); b0 < m1; b0 += 48) {
+                const size_t n = size_t(std::min<int64_t>(48, m1 - b0));
                 float along[Medium::kMaxBatch], on_ray[Medium::kMaxBatch];
-                medium.density_mapped_along(ray, b0, ds, 48, along);
-                medium.density_mapped_on_ray(hits, ray, b0, ds, 48, on_ray);
-                for (size_t k = 0; k < 48; ++k) {
+                medium.density_mapped_along(ray, b0, ds, n, along);
+                medium.density_mapped_on_ray(hits, ray, b0, ds, n, on_ray);
+                for (size_t k = 0; k < n; ++k) {
                     ASSERT_EQ(std::memcmp(&along[k], &on_ray[k], sizeof(float)), 0) << "ray " << r << " step " << b0 + int64_t(k);
                     nonzero += along[k] > 0;
                 }
@@ -117,16 +129,9 @@ TEST(Medium, SamplesOnARayAreTheBatch) {
     // batch's search, for rays in every direction through the demo's three overlapping puffs
     // (one leaf of the hierarchy) and through a bank of 400 small ones (many leaves, a batch
     // passing many spheres), grazing ones included.
-    std::vector<Puff> bank;
+    const std::vector<Puff> bank = small_puff_bank();
     std::mt19937 rng(37);
     std::uniform_real_distribution<double> u(-2.5, 2.5);
-    for (int i = 0; i < 400; ++i) {
-        Puff p;
-        p.center = {u(rng), 0.4 * u(rng), 0.4 * u(rng)};
-        p.radius = 0.12;
-        p.seed = uint32_t(i + 1);
-        bank.push_back(p);
-    }
     for (const auto &puffs : {demo_puffs(), bank}) {
         // The bank's puffs without their bounds (a thumbnail's), the demo's with them.
         const Medium medium = puffs.size() > 3 ? Medium(scene_of(puffs), Medium::no_samples)

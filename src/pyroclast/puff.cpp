@@ -226,18 +226,21 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho, float *f_
     // provably_empty, for all of them at once.
     float bound[kMaxBatch];
     bound_.bound_batch(nx, ny, nz, m, bound);
+    // Moves point k of those still undecided to place `to` (to ≤ k).
+    auto keep = [&](size_t k, size_t to) {
+        nx[to] = nx[k];
+        ny[to] = ny[k];
+        nz[to] = nz[k];
+        q[to] = q[k];
+        which[to] = which[k];
+        core[to] = core[k];
+        noise[to] = noise[k];
+    };
+    std::fill(noise, noise + m, 0.0f);
     size_t kept = 0;
-    for (size_t k = 0; k < m; ++k) {
-        if (q[k] >= thickness_ + bound[k] + kEmptyMargin)
-            continue;
-        nx[kept] = nx[k];
-        ny[kept] = ny[k];
-        nz[kept] = nz[k];
-        q[kept] = q[k];
-        which[kept] = which[k];
-        core[kept] = core[k];
-        ++kept;
-    }
+    for (size_t k = 0; k < m; ++k)
+        if (q[k] < thickness_ + bound[k] + kEmptyMargin)
+            keep(k, kept++);
     if (kept == 0)
         return;
     // fBm an octave at a time, the same sum in the same order: after each octave a point whose
@@ -245,7 +248,6 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho, float *f_
     // add, ρ = density where f ≥ softness (unless f itself is wanted), and only the others go
     // on. Most of a bounding sphere lies far outside the boundary, where the coarse octaves
     // already decide.
-    std::fill(noise, noise + kept, 0.0f);
     for (int l = 0; l < fbm_.octaves && kept > 0; ++l) {
         if (evolving_)
             fbm4_octave_batch(batch_tables_, l, w_, w_period_, nx, ny, nz, kept, noise);
@@ -263,14 +265,7 @@ void PuffDensity::density_batch(const V3d *ws_p, size_t n, float *rho, float *f_
                 rho[which[k]] = density_;
                 continue;
             }
-            nx[live] = nx[k];
-            ny[live] = ny[k];
-            nz[live] = nz[k];
-            q[live] = q[k];
-            which[live] = which[k];
-            core[live] = core[k];
-            noise[live] = noise[k];
-            ++live;
+            keep(k, live++);
         }
         kept = live;
     }
