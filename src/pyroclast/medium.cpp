@@ -201,14 +201,6 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
             sources_[s]->add_density_batch(ws_p, n, rho);
 }
 
-
-const std::vector<Medium::SourceHit> &Medium::sources_on_ray(const Ray &ray, double t_min, double t_max) const {
-    std::vector<SourceHit> &hits = hit_scratch();
-    for (uint32_t i : sources_along(ray, t_min, t_max))
-        add_hit(hits, i, ray, spheres_[i].center, safe_radius_[i]);
-    return hits;
-}
-
 void Medium::density_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
                             float *rho) const {
     std::fill(rho, rho + n, 0.0f);

@@ -42,14 +42,9 @@ class Medium {
         double t0, t1;
     };
 
-    /// The sources whose widened bounding spheres the ray crosses within [t_min, t_max], in
-    /// order, with their stretches (this thread's scratch list, valid until its next query of
-    /// this kind, as intersect_with_hits's).
-    const std::vector<SourceHit> &sources_on_ray(const Ray &ray, double t_min, double t_max) const;
-
     /// sample_batch at points of one ray, ws_p[i] = ray.origin + s[i]·ray.dir with s
     /// increasing, i < n ≤ kMaxBatch, and the same floats: each source of `hits` (the ray's
-    /// sources_on_ray) is asked for the points of its stretch alone, so that a batch that passes
+    /// intersect_with_hits over every s[i]) is asked for the points of its stretch alone, so that a batch that passes
     /// many small spheres costs what they hold rather than what its box would meet.
     void sample_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
                        MediumSample *out) const;
@@ -105,9 +100,9 @@ class Medium {
     /// SphereIntersect; a volume's active leaves): ρ = 0 everywhere else on the ray.
     void intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const;
 
-    /// intersect, and the sources the ray crosses with their stretches as sources_on_ray finds
-    /// them (this thread's scratch list, valid until its next query of this kind), from one
-    /// search of the hierarchy: those within [t_min, t_max + beyond], where a march's last
+    /// intersect, and in order the sources whose widened bounding spheres the ray crosses, with
+    /// their stretches (this thread's scratch list, valid until its next query of this kind),
+    /// from one search of the hierarchy: those within [t_min, t_max + beyond], where a march's last
     /// sample may lie past the intervals' end. `widen` (world units) enlarges the spheres of
     /// the stretches further, for points found in float (density_mapped_on_ray).
     const std::vector<SourceHit> &intersect_with_hits(const Ray &ray, double t_min, double t_max,

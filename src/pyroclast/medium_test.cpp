@@ -148,7 +148,8 @@ TEST(Medium, SamplesOnARayAreTheBatch) {
             V3d ws_p[Medium::kMaxBatch];
             double s[Medium::kMaxBatch];
             points_on_ray(ray, k0, 0.02, n, ws_p, s);
-            std::vector<Medium::SourceHit> hits = medium.sources_on_ray(ray, 0.0, 1e3);
+            std::vector<Interval> intervals;
+            const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, 1e3, intervals);
             MediumSample batch[Medium::kMaxBatch], on_ray[Medium::kMaxBatch];
             float rho_batch[Medium::kMaxBatch], rho_on_ray[Medium::kMaxBatch];
             medium.sample_batch(ws_p, n, batch);
@@ -240,7 +241,8 @@ TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
         double s[n];
         for (size_t k = 0; k < n; ++k)
             s[k] = (double(k) + 0.5) * 0.05;
-        const std::vector<Medium::SourceHit> hits = medium.sources_on_ray(ray, 0.0, 10.0);
+        std::vector<Interval> intervals;
+        const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, 10.0, intervals);
         MediumSample along[n], phased[n];
         Color scatter[n * m];
         medium.sample_on_ray(hits, ws_p, s, n, along);
