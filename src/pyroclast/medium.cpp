@@ -163,24 +163,33 @@ void Medium::sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d 
         return;
     thread_local std::vector<double> mu;
     mu.resize(n * m);
-    bool asked[kMaxBatch] = {};
+    bool asked[kMaxBatch] = {}, touched[kMaxBatch] = {};
     for (size_t i = 0; i < n; ++i)
         out[i] = MediumSample{};
     std::fill(scatter, scatter + n * m, Color(0, 0, 0));
+    thread_local std::vector<MediumSample> own_scratch(kMaxBatch);
     for_each_stretch(hits, s, n, [&](uint32_t src, size_t lo, size_t hi) {
-        // The source alone first: adding its one term to zero and then to the sums gives the
-        // same floats as adding it in place, so ρ and ρc keep sample_on_ray's bits.
-        thread_local std::vector<MediumSample> own(kMaxBatch);
-        std::fill_n(own.begin(), n, MediumSample{});
-        sources_[src]->add_sample_batch(ws_p + lo, hi - lo, own.data() + lo);
+        // Each source's own terms are needed for its phase. Where no source has added to the
+        // stretch yet (most stretches: one puff alone), the sums are its terms: it adds in
+        // place. Elsewhere it adds alone first: adding its one term to zero and then to the
+        // sums gives the same floats as adding it in place, so ρ and ρc keep sample_on_ray's
+        // bits either way.
+        const bool first = std::none_of(touched + lo, touched + hi, [](bool t) { return t; });
+        MediumSample *own = first ? out : own_scratch.data();
+        if (!first)
+            std::fill(own + lo, own + hi, MediumSample{});
+        sources_[src]->add_sample_batch(ws_p + lo, hi - lo, own + lo);
         const PhaseEvaluator &P = evaluators_[src];
         const bool isotropic = phases_[src].isotropic();
         for (size_t i = lo; i < hi; ++i) {
+            touched[i] = true;
             if (!(own[i].rho > 0))
                 continue;
-            out[i].rho += own[i].rho;
-            out[i].rho_c += own[i].rho_c;
-            out[i].rho_e += own[i].rho_e;
+            if (!first) {
+                out[i].rho += own[i].rho;
+                out[i].rho_c += own[i].rho_c;
+                out[i].rho_e += own[i].rho_e;
+            }
             if (!asked[i]) {
                 cosines(i, &mu[i * m]);
                 asked[i] = true;
