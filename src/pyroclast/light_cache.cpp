@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 
 namespace pyroclast {
@@ -49,41 +50,42 @@ double window_tan_half(double dist, double radius) {
 } // namespace
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
-                             double h, double shadow_step, double kappa, const Cancel &cancel)
+                             double h, double shadow_step, double kappa, const Cancel &cancel, int source)
     : light_(ws_light), origin_(ws_center) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     const V3d axis = to_center / dist;
     const V3d e1 = window_axis(axis);
     build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
-          dist + radius, h, shadow_step, kappa, false, cancel);
+          dist + radius, h, shadow_step, kappa, false, cancel, source);
 }
 
 ShadowFrustum ShadowFrustum::toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
-                                    double start, double h, double shadow_step, double kappa, const Cancel &cancel) {
+                                    double start, double h, double shadow_step, double kappa, const Cancel &cancel,
+                                    int source) {
     ShadowFrustum f;
     f.origin_ = ws_center;
     f.light_ = ws_center + start * ws_omega;
     const V3d axis = -ws_omega;
     const V3d e1 = window_axis(axis);
     f.build(medium, axis, e1, axis.cross(e1), radius, start, std::max(0.0, start - radius), start + radius, h,
-            shadow_step, kappa, true, cancel);
+            shadow_step, kappa, true, cancel, source);
     return f;
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
-                             double shadow_step, double kappa, const Cancel &cancel)
+                             double shadow_step, double kappa, const Cancel &cancel, int source)
     : light_(ws_light), origin_(ws_light) {
     // Face k looks along axis k/2, positive for even k (cube_face): the six 90° windows.
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
-    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false, cancel);
+    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false, cancel, source);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
                           double dist, double t_near, double t_far, double h, double ds, double kappa, bool ortho,
-                          const Cancel &cancel) {
+                          const Cancel &cancel, int source) {
     // The window's width at the far side: in tangent units times t_far, or in world units.
     const double width = 2 * tan_half * (ortho ? 1.0 : t_far);
     const int n = std::clamp(int(std::ceil(width / h)) + 1, 2, kMaxResolution);
@@ -111,7 +113,9 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
                 const double rounding = 1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
                                                          std::abs(far.x), std::abs(far.y), std::abs(far.z)});
-                const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds);
+                const std::vector<Medium::SourceHit> &hits =
+                    source >= 0 ? medium.intersect_source(uint32_t(source), ray, 0.0, t_far, intervals, rounding)
+                             : medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds);
                 Span span{int32_t(Qs.size()), 0, 0};
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the
@@ -296,6 +300,8 @@ const char *to_string(CacheLayout v) {
     switch (v) {
     case CacheLayout::PerPuff:
         return "per_puff";
+    case CacheLayout::Composed:
+        return "composed";
     case CacheLayout::Shared:
         return "shared";
     default:
@@ -416,6 +422,30 @@ double length_in_medium(const Medium &medium, const Ray &ray, double t_far, doub
     return std::min(length, cap);
 }
 
+// The mean chord of a sphere of radius 1 over the rays of a square window around it: its
+// volume over the window's area, 4π/3 / 4.
+constexpr double kMeanChord = std::numbers::pi / 3;
+
+// What a composed read costs per source its shadow segment crosses, in cache-build samples,
+// besides the one lookup every cached layout pays: the segment's test against each source near
+// it and that source's lookup. The demo at 1280×720 took 14% longer composed than per puff,
+// its segments crossing about 1.3 sources.
+constexpr double kComposedLookupCost = 3.0;
+
+// How many sources' bounding spheres `ray` meets within [0, t_far], the one it reaches at
+// t_far included.
+double spheres_crossed(const Medium &medium, const Ray &ray, double t_far) {
+    double count = 0;
+    for (uint32_t i : medium.sources_along(ray, 0.0, t_far)) {
+        const Sphere &s = medium.spheres()[i];
+        const V3d oc = ray.origin - s.center;
+        const double b = oc.dot(ray.dir), c = oc.length2() - s.radius * s.radius, disc = b * b - c;
+        if (s.radius > 0 && disc > 0 && -b + std::sqrt(disc) > 0 && -b - std::sqrt(disc) <= t_far)
+            count += 1;
+    }
+    return std::max(count, 1.0);
+}
+
 } // namespace
 
 double directional_start(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius) {
@@ -489,6 +519,10 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         // sphere, about as far as its central ray does.
         const double common = map_cost + kLookupCost * camera_samples;
         double per_puff = common, per_puff_bytes = 0;
+        // Composed: each frustum's rays march only their own sphere, about π/3 of its radius on
+        // average over the window (its volume over the window's area); each read looks up every
+        // source its shadow segment crosses, found from the central rays as their lengths are.
+        double composed = common, composed_bytes = 0, crossings = 0, measured = 0;
         bool per_puff_fits = true, shared_fits = true; // every window within kMaxResolution rays a side
         // Every source's rays and bytes, and the length of its central ray in the medium from
         // every stride-th one (the length is a search through the medium: 100 000
@@ -503,21 +537,32 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             const bool measure = i % stride == 0;
             if (parallel) {
                 const double start = parallel_start(reach, x_l, spheres[i].center, R);
-                if (measure)
-                    length = length_in_medium(medium, {spheres[i].center + start * x_l, -x_l}, start + R, cap, scratch);
+                if (measure) {
+                    const Ray central{spheres[i].center + start * x_l, -x_l};
+                    length = length_in_medium(medium, central, start + R, cap, scratch);
+                    crossings += spheres_crossed(medium, central, start);
+                    measured += 1;
+                }
                 rays = parallel_rays(R, h, per_puff_fits);
             } else {
                 const V3d to = spheres[i].center - x_l;
                 const double dist = to.length();
-                if (measure)
+                if (measure) {
                     length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
+                    crossings += dist > 0 ? spheres_crossed(medium, {x_l, to / dist}, dist) : 1.0;
+                    measured += 1;
+                }
                 rays = frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
             }
             const double step = cache_step_for(h, shadow_step, extinction_step);
             per_puff += rays * (overlap * length / step + kRayCost);
             // A ray stores Q from its first density in the sphere until it is opaque.
             per_puff_bytes += rays * (std::min(2 * R, cap) / step * sizeof(uint16_t) + kSpanBytes);
+            const double own = std::min(kMeanChord * R, cap);
+            composed += rays * (own / step + kRayCost);
+            composed_bytes += rays * (own / step * sizeof(uint16_t) + kSpanBytes);
         }
+        composed += kComposedLookupCost * camera_samples * (measured > 0 ? crossings / measured : 1.0);
         // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
         double shared = common, shared_bytes = 0;
         {
@@ -555,28 +600,51 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         }
         const double exact = l < exact_samples.size() ? overlap * kExactSampleCost * exact_samples[l]
                                                       : std::numeric_limits<double>::infinity();
-        // The maps and the reads are the same for both cached layouts: their frustums decide.
+        // The maps and a lookup per read are common to the cached layouts: their frustums and
+        // the composed layout's extra lookups decide. A layout replaces another only where it
+        // costs less than half of it (over the common part), so that scenes near the balance
+        // keep their images: the shared one the per-puff one, the composed one either.
+        auto cost = [&](CacheLayout l) {
+            switch (l) {
+            case CacheLayout::PerPuff:
+                return per_puff;
+            case CacheLayout::Composed:
+                return composed;
+            case CacheLayout::Shared:
+                return shared;
+            default:
+                return exact;
+            }
+        };
+        auto bytes = [&](CacheLayout l) {
+            return l == CacheLayout::Shared ? shared_bytes : l == CacheLayout::Composed ? composed_bytes : per_puff_bytes;
+        };
         CacheLayout layout = shared - common < 0.5 * (per_puff - common) ? CacheLayout::Shared : CacheLayout::PerPuff;
-        if (exact < std::min(per_puff, shared))
+        if (composed - common < 0.5 * (cost(layout) - common))
+            layout = CacheLayout::Composed;
+        if (exact < std::min({per_puff, composed, shared}))
             layout = CacheLayout::Exact;
         // A layout is taken within the memory budget (the maps counted with the first cached
         // light) and where its windows fit: one that would need more rays a side than a frustum
         // holds would space them wider than planned and leave the 1% contract (3.1% on a bank of
-        // 30 puffs of the fine noise at 160×90). Else the other cached layout, or none.
+        // 30 puffs of the fine noise at 160×90). Else the cheapest other cached layout that
+        // fits and costs no more than marching, or none.
         auto fits = [&](CacheLayout l) {
-            const double extra = l == CacheLayout::Shared ? shared_bytes : per_puff_bytes;
             return (l == CacheLayout::Shared ? shared_fits : per_puff_fits) &&
-                   plan.memory_bytes + (plan.memory_bytes == 0 ? map_bytes : 0) + extra <= memory_budget;
+                   plan.memory_bytes + (plan.memory_bytes == 0 ? map_bytes : 0) + bytes(l) <= memory_budget;
         };
         if (layout != CacheLayout::Exact && !fits(layout)) {
-            const CacheLayout other = layout == CacheLayout::Shared ? CacheLayout::PerPuff : CacheLayout::Shared;
-            layout = fits(other) && (other == CacheLayout::Shared ? shared : per_puff) <= exact ? other : CacheLayout::Exact;
+            CacheLayout other = CacheLayout::Exact;
+            for (CacheLayout l : {CacheLayout::PerPuff, CacheLayout::Composed, CacheLayout::Shared})
+                if (l != layout && fits(l) && cost(l) <= std::min(exact, cost(other)))
+                    other = l;
+            layout = other;
         }
         if (layout != CacheLayout::Exact)
-            plan.memory_bytes += (plan.memory_bytes == 0 ? map_bytes : 0) +
-                                 (layout == CacheLayout::Shared ? shared_bytes : per_puff_bytes);
+            plan.memory_bytes += (plan.memory_bytes == 0 ? map_bytes : 0) + bytes(layout);
         plan.layout.push_back(layout);
         plan.cost_per_puff.push_back(per_puff);
+        plan.cost_composed.push_back(composed);
         plan.cost_shared.push_back(shared);
         plan.cost_exact.push_back(exact);
     }
@@ -613,8 +681,12 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
             finest = std::min(finest, o.h);
         }
         pl.bvh = SphereBvh(spheres);
+        pl.place = lights[l];
+        // Per source, each frustum holds that source's own Q: the lookups compose them.
+        pl.composed = layout == CacheLayout::Composed;
         const double reach = lights[l].directional ? reach_toward(medium, lights[l].p) : 0.0;
         for (const Occluder &o : pl.occluders) {
+            const int source = pl.composed ? int(pl.frustums.size()) : kEverySource;
             std::vector<ShadowFrustum> &views = pl.frustums.emplace_back();
             if (o.radius <= 0)
                 continue;
@@ -624,13 +696,13 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
             if (lights[l].directional) {
                 const double start = parallel_start(reach, x_l, o.center, o.radius);
                 views.push_back(ShadowFrustum::toward(medium, x_l, o.center, o.radius, start, kParallelSpacing * o.h,
-                                                      step, kappa, cancel));
+                                                      step, kappa, cancel, source));
             } else if (dist >= kOmniDistance * o.radius) {
-                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel);
+                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel, source);
             } else {
                 // Too close for one window (or inside): a cube map around the light.
                 for (int face = 0; face < 6; ++face)
-                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel);
+                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel, source);
             }
             for (const ShadowFrustum &f : views)
                 samples_ += f.samples();
@@ -669,7 +741,116 @@ const ShadowFrustum *LightCache::frustum(size_t light, const V3d &ws_x) const {
     return nullptr;
 }
 
+void LightCache::compose_batch(const PerLight &pl, const V3d *ws_x, size_t count, bool *inside, double *Q,
+                               double *spread) const {
+    // τ adds up over the sources (ρ = Σ ρ_s), so Q = Π_s Q_s: each source's own Q along the
+    // shadow segment, read from its frustum where the segment leaves its sphere towards the
+    // point (or at the point, inside it). The four-ray spreads combine as the product's:
+    // S = Σ_s S_s·Π_{t≠s} Q_t, kept as S ← S·q + s·Q while Q ← Q·q.
+    std::fill(inside, inside + count, false);
+    std::fill(Q, Q + count, 1.0);
+    std::fill(spread, spread + count, 0.0);
+    if (count == 0)
+        return;
+    const bool parallel = pl.place.directional;
+    // Every point's segment towards the light lies within `pad` of the centroid's (convexity):
+    // one search of the hierarchy for the batch.
+    V3d centroid(0, 0, 0);
+    for (size_t k = 0; k < count; ++k)
+        centroid += ws_x[k];
+    centroid /= double(count);
+    double pad = 0;
+    for (size_t k = 0; k < count; ++k)
+        pad = std::max(pad, (ws_x[k] - centroid).length());
+    auto toward = [&](const V3d &x, double &D) {
+        if (parallel) {
+            D = std::numeric_limits<double>::infinity();
+            return pl.place.p;
+        }
+        const V3d d = pl.place.p - x;
+        D = d.length();
+        return D > 0 ? d / D : V3d(0, 0, 1);
+    };
+    double D_c;
+    const V3d dir_c = toward(centroid, D_c);
+    thread_local std::vector<uint32_t> near;
+    near.clear();
+    const uint32_t n_occluders = uint32_t(pl.occluders.size());
+    if (n_occluders <= SphereBvh::kLeafSize) {
+        for (uint32_t p = 0; p < n_occluders; ++p)
+            near.push_back(p);
+    } else {
+        pl.bvh.along({centroid, dir_c}, 0.0, D_c + pad, near, pad * (1 + 1e-9) + 1e-9);
+    }
+    thread_local std::vector<V3d> dirs;
+    thread_local std::vector<double> dists;
+    dirs.resize(count);
+    dists.resize(count);
+    for (size_t k = 0; k < count; ++k)
+        dirs[k] = toward(ws_x[k], dists[k]);
+    constexpr size_t kRun = 64;
+    float x[kRun], y[kRun], z[kRun], q[kRun], s[kRun];
+    size_t which[kRun];
+    for (uint32_t p : near) {
+        const std::vector<ShadowFrustum> &views = pl.frustums[p];
+        if (views.empty())
+            continue;
+        const Occluder &o = pl.occluders[p];
+        const double R2 = o.radius * o.radius;
+        auto flush = [&](const ShadowFrustum &f, size_t m) {
+            f.transmittance_batch(x, y, z, m, q, s);
+            for (size_t j = 0; j < m; ++j) {
+                const size_t k = which[j];
+                spread[k] = spread[k] * double(q[j]) + double(s[j]) * Q[k];
+                Q[k] *= double(q[j]);
+            }
+        };
+        size_t m = 0;
+        for (size_t k = 0; k < count; ++k) {
+            // Where the segment from ws_x[k] towards the light meets the sphere first, if it does.
+            const V3d oc = ws_x[k] - o.center;
+            const double c = oc.length2() - R2;
+            V3d at = ws_x[k];
+            if (c < 0) {
+                inside[k] = true;
+            } else {
+                const double b = oc.dot(dirs[k]), disc = b * b - c;
+                if (b >= 0 || disc <= 0)
+                    continue;
+                const double root = std::sqrt(disc), t0 = -b - root;
+                if (t0 >= dists[k])
+                    continue;
+                // Just inside, where the frustum's rays have crossed the whole sphere.
+                at = ws_x[k] + (t0 + std::min(root, 1e-4 * o.radius)) * dirs[k];
+            }
+            if (views.size() == 6) { // a cube map: the face holding the point
+                double sk;
+                const double qk = views[size_t(cube_face(at - views[0].light()))].transmittance(at, sk);
+                spread[k] = spread[k] * qk + sk * Q[k];
+                Q[k] *= qk;
+                continue;
+            }
+            const V3d os = at - views[0].origin();
+            x[m] = float(os.x);
+            y[m] = float(os.y);
+            z[m] = float(os.z);
+            which[m] = k;
+            if (++m == kRun) {
+                flush(views[0], m);
+                m = 0;
+            }
+        }
+        if (m > 0)
+            flush(views[0], m);
+    }
+}
+
 bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const {
+    if (per_light_[light].composed) {
+        bool inside;
+        compose_batch(per_light_[light], &ws_x, 1, &inside, &Q, &spread);
+        return inside;
+    }
     const ShadowFrustum *f = frustum(light, ws_x);
     if (f)
         Q = f->transmittance(ws_x, spread);
@@ -678,6 +859,8 @@ bool LightCache::transmittance(size_t light, const V3d &ws_x, double &Q, double 
 
 void LightCache::transmittance_batch(size_t light, const V3d *ws_x, size_t count, bool *inside, double *Q,
                                      double *spread) const {
+    if (per_light_[light].composed)
+        return compose_batch(per_light_[light], ws_x, count, inside, Q, spread);
     constexpr size_t kRun = 64;
     float x[kRun], y[kRun], z[kRun], q[kRun], s[kRun];
     // Runs of consecutive points in the same frustum (along a camera ray, mostly all of them),

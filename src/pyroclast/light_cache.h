@@ -34,6 +34,9 @@ struct FrustumTable {
 size_t frustum_lookup_batch(const FrustumTable &table, const float *os_x, const float *os_y, const float *os_z,
                             size_t count, float *Q, float *spread);
 
+/// ShadowFrustum's `source` for rays that march the whole medium's density.
+inline constexpr int kEverySource = -1;
+
 /// One light's view of one puff's bounding sphere (a deep shadow map, Lokovic & Veach 2000):
 /// n×n rays from the light through a square window that covers the sphere, each holding its
 /// transmittance Q(t) from the light at the ends of its march's steps, from its first step with
@@ -48,21 +51,24 @@ class ShadowFrustum {
     /// scene format's shadow-ray samples, counted from the light). `h` is the spacing of rays at
     /// the sphere's far side, world units. Runs in parallel (oneTBB) and gives the same table
     /// whatever the thread count. Throws Cancelled when `cancel` is raised (polled every row).
+    /// `source`: march only that source's density (an index into Medium::sources), its own Q
+    /// for LightCache to compose, or every source's (kEverySource).
     ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
-                  double shadow_step, double kappa, const Cancel &cancel = {});
+                  double shadow_step, double kappa, const Cancel &cancel = {}, int source = kEverySource);
 
     /// A directional light's view of the sphere (ws_center, radius): n×n parallel rays along
     /// −ws_omega (ω_l, unit, toward the light) through a square window of side 2·radius,
     /// marched from the plane `start` world units from the centre towards the light (where the
     /// medium begins: nothing lies beyond it), steps counted from that plane. Otherwise as above.
     static ShadowFrustum toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
-                                double start, double h, double shadow_step, double kappa, const Cancel &cancel = {});
+                                double start, double h, double shadow_step, double kappa, const Cancel &cancel = {},
+                                int source = kEverySource);
 
     /// Face `face` (0…5: +x, −x, +y, −y, +z, −z) of a cube map around the light at ws_light: a
     /// 90° window along that axis, its rays from the light out to t_far (world units), for a
     /// sphere the light is near or inside. Otherwise as above.
     ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h, double shadow_step,
-                  double kappa, const Cancel &cancel = {});
+                  double kappa, const Cancel &cancel = {}, int source = kEverySource);
 
     /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
     /// step ends (an O(1) lookup, in float from ws_x − origin(), as transmittance_batch does).
@@ -101,7 +107,8 @@ class ShadowFrustum {
     // along the axis. `ortho`: the rays are parallel to the axis, from light_ + u·e1 + v·e2 with
     // |u|, |v| ≤ tan_half in world units. light_ and origin_ are set.
     void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double dist,
-               double t_near, double t_far, double h, double ds, double kappa, bool ortho, const Cancel &cancel);
+               double t_near, double t_far, double h, double ds, double kappa, bool ortho, const Cancel &cancel,
+               int source);
 
     // Ray r's Q at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m] / 65535,
     // m < count, k_base = ⌊t_near/Δs'⌋. Three int32 in a row, as the SIMD lookup gathers them.
@@ -142,6 +149,7 @@ inline constexpr double kOmniDistance = 1.25;
 /// How a light's Q is found (LightCachePlan).
 enum class CacheLayout {
     PerPuff, ///< a frustum per density source (puff, volume): few of them, each large
+    Composed, ///< a frustum per source of its own density alone, composed along each shadow ray
     Shared,  ///< one frustum over the sphere around every source: many puffs, each small
     Exact,   ///< none: every shadow ray is marched, where that costs less than any cache
 };
@@ -164,7 +172,7 @@ struct LightCachePlan {
     std::vector<double> source_coarsening; ///< per source: source_spacing over light_cache_spacing, ≥ 1 (for its tables)
     Sphere shared_sphere{V3d(0, 0, 0), 0}; ///< around every source: the shared frustum's, world space
     double shared_spacing = 0;         ///< the shared frustum's spacing, world units
-    std::vector<double> cost_per_puff, cost_shared, cost_exact; ///< per light, the estimates
+    std::vector<double> cost_per_puff, cost_composed, cost_shared, cost_exact; ///< per light, the estimates
     double memory_bytes = 0; ///< the chosen layouts' estimated memory, maps included
 };
 
@@ -256,7 +264,13 @@ class LightCache {
         std::vector<Occluder> occluders;
         SphereBvh bvh;
         std::vector<std::vector<ShadowFrustum>> frustums;
+        bool composed = false; // per-source frustums of each one's own Q (CacheLayout::Composed)
+        LightPlace place;
     };
+    // Q and the spread at `count` points from per-source frustums (`pl.composed`): the product
+    // of the sources' own Q along each point's shadow segment.
+    void compose_batch(const PerLight &pl, const V3d *ws_x, size_t count, bool *inside, double *Q,
+                       double *spread) const;
     const Medium &medium_;
     double h_;
     static constexpr double agreement_ = kLightCacheAgreement;

@@ -254,6 +254,37 @@ TEST(LightCache, LightInsideAPuffWithinOnePercentOfExact) {
                 (unsigned long long)exact_stats.samples.shadow_samples);
 }
 
+TEST(LightCache, ComposedSourcesMultiplyTheirOwnTransmittance) {
+    // Two smooth balls in a row towards the light, each frustum holding its own ball's Q alone:
+    // ρ adds up, so τ does, and Q at a point in the far ball is exp(−κ(τ_near + τ_far)) of the
+    // closed forms along the segment to the light, for a point light and a sun.
+    const std::vector<Puff> puffs = {smooth_puff({0.2, 0, 2}, 1, 2), smooth_puff({0, 0, -0.5}, 1.2, 1.5)};
+    for (const LightPlace &light : {LightPlace(V3d(0.5, 0.3, 12)), LightPlace::toward(V3d(0.1, 0.05, 1).normalized())}) {
+        Medium medium(scene_of(puffs));
+        LightCachePlan plan = plan_light_cache(medium, {light}, 0.01, 1.0, {V3d(0, 0, 9), 1e-3}, {1e12}, 1e6);
+        plan.layout[0] = CacheLayout::Composed;
+        // Rays 0.02 apart: their blend across a smooth ball errs by its curvature, ~1e-4 here.
+        plan.source_spacing.assign(puffs.size(), 0.02);
+        medium.build_cache_tables(plan.source_coarsening);
+        const LightCache cache(medium, {light}, 0.01, 1.0, &plan);
+        const V3d points[] = {{0, 0, -0.5}, {0.3, -0.2, 0.1}, {-0.5, 0.4, -1.0}, {0.1, 0.6, 0.3}, {0.4, 0, 2.2}};
+        double worst = 0;
+        for (const V3d &x : points) {
+            double Q = -1, spread = -1;
+            ASSERT_TRUE(cache.transmittance(0, x, Q, spread)) << x;
+            const V3d w = light.directional ? light.p : (light.p - x).normalized();
+            const double D = light.directional ? std::numeric_limits<double>::infinity() : (light.p - x).length();
+            const double tau = smooth_puff_depth(puffs[0], x, w, D) + smooth_puff_depth(puffs[1], x, w, D);
+            // Each ray's Q is linear between step ends, (κρΔs')²/8·Q ≤ 5e-5 here; the blend
+            // across rays 0.02 apart and the 16-bit table add ~1e-4: well under 2e-3.
+            EXPECT_NEAR(Q, std::exp(-tau), 2e-3) << x << (light.directional ? " (sun)" : " (point light)");
+            EXPECT_LT(spread, 0.05) << "smooth balls: the four rays agree";
+            worst = std::max(worst, std::abs(Q - std::exp(-tau)));
+        }
+        std::printf("composed Q against the closed form: worst %.2e (%s)\n", worst, light.directional ? "sun" : "point light");
+    }
+}
+
 TEST(LightCache, BatchLookupHasTheBitsOfOneByOneOnEveryTarget) {
     // The three puffs, a light far off (one window per puff) and one inside a puff (a cube
     // map): a camera batch's knots looked up a SIMD vector at a time must give each point's
@@ -315,10 +346,10 @@ std::vector<Puff> cloud_bank(size_t n) {
 }
 
 LightCachePlan plan_for(const std::vector<Puff> &puffs, double pixel, const std::vector<double> &exact,
-                        double budget = 1e15) {
+                        double budget = 1e15, double camera_samples = 1e6, double overlap = 1.0) {
     const Medium medium(scene_of(puffs), Medium::no_samples);
-    return plan_light_cache(medium, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, 1e6, 1.0,
-                            budget);
+    return plan_light_cache(medium, {V3d(6, 7, 5)}, 0.01, 1.0, {V3d(0, 0.6, 9), pixel}, exact, camera_samples,
+                            overlap, budget);
 }
 
 TEST(LightCachePlan, FewLargePuffsKeepAFrustumEach) {
@@ -361,6 +392,51 @@ TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
     // And the 3000-puff bank, whose shared window would be too coarse, keeps a frustum per puff
     // or marches; it never takes a window wider than planned.
     EXPECT_NE(plan_for(cloud_bank(3000), pixel, {1e12}).layout[0], CacheLayout::Shared);
+}
+
+TEST(LightCachePlan, PuffsInARowComposeTheirOwnShadows) {
+    // 30 small puffs in a column towards the light, seen by few camera samples: a frustum per
+    // puff marches every puff in front of its own (N²/2 puffs' worth of rays), one holding each
+    // puff's own density marches each once, and its few lookups compose the puffs in front.
+    const V3d light(6, 7, 5), towards = -light.normalized();
+    std::vector<Puff> puffs;
+    for (int i = 0; i < 30; ++i) {
+        Puff p;
+        p.center = light + (6.0 + 0.3 * i) * towards;
+        p.radius = 0.1;
+        p.seed = uint32_t(i + 1);
+        puffs.push_back(p);
+    }
+    const double pixel = 2 * std::tan(20 * M_PI / 180) / 90; // a 160×90 thumbnail
+    const LightCachePlan plan = plan_for(puffs, pixel, {1e12}, 1e15, 1e4);
+    EXPECT_EQ(plan.layout[0], CacheLayout::Composed);
+    EXPECT_LT(plan.cost_composed[0], plan.cost_per_puff[0]);
+    // With many camera samples each composing the column, the frustums that march it win.
+    EXPECT_EQ(plan_for(puffs, pixel, {1e12}, 1e15, 1e8).layout[0], CacheLayout::PerPuff);
+}
+
+TEST(LightCache, ComposedWithinOnePercentOfExactOnABank) {
+    // bench/cloud_bank.py's scene with 30 puffs at a thumbnail: the per-puff frustums would
+    // march the bank in front of each puff, the shared one would cover the whole box; the plan
+    // composes each puff's own Q along the shadow rays, within the 1% contract.
+    Scene s = three_puffs(0.01);
+    s.image.width = 160;
+    s.image.height = 90;
+    s.camera.position = V3d(0, 0.6, 9);
+    s.camera.look_at = V3d(0, 0.3, 0);
+    s.camera.fov = 40;
+    s.lights[0].position = V3d(6, 7, 5);
+    s.lights[0].color = {1.0f, 0.85f, 0.65f};
+    s.lights[1].position = V3d(-7, 1, 3);
+    s.lights[1].color = {0.2f, 0.28f, 0.45f};
+    s.puffs = cloud_bank(30);
+    RenderStats stats;
+    const ImageDifference d = cached_against_exact(s, nullptr, &stats);
+    for (const std::string &layout : stats.light_cache_layout)
+        EXPECT_EQ(layout, "composed");
+    EXPECT_GT(d.brightest, 0.1);
+    EXPECT_LT(d.relative(), 0.01);
+    std::printf("composed bank vs exact: %.2f%% of the brightest %.3f\n", 100 * d.relative(), d.brightest);
 }
 
 } // namespace

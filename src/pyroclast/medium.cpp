@@ -330,6 +330,17 @@ const std::vector<Medium::SourceHit> &Medium::intersect_with_hits(const Ray &ray
     return hits;
 }
 
+const std::vector<Medium::SourceHit> &Medium::intersect_source(uint32_t source, const Ray &ray, double t_min,
+                                                               double t_max, std::vector<Interval> &out,
+                                                               double widen) const {
+    std::vector<SourceHit> &hits = hit_scratch();
+    const size_t first = out.size();
+    sources_[source]->intersect(ray, t_min, t_max, out);
+    add_hit(hits, source, ray, spheres_[source].center, safe_radius_[source] + widen);
+    merge_intervals(out, first);
+    return hits;
+}
+
 void Medium::merge_intervals(std::vector<Interval> &out, size_t first) {
     std::sort(out.begin() + first, out.end(), [](const Interval &a, const Interval &b) { return a.t0 < b.t0; });
     size_t last = first;

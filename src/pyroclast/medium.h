@@ -109,6 +109,11 @@ class Medium {
                                                       std::vector<Interval> &out, double widen = 0,
                                                       double beyond = 0) const;
 
+    /// intersect_with_hits for the one source `source`: its intervals and its hit alone, with no
+    /// search of the hierarchy (a cache of that source's own density).
+    const std::vector<SourceHit> &intersect_source(uint32_t source, const Ray &ray, double t_min, double t_max,
+                                                   std::vector<Interval> &out, double widen = 0) const;
+
     /// density_mapped_along with the sources taken from `hits` (the ray's intersect_with_hits,
     /// widened by at least the points' float rounding, 10⁻⁶·max(1, |x|) for the farthest
     /// coordinate x on the ray): the same floats, from no search of its own.

@@ -59,6 +59,7 @@ void add_into(RenderStats &total, const RenderStats &s) {
     // The layout and estimates of the last frame rendered (a sequence's frames mostly agree).
     total.light_cache_layout = s.light_cache_layout;
     total.light_cache_cost_per_puff = s.light_cache_cost_per_puff;
+    total.light_cache_cost_composed = s.light_cache_cost_composed;
     total.light_cache_cost_shared = s.light_cache_cost_shared;
     total.light_cache_cost_exact = s.light_cache_cost_exact;
 }
@@ -76,6 +77,7 @@ toml::table stats_table(const RenderStats &stats) {
     return toml::table{
         {"light_cache_layout", std::move(layout)},
         {"light_cache_estimates", toml::table{{"per_puff", numbers(stats.light_cache_cost_per_puff)},
+                                              {"composed", numbers(stats.light_cache_cost_composed)},
                                               {"shared", numbers(stats.light_cache_cost_shared)},
                                               {"exact", numbers(stats.light_cache_cost_exact)}}},
         {"seconds", stats.seconds},

@@ -168,6 +168,7 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         for (CacheLayout layout : plan.layout)
             stats_out->light_cache_layout.push_back(to_string(layout));
         stats_out->light_cache_cost_per_puff = plan.cost_per_puff;
+        stats_out->light_cache_cost_composed = plan.cost_composed;
         stats_out->light_cache_cost_shared = plan.cost_shared;
         stats_out->light_cache_cost_exact = plan.cost_exact;
         if (const LightCache *cache = marcher.light_cache()) {
