@@ -48,6 +48,11 @@ std::vector<std::string> scene_warnings(const Scene &scene, const Medium &medium
         out.push_back(format("march.step = %g is %.0f times below the scene's finest detail (%g world units): the "
                              "render takes that many times the samples of a step that resolves it (try %g)",
                              step, feature / step, feature, 0.25 * feature));
+    const double shadow_step = scene.march.shadow_step;
+    if (std::isfinite(feature) && shadow_step > kShadowStepAboveFeature * feature)
+        out.push_back(format("march.shadow_step = %g is %.1f times the scene's finest detail (%g world units): "
+                             "shadows at this step are not converged, they change as it halves (try %g)",
+                             shadow_step, shadow_step / feature, feature, feature));
     double smallest = std::numeric_limits<double>::infinity();
     for (const auto &s : sources)
         if (const double r = s->layout_sphere().radius; r > 0)

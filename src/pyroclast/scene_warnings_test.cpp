@@ -62,6 +62,15 @@ TEST(SceneWarnings, AStepFarBelowTheFinestDetailOrAbovePuffsSays) {
     EXPECT_TRUE(warnings_of(s).empty());
 }
 
+TEST(SceneWarnings, AShadowStepAboveTheFinestDetailSaysItIsNotConverged) {
+    Scene s = two_puffs();
+    const double feature = Medium(s, Medium::no_samples).finest_feature();
+    s.march.shadow_step = 2.5 * feature; // within kShadowStepAboveFeature
+    EXPECT_FALSE(any_has(warnings_of(s), "march.shadow_step"));
+    s.march.shadow_step = 4 * feature;
+    EXPECT_TRUE(any_has(warnings_of(s), "4.0 times the scene's finest detail"));
+}
+
 TEST(SceneWarnings, LightsThePreviewCannotDrawAreNamed) {
     Scene s = two_puffs();
     s.lights.push_back(point_light(V3d(0, 0, 20)));  // behind the camera
