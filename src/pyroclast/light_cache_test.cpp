@@ -256,10 +256,15 @@ TEST(LightCache, LightInsideAPuffWithinOnePercentOfExact) {
 
 TEST(LightCache, ComposedSourcesMultiplyTheirOwnTransmittance) {
     // Two smooth balls in a row towards the light, each frustum holding its own ball's Q alone:
-    // ρ adds up, so τ does, and Q at a point in the far ball is exp(−κ(τ_near + τ_far)) of the
-    // closed forms along the segment to the light, for a point light and a sun.
+    // ρ adds up, so τ does, and Q at a point is exp(−κ(τ_near + τ_far)) of the closed forms
+    // along the segment to the light: for a point light, a sun and a light inside the near
+    // ball (its cube map). A batch of points gives the bits of one by one.
     const std::vector<Puff> puffs = {smooth_puff({0.2, 0, 2}, 1, 2), smooth_puff({0, 0, -0.5}, 1.2, 1.5)};
-    for (const LightPlace &light : {LightPlace(V3d(0.5, 0.3, 12)), LightPlace::toward(V3d(0.1, 0.05, 1).normalized())}) {
+    const LightPlace lights[] = {LightPlace(V3d(0.5, 0.3, 12)), LightPlace::toward(V3d(0.1, 0.05, 1).normalized()),
+                                 LightPlace(V3d(0.3, 0.1, 2.2))};
+    const char *names[] = {"point light", "sun", "light inside a ball"};
+    for (size_t l = 0; l < 3; ++l) {
+        const LightPlace &light = lights[l];
         Medium medium(scene_of(puffs));
         LightCachePlan plan = plan_light_cache(medium, {light}, 0.01, 1.0, {V3d(0, 0, 9), 1e-3}, {1e12}, 1e6);
         plan.layout[0] = CacheLayout::Composed;
@@ -268,20 +273,29 @@ TEST(LightCache, ComposedSourcesMultiplyTheirOwnTransmittance) {
         medium.build_cache_tables(plan.source_coarsening);
         const LightCache cache(medium, {light}, 0.01, 1.0, &plan);
         const V3d points[] = {{0, 0, -0.5}, {0.3, -0.2, 0.1}, {-0.5, 0.4, -1.0}, {0.1, 0.6, 0.3}, {0.4, 0, 2.2}};
-        double worst = 0;
-        for (const V3d &x : points) {
-            double Q = -1, spread = -1;
-            ASSERT_TRUE(cache.transmittance(0, x, Q, spread)) << x;
+        constexpr size_t n = std::size(points);
+        double worst = 0, Q[n], spread[n];
+        for (size_t k = 0; k < n; ++k) {
+            const V3d &x = points[k];
+            ASSERT_TRUE(cache.transmittance(0, x, Q[k], spread[k])) << x;
             const V3d w = light.directional ? light.p : (light.p - x).normalized();
             const double D = light.directional ? std::numeric_limits<double>::infinity() : (light.p - x).length();
             const double tau = smooth_puff_depth(puffs[0], x, w, D) + smooth_puff_depth(puffs[1], x, w, D);
             // Each ray's Q is linear between step ends, (κρΔs')²/8·Q ≤ 5e-5 here; the blend
             // across rays 0.02 apart and the 16-bit table add ~1e-4: well under 2e-3.
-            EXPECT_NEAR(Q, std::exp(-tau), 2e-3) << x << (light.directional ? " (sun)" : " (point light)");
-            EXPECT_LT(spread, 0.05) << "smooth balls: the four rays agree";
-            worst = std::max(worst, std::abs(Q - std::exp(-tau)));
+            EXPECT_NEAR(Q[k], std::exp(-tau), 2e-3) << x << " (" << names[l] << ")";
+            EXPECT_LT(spread[k], 0.05) << "smooth balls: the four rays agree";
+            worst = std::max(worst, std::abs(Q[k] - std::exp(-tau)));
         }
-        std::printf("composed Q against the closed form: worst %.2e (%s)\n", worst, light.directional ? "sun" : "point light");
+        bool inside[n];
+        double Q_batch[n], spread_batch[n];
+        cache.transmittance_batch(0, points, n, inside, Q_batch, spread_batch);
+        for (size_t k = 0; k < n; ++k) {
+            EXPECT_TRUE(inside[k]);
+            EXPECT_EQ(std::memcmp(&Q[k], &Q_batch[k], sizeof(double)), 0) << points[k] << " (" << names[l] << ")";
+            EXPECT_EQ(std::memcmp(&spread[k], &spread_batch[k], sizeof(double)), 0);
+        }
+        std::printf("composed Q against the closed form: worst %.2e (%s)\n", worst, names[l]);
     }
 }
 
