@@ -558,9 +558,12 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             per_puff += rays * (overlap * length / step + kRayCost);
             // A ray stores Q from its first density in the sphere until it is opaque.
             per_puff_bytes += rays * (std::min(2 * R, cap) / step * sizeof(uint16_t) + kSpanBytes);
+            // Its rays march the sphere, π/3 of R on average over the window, but store Q only
+            // across the source's support: its volume over the window's area, 4R².
             const double own = std::min(kMeanChord * R, cap);
+            const double stored = std::min(medium.sources()[i]->support_volume() / (4 * R * R), own);
             composed += rays * (own / step + kRayCost);
-            composed_bytes += rays * (own / step * sizeof(uint16_t) + kSpanBytes);
+            composed_bytes += rays * (stored / step * sizeof(uint16_t) + kSpanBytes);
         }
         composed += kComposedLookupCost * camera_samples * (measured > 0 ? crossings / measured : 1.0);
         // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
