@@ -437,10 +437,9 @@ constexpr double kComposedLookupCost = 3.0;
 double spheres_crossed(const Medium &medium, const Ray &ray, double t_far) {
     double count = 0;
     for (uint32_t i : medium.sources_along(ray, 0.0, t_far)) {
+        double t0, t1;
         const Sphere &s = medium.spheres()[i];
-        const V3d oc = ray.origin - s.center;
-        const double b = oc.dot(ray.dir), c = oc.length2() - s.radius * s.radius, disc = b * b - c;
-        if (s.radius > 0 && disc > 0 && -b + std::sqrt(disc) > 0 && -b - std::sqrt(disc) <= t_far)
+        if (s.radius > 0 && sphere_chord(s, ray, t0, t1) && t1 > 0 && t0 <= t_far)
             count += 1;
     }
     return std::max(count, 1.0);
@@ -799,7 +798,6 @@ void LightCache::compose_batch(const PerLight &pl, const V3d *ws_x, size_t count
         if (views.empty())
             continue;
         const Occluder &o = pl.occluders[p];
-        const double R2 = o.radius * o.radius;
         auto flush = [&](const ShadowFrustum &f, size_t m) {
             f.transmittance_batch(x, y, z, m, q, s);
             for (size_t j = 0; j < m; ++j) {
@@ -811,21 +809,14 @@ void LightCache::compose_batch(const PerLight &pl, const V3d *ws_x, size_t count
         size_t m = 0;
         for (size_t k = 0; k < count; ++k) {
             // Where the segment from ws_x[k] towards the light meets the sphere first, if it does.
-            const V3d oc = ws_x[k] - o.center;
-            const double c = oc.length2() - R2;
+            double t0, t1;
+            if (!sphere_chord({o.center, o.radius}, {ws_x[k], dirs[k]}, t0, t1) || t1 <= 0 || t0 >= dists[k])
+                continue;
             V3d at = ws_x[k];
-            if (c < 0) {
+            if (t0 < 0)
                 inside[k] = true;
-            } else {
-                const double b = oc.dot(dirs[k]), disc = b * b - c;
-                if (b >= 0 || disc <= 0)
-                    continue;
-                const double root = std::sqrt(disc), t0 = -b - root;
-                if (t0 >= dists[k])
-                    continue;
-                // Just inside, where the frustum's rays have crossed the whole sphere.
-                at = ws_x[k] + (t0 + std::min(root, 1e-4 * o.radius)) * dirs[k];
-            }
+            else // just inside, where the frustum's rays have crossed the whole sphere
+                at = ws_x[k] + (t0 + std::min(0.5 * (t1 - t0), 1e-4 * o.radius)) * dirs[k];
             if (views.size() == 6) { // a cube map: the face holding the point
                 double sk;
                 const double qk = views[size_t(cube_face(at - views[0].light()))].transmittance(at, sk);

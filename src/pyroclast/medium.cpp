@@ -43,13 +43,12 @@ bool misses(const V3d &c, double R, const Box &b) {
 // one: every point whose float distance could put it inside the source's own sphere lies on
 // it; the slack covers the roots' rounding at a grazing ray.
 void add_hit(std::vector<Medium::SourceHit> &hits, uint32_t i, const Ray &ray, const V3d &center, double R) {
-    // |o + t·dir − c|² = R² with |dir| = 1.
-    const V3d oc = ray.origin - center;
-    const double b = oc.dot(ray.dir), disc = b * b - (oc.length2() - R * R);
-    if (disc <= 0)
+    double t0, t1;
+    if (!sphere_chord({center, R}, ray, t0, t1))
         return;
-    const double root = std::sqrt(disc), slack = 1e-9 * std::max(1.0, std::abs(b) + R);
-    hits.push_back({i, -b - root - slack, -b + root + slack});
+    // The roots' rounding, relative to the distance |b| = |t0 + t1|/2 of the sphere's centre.
+    const double slack = 1e-9 * std::max(1.0, 0.5 * std::abs(t0 + t1) + R);
+    hits.push_back({i, t0 - slack, t1 + slack});
 }
 
 // Calls add(source, lo, hi) for each hit, in order, whose stretch holds some of the points

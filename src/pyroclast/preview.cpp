@@ -16,16 +16,10 @@ namespace pyroclast {
 
 namespace {
 
-// Entry and exit distances of a unit-direction ray through a sphere; false if it misses.
+// Entry and exit distances of a unit-direction ray through a sphere; false if it misses or the
+// sphere lies behind the ray.
 bool hit_sphere(const Ray &ray, const V3d &center, double radius, double &t0, double &t1) {
-    const V3d oc = ray.origin - center;
-    const double b = oc.dot(ray.dir), disc = b * b - (oc.length2() - radius * radius);
-    if (disc <= 0)
-        return false;
-    const double root = std::sqrt(disc);
-    t0 = -b - root;
-    t1 = -b + root;
-    return t1 > 0;
+    return sphere_chord({center, radius}, ray, t0, t1) && t1 > 0;
 }
 
 constexpr int kSubsamples = 3;       // 3×3 rays per pixel: smooth silhouettes

@@ -131,16 +131,11 @@ void PuffDensity::add_density_batch(const V3d *ws_p, size_t n, float *rho) const
 }
 
 void PuffDensity::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
-    // |o + t·dir − c|² = R² with |dir| = 1: t² + 2bt + cc = 0.
-    const V3d oc = ray.origin - center_;
-    const double R = bound_radius_;
-    const double b = oc.dot(ray.dir);
-    const double cc = oc.length2() - R * R;
-    const double disc = b * b - cc;
-    if (disc <= 0)
+    double t0, t1;
+    if (!sphere_chord({center_, bound_radius_}, ray, t0, t1))
         return;
-    const double root = std::sqrt(disc);
-    const double t0 = std::max(t_min, -b - root), t1 = std::min(t_max, -b + root);
+    t0 = std::max(t_min, t0);
+    t1 = std::min(t_max, t1);
     if (t0 < t1)
         out.push_back({t0, t1});
 }
@@ -171,13 +166,11 @@ void PuffDensity::add_cache_density_along(const Ray &ray, int64_t k0, double ds,
     // A puff far smaller than the segment (a particle's) reads only the steps its sphere holds
     // (widened by the points' float rounding, about 10⁻⁷ world units): the others would add 0.
     const double rounding = 1e-6 * std::max({1.0, std::abs(first.x), std::abs(first.y), std::abs(first.z)});
-    const V3d oc = first - center_;
-    const double Rr = R + rounding, b = oc.dot(ray.dir), disc = b * b - (oc.length2() - Rr * Rr);
-    if (disc <= 0)
+    double t0, t1;
+    if (!sphere_chord({center_, R + rounding}, {first, ray.dir}, t0, t1))
         return;
-    const double root = std::sqrt(disc);
-    const int64_t lo = std::max<int64_t>(0, int64_t(std::floor((-b - root) / ds)));
-    const int64_t hi = std::min<int64_t>(int64_t(n) - 1, int64_t(std::ceil((-b + root) / ds)));
+    const int64_t lo = std::max<int64_t>(0, int64_t(std::floor(t0 / ds)));
+    const int64_t hi = std::min<int64_t>(int64_t(n) - 1, int64_t(std::ceil(t1 / ds)));
     if (lo <= hi)
         add_density_mapped_along(first + (double(lo) * ds) * ray.dir, ray.dir, ds, size_t(hi - lo + 1), rho + lo);
 }

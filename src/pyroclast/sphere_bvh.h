@@ -4,6 +4,7 @@
 
 #include "pyroclast/camera.h"
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -14,6 +15,21 @@ struct Sphere {
     V3d center; ///< world space
     double radius; ///< world units
 };
+
+/// Where `ray` (a unit direction) crosses the sphere: its entry t0 and exit t1 along the ray,
+/// world units, negative behind the origin (the assignment's SphereIntersect). False where it
+/// misses or only grazes it.
+inline bool sphere_chord(const Sphere &sphere, const Ray &ray, double &t0, double &t1) {
+    // |o + t·dir − c|² = R² with |dir| = 1: t² + 2bt + cc = 0.
+    const V3d oc = ray.origin - sphere.center;
+    const double b = oc.dot(ray.dir), disc = b * b - (oc.length2() - sphere.radius * sphere.radius);
+    if (disc <= 0)
+        return false;
+    const double root = std::sqrt(disc);
+    t0 = -b - root;
+    t1 = -b + root;
+    return true;
+}
 
 /// Axis-aligned boxes around the spheres, split at the median of the longest axis of their
 /// centres until a node holds at most kLeafSize (Wald's "binned" builds gain little for spheres of
