@@ -790,6 +790,11 @@ void LightCache::compose_batch(const PerLight &pl, const V3d *ws_x, size_t count
     dists.resize(count);
     for (size_t k = 0; k < count; ++k)
         dirs[k] = toward(ws_x[k], dists[k]);
+    // One more source's own Q (q, its spread s) on point k's segment.
+    auto multiply = [&](size_t k, double q, double s) {
+        spread[k] = spread[k] * q + s * Q[k];
+        Q[k] *= q;
+    };
     constexpr size_t kRun = 64;
     float x[kRun], y[kRun], z[kRun], q[kRun], s[kRun];
     size_t which[kRun];
@@ -800,11 +805,8 @@ void LightCache::compose_batch(const PerLight &pl, const V3d *ws_x, size_t count
         const Occluder &o = pl.occluders[p];
         auto flush = [&](const ShadowFrustum &f, size_t m) {
             f.transmittance_batch(x, y, z, m, q, s);
-            for (size_t j = 0; j < m; ++j) {
-                const size_t k = which[j];
-                spread[k] = spread[k] * double(q[j]) + double(s[j]) * Q[k];
-                Q[k] *= double(q[j]);
-            }
+            for (size_t j = 0; j < m; ++j)
+                multiply(which[j], double(q[j]), double(s[j]));
         };
         size_t m = 0;
         for (size_t k = 0; k < count; ++k) {
@@ -820,8 +822,7 @@ void LightCache::compose_batch(const PerLight &pl, const V3d *ws_x, size_t count
             if (views.size() == 6) { // a cube map: the face holding the point
                 double sk;
                 const double qk = views[size_t(cube_face(at - views[0].light()))].transmittance(at, sk);
-                spread[k] = spread[k] * qk + sk * Q[k];
-                Q[k] *= qk;
+                multiply(k, qk, sk);
                 continue;
             }
             const V3d os = at - views[0].origin();
