@@ -21,6 +21,16 @@ V3f random_direction(std::mt19937 &rng) {
     return v.normalized();
 }
 
+// `count` points uniform in the cube of half-side R around `center`, from the seed's stream.
+std::vector<V3d> points_in_cube(const V3d &center, double R, size_t count, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> c(-R, R);
+    std::vector<V3d> points(count);
+    for (V3d &p : points)
+        p = center + V3d(c(rng), c(rng), c(rng));
+    return points;
+}
+
 Puff default_puff() {
     Puff p;
     p.center = {0.5, -0.25, 2};
@@ -117,12 +127,7 @@ TEST(Puff, DisplacementBoundSkipsOnlyWhatIsZero) {
         puff.noise_w = 1.37;
         const PuffDensity fast(puff), plain(puff, false);
         EXPECT_LT(fast.bounding_radius(), plain.bounding_radius() * 0.85) << "the bound is tighter than the format's";
-        std::mt19937 rng(3);
-        const double R = plain.bounding_radius();
-        std::uniform_real_distribution<double> c(-R, R);
-        std::vector<V3d> points(20000);
-        for (V3d &p : points)
-            p = puff.center + V3d(c(rng), c(rng), c(rng));
+        const std::vector<V3d> points = points_in_cube(puff.center, plain.bounding_radius(), 20000, 3);
         size_t skipped = 0;
         for (size_t b = 0; b < points.size(); b += PuffDensity::kMaxBatch) {
             // The last batch is a short one (20000 is not a multiple of 64: ASan caught the
@@ -185,12 +190,7 @@ TEST(Puff, BatchStopsTheNoiseEarlyWithTheFormulasBits) {
             puff.softness = 0.01;
         }
         const PuffDensity plain(puff, false);
-        std::mt19937 rng(17);
-        const double R = plain.bounding_radius();
-        std::uniform_real_distribution<double> c(-R, R);
-        std::vector<V3d> points(5000);
-        for (V3d &p : points)
-            p = puff.center + V3d(c(rng), c(rng), c(rng));
+        const std::vector<V3d> points = points_in_cube(puff.center, plain.bounding_radius(), 5000, 17);
         for (int64_t target : simd_targets()) {
             force_simd_target(target);
             size_t full = 0, ramp = 0;
