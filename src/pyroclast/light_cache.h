@@ -209,7 +209,9 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
 
 /// Q for every light at any point with density: the shadow frustums of every (light, source)
 /// pair, one window towards the source's bounding sphere, or a cube map of six around a light
-/// that is near or inside it; or, by the plan, one frustum per light over every source, or none.
+/// that is near or inside it; by the plan, those frustums may hold each source's own Q alone,
+/// multiplied along the shadow segment at each lookup (CacheLayout::Composed), or one frustum
+/// per light covers every source, or none.
 class LightCache {
   public:
     /// The frustums of the lights at `lights` (world space) over `medium`'s sources (each one's
@@ -224,7 +226,8 @@ class LightCache {
 
     /// Q(ws_x, light) and the spread of the four cached rays around ws_x (see
     /// ShadowFrustum::transmittance), at a point inside some source's bounding sphere; false
-    /// outside every one (or in one of radius 0), where nothing is cached.
+    /// outside every one (or in one of radius 0), where nothing is cached (a composed light's Q
+    /// is still that of the sources its segment crosses).
     bool transmittance(size_t light, const V3d &ws_x, double &Q, double &spread) const;
 
     /// The same at `count` points: inside[k] says whether ws_x[k] has an answer, Q[k] and
