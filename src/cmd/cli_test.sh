@@ -278,8 +278,10 @@ expect 2 "over a million frames in all" -- "$bin" render "$dir/anim.toml" -o "$d
   --frames 1-600000,600001-1200000
 err_has "more than 1000000 frames"
 
-# The output is checked before any work (a render that would take minutes fails at once): a
-# folder, a folder that takes no new file (with the system's reason), a missing folder.
+# The output is checked before any work (a render that would take hours fails at once): a
+# folder, a folder that takes no new file (with the system's reason), a missing folder. The
+# limit is far below the hours of work and far above a start-up under ASan on a slow machine
+# (CI measured 1.0-1.1 s there, so a 1 s limit failed on a correct binary).
 before_work() {
   local what=$1 message=$2; shift 3
   local t0 t1
@@ -287,14 +289,16 @@ before_work() {
   expect 2 "$what" -- "$@"
   t1=$(date +%s%N)
   err_has "$message"
-  [ $(((t1 - t0) / 1000000)) -lt 1000 ] || fail "$what: failed after $(((t1 - t0) / 1000000)) ms, not before the work"
+  [ $(((t1 - t0) / 1000000)) -lt 20000 ] || fail "$what: failed after $(((t1 - t0) / 1000000)) ms, not before the work"
 }
 mkdir -p "$dir/out.exr" "$dir/out.vdb" "$dir/locked"
 before_work "output is a folder" "out.exr: is a folder" -- "$bin" render "$dir/scene.toml" -o "$dir/out.exr" "${forever[@]}"
 if [ "$(id -u)" -eq 0 ]; then locked=/sys; else chmod 555 "$dir/locked"; locked=$dir/locked; fi
 before_work "unwritable folder" "cannot write in folder '$locked': Permission denied" -- \
   "$bin" render "$dir/scene.toml" -o "$locked/x.exr" "${forever[@]}"
-before_work "bake into a folder" "is a folder" -- "$bin" bake "$dir/scene.toml" -o "$dir/out.vdb"
+# A bake of this scene takes well under a second, so only its message and status are checked.
+expect 2 "bake into a folder" -- "$bin" bake "$dir/scene.toml" -o "$dir/out.vdb"
+err_has "is a folder"
 before_work "missing folder" "folder '$dir/none' does not exist" -- \
   "$bin" render "$dir/scene.toml" -o "$dir/none/x.exr" "${forever[@]}"
 chmod 755 "$dir/locked"
@@ -314,25 +318,25 @@ expect 2 "flipbook grid too small" -- "$bin" flipbook "$dir/anim.toml" -o "$dir/
 err_has "has 3 cells for 4 frames"
 no_file "$dir/s2.png"
 
-# Signals: SIGINT and SIGTERM stop any work within 1 s (the loops poll every batch of samples,
-# not every tile), exit 128 + the signal (130, 143) and leave no file, not even a temporary.
-# stopped SIGNAL STATUS OUTPUT -- COMMAND...: starts the command (work for minutes), signals
-# it after a second, and checks the status, the time it took to stop and the file.
+# Signals: SIGINT and SIGTERM stop any work at once (the loops poll every batch of samples, not
+# every tile), exit 128 + the signal (130, 143) and leave no file, not even a temporary.
+# stopped SIGNAL STATUS OUTPUT -- COMMAND...: starts the command (work for hours), signals it
+# after a second, and checks that it stopped within 10 s (a batch takes milliseconds; the slack
+# is for a sanitizer build on a loaded machine), its status and the file.
 stopped() {
   local sig=$1 want=$2 out=$3; shift 4
   "$@" >/dev/null 2>"$dir/err" &
-  local pid=$! t0 t1
+  local pid=$!
   sleep 1
-  t0=$(date +%s%N)
   kill -"$sig" $pid
-  # Wait up to 3 s, then kill it: a test that hung would say nothing.
-  for _ in $(seq 30); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
-  kill -0 $pid 2>/dev/null && kill -KILL $pid
+  for _ in $(seq 100); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
+  if kill -0 $pid 2>/dev/null; then
+    fail "$* still ran 10 s after SIG$sig"
+    kill -KILL $pid
+  fi
   wait $pid
   local got=$?
-  t1=$(date +%s%N)
   [ "$got" -eq "$want" ] || fail "$* after SIG$sig: exit $got, expected $want; stderr: $(head -c 300 "$dir/err")"
-  [ $(((t1 - t0) / 1000000)) -lt 1000 ] || fail "$* took $(((t1 - t0) / 1000000)) ms to stop after SIG$sig"
   err_has "interrupted"
   [ -z "$out" ] || no_file "$out"
 }
