@@ -92,7 +92,9 @@ add_library(pyroclast_lib STATIC
   src/pyroclast/sphere_bvh.cpp
   src/pyroclast/blackbody.cpp
   src/pyroclast/phase.cpp
+  src/pyroclast/phase_simd.cpp
   src/pyroclast/light.cpp
+  src/pyroclast/light_simd.cpp
   src/pyroclast/sky.cpp
   src/pyroclast/sky_cache.cpp
   src/pyroclast/multiple_scattering.cpp

@@ -38,6 +38,9 @@ class PointLight final : public LightSource {
     }
     LightPlace place() const override { return LightPlace(position_); }
     bool unit_V() const override { return falloff_ == Falloff::None; }
+    void cosines_along(const V3d &ws_o, const V3d &ws_dir, const double *s, size_t n, double *mu) const override {
+        cosines_along_toward(position_, ws_o, ws_dir, s, n, mu);
+    }
 
   private:
     V3d position_;
@@ -64,6 +67,9 @@ class SpotLight final : public LightSource {
         return a;
     }
     LightPlace place() const override { return LightPlace(position_); }
+    void cosines_along(const V3d &ws_o, const V3d &ws_dir, const double *s, size_t n, double *mu) const override {
+        cosines_along_toward(position_, ws_o, ws_dir, s, n, mu);
+    }
 
   private:
     V3d position_, axis_;
@@ -80,12 +86,20 @@ class DirectionalLight final : public LightSource {
     }
     LightPlace place() const override { return LightPlace::toward(omega_); }
     bool unit_V() const override { return true; }
+    void cosines_along(const V3d &, const V3d &ws_dir, const double *, size_t n, double *mu) const override {
+        std::fill_n(mu, n, omega_.dot(ws_dir));
+    }
 
   private:
     V3d omega_;
 };
 
 } // namespace
+
+void LightSource::cosines_along(const V3d &ws_o, const V3d &ws_dir, const double *s, size_t n, double *mu) const {
+    for (size_t i = 0; i < n; ++i)
+        mu[i] = at(ws_o + s[i] * ws_dir).omega.dot(ws_dir);
+}
 
 std::unique_ptr<LightSource> make_light(const Light &light) {
     if (light.color == Rgb(0, 0, 0))

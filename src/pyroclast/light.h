@@ -46,6 +46,9 @@ class LightSource {
     virtual LightPlace place() const = 0;
     /// Whether V ≡ 1 everywhere (no falloff, no cone): then a march need not ask at() for it.
     virtual bool unit_V() const { return false; }
+    /// mu[i] = ω_l·ws_dir at the points ws_o + s[i]·ws_dir of a ray (ws_dir a unit vector),
+    /// i < n: the cosines a phase is asked at, those of at() within rounding.
+    virtual void cosines_along(const V3d &ws_o, const V3d &ws_dir, const double *s, size_t n, double *mu) const;
     /// F, linear RGB.
     const Color &color() const { return color_; }
 
@@ -55,6 +58,10 @@ class LightSource {
   private:
     Color color_;
 };
+
+/// LightSource::cosines_along for a light at the point ws_light, a SIMD vector of points at a time.
+void cosines_along_toward(const V3d &ws_light, const V3d &ws_o, const V3d &ws_dir, const double *s, size_t n,
+                          double *mu);
 
 /// The light a scene's [[light]] entry describes (its values already checked by the reader),
 /// or nullptr for one that adds nothing: black, or pointing nowhere (a keyframed direction

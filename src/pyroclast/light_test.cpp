@@ -85,6 +85,38 @@ TEST(Light, SpotFallsOffWithDistanceToo) {
     EXPECT_DOUBLE_EQ(make_light(s)->at({0, 0, -4}).V, 1.0 / 16);
 }
 
+TEST(Light, CosinesAlongARayAreThoseOfAt) {
+    // The closed form along a ray, μ = (b − s)/√((b − s)² + p²), against ω_l·n̂ from at(): the
+    // same within rounding (a few ulps of μ, 1e-14), for each kind, through a light and beyond.
+    Light point;
+    point.position = {0.3, 0.1, -2};
+    Light sun;
+    sun.type = LightType::Directional;
+    sun.direction = {1, 2, 2};
+    Light cone = spot(30, 5);
+    const V3d o(0.2, 0.1, 3), dir = V3d(0.05, 0, -1).normalized();
+    for (const Light &l : {point, sun, cone}) {
+        const auto light = make_light(l);
+        constexpr size_t n = 13;
+        double s[n], mu[n];
+        for (size_t i = 0; i < n; ++i)
+            s[i] = 0.45 * double(i);
+        light->cosines_along(o, dir, s, n, mu);
+        for (size_t i = 0; i < n; ++i)
+            EXPECT_NEAR(mu[i], light->at(o + s[i] * dir).omega.dot(dir), 1e-14) << "s = " << s[i];
+    }
+    // A sample at the light itself: ω_l is (0, 0, 1), as at() has it, not 0/0.
+    Light at_two;
+    at_two.position = {2, 0, 0};
+    const auto light = make_light(at_two);
+    const V3d along(1, 0, 0);
+    const double s_at[1] = {2};
+    double mu_at[1];
+    light->cosines_along(V3d(0, 0, 0), along, s_at, 1, mu_at);
+    EXPECT_EQ(mu_at[0], light->at({2, 0, 0}).omega.dot(along));
+    EXPECT_EQ(mu_at[0], 0.0);
+}
+
 // A smooth ball (smooth_puff) of a warm colour: its optical depth along any segment has a
 // closed form.
 Puff smooth_ball(const V3d &c, double r, double density) {

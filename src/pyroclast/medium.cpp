@@ -157,44 +157,64 @@ void Medium::sample_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, 
 }
 
 void Medium::sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
-                                  MediumSample *out, size_t m, const CosinesOf &cosines, Color *scatter) const {
+                                  MediumSample *out, size_t m, const double *mu, const PhaseTerms &terms) const {
     if (n == 0)
         return;
-    thread_local std::vector<double> mu;
-    mu.resize(n * m);
-    bool asked[kMaxBatch] = {}, touched[kMaxBatch] = {};
-    for (size_t i = 0; i < n; ++i)
+    bool touched[kMaxBatch] = {};
+    for (size_t i = 0; i < n; ++i) {
         out[i] = MediumSample{};
-    std::fill(scatter, scatter + n * m, Color(0, 0, 0));
+        terms.mixed[i] = false;
+    }
+    const size_t stride = terms.stride;
     thread_local std::vector<MediumSample> own_scratch(kMaxBatch);
+    thread_local std::vector<double> P_own;
+    P_own.resize(m * stride);
     for_each_stretch(hits, s, n, [&](uint32_t src, size_t lo, size_t hi) {
-        // Each source's own terms are needed for its phase. Where no source has added to the
-        // stretch yet (most stretches: one puff alone), the sums are its terms: it adds in
-        // place. Elsewhere it adds alone first: adding its one term to zero and then to the
-        // sums gives the same floats as adding it in place, so ρ and ρc keep sample_on_ray's
-        // bits either way.
+        // The stretch's phases a SIMD vector at a time (P ≡ 1 for an isotropic source).
+        auto phases = [&](double *P) {
+            for (size_t j = 0; j < m; ++j) {
+                double *row = P + j * stride;
+                if (phases_[src].isotropic())
+                    std::fill(row + lo, row + hi, 1.0);
+                else
+                    evaluators_[src].batch(mu + j * stride + lo, hi - lo, row + lo);
+            }
+        };
+        // Where no source has added to the stretch yet (most stretches: one puff alone), the
+        // sums are its terms: it adds in place and its phase is the points'. Elsewhere it adds
+        // alone first: adding its one term to zero and then to the sums gives the same floats
+        // as adding it in place, so ρ and ρc keep sample_on_ray's bits either way.
         const bool first = std::none_of(touched + lo, touched + hi, [](bool t) { return t; });
-        MediumSample *own = first ? out : own_scratch.data();
-        if (!first)
-            std::fill(own + lo, own + hi, MediumSample{});
+        std::fill(touched + lo, touched + hi, true);
+        if (first) {
+            sources_[src]->add_sample_batch(ws_p + lo, hi - lo, out + lo);
+            phases(terms.P);
+            return;
+        }
+        MediumSample *own = own_scratch.data();
+        std::fill(own + lo, own + hi, MediumSample{});
         sources_[src]->add_sample_batch(ws_p + lo, hi - lo, own + lo);
-        const PhaseEvaluator &P = evaluators_[src];
-        const bool isotropic = phases_[src].isotropic();
+        phases(P_own.data());
         for (size_t i = lo; i < hi; ++i) {
-            touched[i] = true;
             if (!(own[i].rho > 0))
                 continue;
-            if (!first) {
-                out[i].rho += own[i].rho;
-                out[i].rho_c += own[i].rho_c;
-                out[i].rho_e += own[i].rho_e;
+            if (!(out[i].rho > 0)) {
+                // The first source with density here: its phase is the point's.
+                for (size_t j = 0; j < m; ++j)
+                    terms.P[j * stride + i] = P_own[j * stride + i];
+            } else {
+                // The mixture: the terms of the one source before it (out holds its ρc alone),
+                // then this one's.
+                if (!terms.mixed[i])
+                    for (size_t j = 0; j < m; ++j)
+                        terms.scatter[j * stride + i] = out[i].rho_c * float(terms.P[j * stride + i]);
+                terms.mixed[i] = true;
+                for (size_t j = 0; j < m; ++j)
+                    terms.scatter[j * stride + i] += own[i].rho_c * float(P_own[j * stride + i]);
             }
-            if (!asked[i]) {
-                cosines(i, &mu[i * m]);
-                asked[i] = true;
-            }
-            for (size_t j = 0; j < m; ++j)
-                scatter[i * m + j] += isotropic ? own[i].rho_c : own[i].rho_c * float(P(mu[i * m + j]));
+            out[i].rho += own[i].rho;
+            out[i].rho_c += own[i].rho_c;
+            out[i].rho_e += own[i].rho_e;
         }
     });
 }

@@ -59,16 +59,22 @@ class Medium {
     /// The phase every source has, where uniform_phase() (else the first source's).
     const Phase &phase() const { return phase_; }
 
-    /// Fills mu[j], j < m, for point i: the cosines at which it is asked for its phase.
-    using CosinesOf = std::function<void(size_t i, double *mu)>;
+    /// What sample_on_ray_phased finds at point i towards direction j: rows of `stride` ≥ n
+    /// entries, one a direction, [j·stride + i] (`mixed` of n), each unspecified where no source
+    /// has density.
+    struct PhaseTerms {
+        double *P;      ///< where one source s has density: P_s(μ_ij)
+        Color *scatter; ///< where several do: Σ_s ρ_s·c_s·P_s(μ_ij), their density-weighted mixture times ρc
+        bool *mixed;    ///< whether several sources have density at point i
+        size_t stride;  ///< entries per direction, also those of the cosines
+    };
 
-    /// sample_on_ray, and for each point i and each of `m` directions j the phase-weighted
-    /// colour scatter[i·m + j] = Σ_s ρ_s·c_s·P_s(μ_ij) over the sources s (the density-weighted
-    /// mixture of their phases, scene format 5), μ_ij the cosine between the direction towards
-    /// light j and the ray's, asked of `cosines` once per point with density (the others'
-    /// scatter stays 0).
+    /// sample_on_ray, and the sources' phases (scene format 5) towards each of `m` directions j
+    /// at the cosines μ_ij = mu[j·terms.stride + i] between the direction towards light j and
+    /// the ray's. ρ and ρc keep sample_on_ray's bits; the mixture is formed only where sources
+    /// overlap.
     void sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
-                              MediumSample *out, size_t m, const CosinesOf &cosines, Color *scatter) const;
+                              MediumSample *out, size_t m, const double *mu, const PhaseTerms &terms) const;
 
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;

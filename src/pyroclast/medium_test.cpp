@@ -208,8 +208,9 @@ TEST(Medium, HitsHoldEverySphereTheRayCrosses) {
 
 TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
     // Three overlapping puffs, one isotropic, one forward and one two-lobed: ρ and ρc keep
-    // sample_on_ray's bits, and the scattered colour is Σ ρ_i·c_i·P_i(μ) over the puffs, each
-    // found alone (a one-puff medium) at the same points.
+    // sample_on_ray's bits; where puffs overlap the scattered colour is Σ ρ_i·c_i·P_i(μ) over
+    // them, each found alone (a one-puff medium) at the same points, and where one puff has
+    // density its phase is the point's.
     std::vector<Puff> puffs = demo_puffs();
     puffs[1].anisotropy = 0.7;
     puffs[2].anisotropy = 0.5;
@@ -236,7 +237,7 @@ TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
         for (size_t k = 0; k < n; ++k) {
             ws_p[k] = ray.origin + ((double(k) + 0.5) * 0.05) * ray.dir;
             for (size_t j = 0; j < m; ++j)
-                mu[k * m + j] = c(rng);
+                mu[j * n + k] = c(rng);
         }
         double s[n];
         for (size_t k = 0; k < n; ++k)
@@ -245,26 +246,34 @@ TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
         const std::vector<Medium::SourceHit> hits = medium.intersect_with_hits(ray, 0.0, 10.0, intervals);
         MediumSample along[n], phased[n];
         Color scatter[n * m];
+        double P_of[n * m];
+        bool several[n];
         medium.sample_on_ray(hits, ws_p, s, n, along);
-        medium.sample_on_ray_phased(hits, ws_p, s, n, phased, m, [&](size_t i, double *out) {
-            for (size_t j = 0; j < m; ++j)
-                out[j] = mu[i * m + j];
-        }, scatter);
+        medium.sample_on_ray_phased(hits, ws_p, s, n, phased, m, mu, {P_of, scatter, several, n});
         for (size_t k = 0; k < n; ++k) {
             ASSERT_EQ(std::memcmp(&along[k], &phased[k], sizeof(MediumSample)), 0);
             int inside = 0;
             for (size_t j = 0; j < m; ++j) {
                 Color expected(0, 0, 0);
+                double P_only = 0;
                 inside = 0;
                 for (size_t i = 0; i < puffs.size(); ++i) {
                     const MediumSample own = alone[i]->sample(ws_p[k]);
                     const Phase P{puffs[i].anisotropy, puffs[i].anisotropy2, puffs[i].lobe_mix};
-                    expected += own.rho_c * float(P(mu[k * m + j]));
+                    expected += own.rho_c * float(P(mu[j * n + k]));
+                    if (own.rho > 0)
+                        P_only = P(mu[j * n + k]);
                     inside += own.rho > 0;
                 }
-                // Float sums in the same order: within a few ulps of the largest term.
-                for (int ch = 0; ch < 3; ++ch)
-                    EXPECT_NEAR(scatter[k * m + j][ch], expected[ch], 1e-5f * (1 + std::abs(expected[ch])));
+                if (inside == 0)
+                    continue;
+                ASSERT_EQ(several[k], inside > 1);
+                // Float sums in the same order: within a few ulps of the largest term. One
+                // puff's P within the rounding of its constants (PhaseEvaluator).
+                for (int ch = 0; inside > 1 && ch < 3; ++ch)
+                    EXPECT_NEAR(scatter[j * n + k][ch], expected[ch], 1e-5f * (1 + std::abs(expected[ch])));
+                if (inside == 1)
+                    EXPECT_NEAR(P_of[j * n + k], P_only, 1e-12 * P_only);
             }
             mixed += inside > 1;
         }

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <vector>
+
 #include <cmath>
 
 namespace pyroclast {
@@ -54,6 +56,22 @@ TEST(Phase, DefaultsAreIsotropicToTheBit) {
     EXPECT_TRUE((Phase{0.7, 0.0, 1.0}.isotropic())) << "the first lobe has no weight";
     for (double mu : {-1.0, 0.3, 1.0})
         EXPECT_EQ(Phase{}(mu), 1.0);
+}
+
+TEST(Phase, BatchGivesTheScalarBits) {
+    // The SIMD batch does the scalar evaluator's operations lane by lane: the same doubles, at
+    // every count (whole vectors and a padded tail), for one lobe and for two.
+    for (const Phase &p : {Phase{0.6, 0, 0}, Phase{0.8, -0.3, 0.25}, Phase{0.2, 0.9, 1.0}}) {
+        const PhaseEvaluator P(p);
+        for (size_t n : {1, 3, 8, 13, 32}) {
+            std::vector<double> mu(n), out(n);
+            for (size_t i = 0; i < n; ++i)
+                mu[i] = std::cos(0.37 * double(i * i + 1));
+            P.batch(mu.data(), n, out.data());
+            for (size_t i = 0; i < n; ++i)
+                EXPECT_EQ(out[i], P(mu[i])) << "n = " << n << ", i = " << i;
+        }
+    }
 }
 
 } // namespace

@@ -338,7 +338,7 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
 
 void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT,
                                   size_t n, double *Q_last, double *budget, Color *in_scatter, MarchStats &stats,
-                                  const V3d &dir, const Phased *phased, const Color *sky_W) const {
+                                  const Medium::PhaseTerms *phased, const Color *sky_W) const {
     // Σ_l F_l·Q_l at the samples with density. With the light cache, Q is found at knots at
     // most kKnotSpacings cache spacings apart along the ray; a sample between two knots whose
     // Q agree within kKnotAgreement of what the cache is asked to agree there takes their
@@ -372,22 +372,10 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
         // all needs no Q.
         double V[kCameraBatch];
         bool reached = false;
-        const size_t L = phase_dirs_; // the phased arrays' stride
-        double P[kCameraBatch]; // the shared phase towards the light (uniform_phase_ only)
-        // A point light without falloff or a sun has V ≡ 1: nothing to ask per sample (but ω
-        // for a shared phase).
-        const bool unit_V = !phased && !uniform_phase_ && lights_[l]->unit_V();
+        // A point light without falloff or a sun has V ≡ 1: nothing to ask per sample.
+        const bool unit_V = lights_[l]->unit_V();
         for (size_t a = 0; a < count; ++a) {
-            if (phased) {
-                V[a] = phased->arrivals[lit[a] * L + l].V;
-            } else if (unit_V) {
-                V[a] = 1;
-            } else {
-                const LightArrival arrival = lights_[l]->at(ws_x[lit[a]]);
-                V[a] = arrival.V;
-                if (uniform_phase_)
-                    P[a] = phase_(arrival.omega.dot(dir));
-            }
+            V[a] = unit_V ? 1.0 : lights_[l]->at(ws_x[lit[a]]).V;
             reached = reached || V[a] > 0;
         }
         if (!reached)
@@ -446,25 +434,28 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             Q[a] = Q_last[l];
         // F·V·Q; V is exactly 1 for a point light without falloff, which keeps earlier images' bits.
         if (phased) {
-            // The density-weighted mixture of the phases: F·V·Q ⊙ Σ_i ρ_i·c_i·P_i(μ) / ρ.
+            // Where sources overlap, the density-weighted mixture of their phases, the whole
+            // scattered colour F·V·Q ⊙ Σ_i ρ_i·c_i·P_i(μ) / ρ; elsewhere, and everywhere for a
+            // shared phase, F·V·Q·P(μ) (c applied by the caller).
             for (size_t a = 0; a < count; ++a) {
                 const size_t k = lit[a];
-                in_scatter[k] += lights_[l]->color() * phased->scatter[k * L + l] * float(V[a] * Q[a] / double(m[k].rho));
+                const size_t at = l * phased->stride + k;
+                if (phased->mixed[k])
+                    in_scatter[k] += lights_[l]->color() * phased->scatter[at] * float(V[a] * Q[a] / double(m[k].rho));
+                else
+                    in_scatter[k] += lights_[l]->color() * float(V[a] * Q[a] * phased->P[at]);
             }
-        } else if (uniform_phase_) {
-            for (size_t a = 0; a < count; ++a)
-                in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a] * P[a]);
         } else {
             for (size_t a = 0; a < count; ++a)
                 in_scatter[lit[a]] += lights_[l]->color() * float(V[a] * Q[a]);
         }
     }
     if (sky_)
-        sky_batch(ws_x, m, lit, count, in_scatter, stats, sky_W, phased);
+        sky_batch(ws_x, m, lit, count, in_scatter, stats, sky_W, mixed_phases_ ? phased : nullptr);
 }
 
 void RayMarcher::sky_batch(const V3d *ws_x, const MediumSample *m, const size_t *lit, size_t n, Color *in_scatter,
-                           MarchStats &stats, const Color *sky_W, const Phased *phased) const {
+                           MarchStats &stats, const Color *sky_W, const Medium::PhaseTerms *phased) const {
     const std::vector<SkyChannel> &channels = sky_->channels();
     const size_t C = channels.size();
     float Q[2 * kSkyDirectionsPerHemisphere];
@@ -473,12 +464,17 @@ void RayMarcher::sky_batch(const V3d *ws_x, const MediumSample *m, const size_t 
         if (!(sky_cache_ && sky_cache_->channels(ws_x[k], Q)))
             marched_sky(ws_x[k], Q, stats);
         Color S(0, 0, 0);
-        if (phased) {
+        if (phased && phased->mixed[k]) {
             // The mixture of the sources' phases towards each channel's mean direction.
-            const Color *scatter = phased->scatter + k * phase_dirs_ + lights_.size();
+            const Color *scatter = phased->scatter + lights_.size() * phased->stride + k;
             for (size_t c = 0; c < C; ++c)
-                S += channels[c].K * scatter[c] * Q[c];
+                S += channels[c].K * scatter[c * phased->stride] * Q[c];
             S *= 1.0f / m[k].rho;
+        } else if (phased) {
+            // One source's phase towards each channel's mean direction (c applied by the caller).
+            const double *P = phased->P + lights_.size() * phased->stride + k;
+            for (size_t c = 0; c < C; ++c)
+                S += channels[c].K * float(P[c * phased->stride] * Q[c]);
         } else {
             for (size_t c = 0; c < C; ++c)
                 S += sky_W[c] * Q[c];
@@ -511,9 +507,18 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     // The last Q found towards each light along this ray (NaN: none yet), for its tail, and
     // what is left of its error budget towards each light.
     thread_local std::vector<double> Q_last, budget;
-    thread_local std::vector<LightArrival> arrivals;
+    // The phased samples' cosines towards each light and sky channel, and their phase terms.
+    thread_local std::vector<double> mu, P;
     thread_local std::vector<Color> scatter, sky_W;
-    const bool phased = mixed_phases_;
+    bool mixed[kCameraBatch];
+    // With a shared phase each sample takes P(μ) towards each light: the mixture's terms where
+    // no sources overlap (the sky's phase is in its weights, sky_W).
+    const bool phased = mixed_phases_ || uniform_phase_;
+    if (phased) {
+        mu.resize(phase_dirs_ * kCameraBatch);
+        P.resize(phase_dirs_ * kCameraBatch);
+        scatter.resize(phase_dirs_ * kCameraBatch);
+    }
     // The sky's channel weights for this ray: with a shared phase P(ω_i·n̂) summed per channel.
     const Color *sky_weights = sky_W_.data();
     if (sky_ && uniform_phase_ && !baked_phase_) {
@@ -539,21 +544,23 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 s_of[k] = (double(b0 + int64_t(k)) + zeta) * step_;
                 ws_x[k] = ray.origin + s_of[k] * ray.dir;
             }
+            const Medium::PhaseTerms phase_terms{P.data(), scatter.data(), mixed, kCameraBatch};
             if (phased) {
                 // Where some source is anisotropic, each sample's colour is weighted by the
-                // phase towards each light: μ = ω_l · n̂ from where the lights lie, found for
-                // the samples with density (the others need no light).
-                const size_t L = lights_.size(), M = phase_dirs_;
-                arrivals.resize(n * M);
-                scatter.resize(n * M);
-                medium_.sample_on_ray_phased(hits, ws_x, s_of, n, m, M, [&](size_t k, double *mu) {
-                    for (size_t l = 0; l < L; ++l) {
-                        arrivals[k * M + l] = lights_[l]->at(ws_x[k]);
-                        mu[l] = arrivals[k * M + l].omega.dot(ray.dir);
-                    }
-                    for (size_t c = L; c < M; ++c)
-                        mu[c] = sky_->channels()[c - L].omega.dot(ray.dir);
-                }, scatter.data());
+                // phase towards each light: μ = ω_l · n̂ from where the lights lie.
+                const size_t L = lights_.size();
+                for (size_t l = 0; l < L; ++l)
+                    lights_[l]->cosines_along(ray.origin, ray.dir, s_of, n, mu.data() + l * kCameraBatch);
+                if (mixed_phases_) {
+                    for (size_t c = L; c < phase_dirs_; ++c)
+                        std::fill_n(mu.data() + c * kCameraBatch, n, sky_->channels()[c - L].omega.dot(ray.dir));
+                    medium_.sample_on_ray_phased(hits, ws_x, s_of, n, m, phase_dirs_, mu.data(), phase_terms);
+                } else {
+                    medium_.sample_on_ray(hits, ws_x, s_of, n, m);
+                    for (size_t l = 0; l < L; ++l)
+                        phase_.batch(mu.data() + l * kCameraBatch, n, P.data() + l * kCameraBatch);
+                    std::fill_n(mixed, n, false);
+                }
             } else {
                 medium_.sample_on_ray(hits, ws_x, s_of, n, m);
             }
@@ -581,16 +588,15 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 }
             }
             Color in_scatter[kCameraBatch];
-            const Phased phase_terms{arrivals.data(), scatter.data()};
             if (lit_)
-                in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats, ray.dir,
+                in_scatter_batch(ws_x, m, T_before, dT, end, Q_last.data(), budget.data(), in_scatter, stats,
                                  phased ? &phase_terms : nullptr, sky_weights);
             if (scattering_) {
                 // The orders past the first arrive from every direction: c ⊙ u (P ≡ 1).
                 for (size_t k = 0; k < end; ++k)
                     if (m[k].rho > 0) {
                         const Color u = scattering_->radiance(ws_x[k], ray.dir);
-                        in_scatter[k] += phased ? m[k].rho_c * u * (1.0f / m[k].rho) : u;
+                        in_scatter[k] += phased && mixed[k] ? m[k].rho_c * u * (1.0f / m[k].rho) : u;
                     }
             }
             for (size_t k = 0; k < end; ++k) {
@@ -604,7 +610,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 // and its own, an emissive puff's colour and its own).
                 const float inv_rho = 1.0f / m[k].rho;
                 Color c = m[k].rho_c * inv_rho;
-                if (phased)
+                if (phased && mixed[k])
                     c = in_scatter[k];
                 else if (lit_)
                     c *= in_scatter[k];

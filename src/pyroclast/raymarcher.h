@@ -127,25 +127,20 @@ class RayMarcher {
     // Σ_l F_l·V_l·Q_l at each of the n samples with density, T_cam the camera transmittance
     // before each, dT its step's transmittance. Q_last[l]: the last Q found towards light l
     // along the ray (NaN: none), budget[l]: what is left of the ray's budget towards it; both
-    // updated. With `phased` (anisotropic media: arrivals[k·L + l] and the phase-weighted
-    // colours scatter[k·L + l] of Medium::sample_on_ray_phased, L lights) each term is instead
-    // F_l·V_l·Q_l ⊙ scatter/ρ, the sample's whole scattered colour.
-    // With a sky, the phased arrays hold phase_dirs_ entries per sample: the lights', then the
-    // sky's channels' (scatter only).
-    struct Phased {
-        const LightArrival *arrivals;
-        const Color *scatter;
-    };
-    // `dir`: the camera ray's direction n̂, for a phase the sources share (uniform_phase_).
+    // updated. With `phased` (anisotropic media: the terms of Medium::sample_on_ray_phased, or
+    // P of the shared phase at every sample; phase_dirs_ directions, the lights' and then the sky
+    // channels') a sample where sources overlap takes instead F_l·V_l·Q_l ⊙ scatter/ρ, its whole
+    // scattered colour, and one with a single source F_l·V_l·Q_l·P_l.
     void in_scatter_batch(const V3d *ws_x, const MediumSample *m, const double *T_cam, const double *dT, size_t n,
-                          double *Q_last, double *budget, Color *in_scatter, MarchStats &stats, const V3d &dir,
-                          const Phased *phased = nullptr, const Color *sky_W = nullptr) const;
+                          double *Q_last, double *budget, Color *in_scatter, MarchStats &stats,
+                          const Medium::PhaseTerms *phased = nullptr, const Color *sky_W = nullptr) const;
 
     // Adds the sky's S to in_scatter at the n samples lit[a] of ws_x: Σ_c W_c·Q̄_c with the
     // camera ray's channel weights sky_W (SkyQuadrature::weights), or with `phased` the
-    // mixture Σ_c K_c·Q̄_c ⊙ scatter/ρ. Q̄_c from the sky cache, or marched.
+    // mixture Σ_c K_c·Q̄_c ⊙ scatter/ρ where sources overlap and Σ_c K_c·P_c·Q̄_c elsewhere.
+    // Q̄_c from the sky cache, or marched.
     void sky_batch(const V3d *ws_x, const MediumSample *m, const size_t *lit, size_t n, Color *in_scatter,
-                   MarchStats &stats, const Color *sky_W, const Phased *phased) const;
+                   MarchStats &stats, const Color *sky_W, const Medium::PhaseTerms *phased) const;
 
     // Builds scattering_ from the lights, the sky and the emission (scattering "multiple").
     void build_scattering(const Scene &scene);
