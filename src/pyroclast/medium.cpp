@@ -157,66 +157,125 @@ void Medium::sample_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, 
 }
 
 void Medium::sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
-                                  MediumSample *out, size_t m, const double *mu, const PhaseTerms &terms) const {
+                                  MediumSample *out, size_t m, const CosinesAt &cosines, const PhaseTerms &terms) const {
     if (n == 0)
         return;
-    bool touched[kMaxBatch] = {};
-    for (size_t i = 0; i < n; ++i) {
+    // The sums first, each source for its stretch in order. A stretch that no earlier one
+    // touched (most: one puff alone) adds in place, as sample_on_ray does. Any other samples
+    // its source alone and then adds where it has density: adding a term to zero and then to
+    // the sums gives the same floats as adding it in place, so ρ and ρc keep sample_on_ray's
+    // bits. Where a second source finds density, the first one's ρc (the sum so far) and the
+    // stretch it came from are kept for the mixture. Sets of points are bit masks.
+    static_assert(kMaxBatch <= 64);
+    constexpr size_t kInPlace = ~size_t(0);
+    struct Stretch {
+        uint32_t source;
+        size_t lo, hi, slot; // points lo … hi − 1; their own samples from own[slot], or in place
+    };
+    thread_local std::vector<Stretch> stretches;
+    thread_local std::vector<MediumSample> own;
+    stretches.clear();
+    own.clear();
+    auto range = [](size_t lo, size_t hi) { return (hi - lo == 64 ? ~uint64_t(0) : (uint64_t(1) << (hi - lo)) - 1) << lo; };
+    uint64_t touched = 0, several = 0;
+    uint32_t first_of[kMaxBatch]; // where `several`: the stretch that gave the point density first
+    Color first_rho_c[kMaxBatch]; // … and its ρc there
+    for (size_t i = 0; i < n; ++i)
         out[i] = MediumSample{};
-        terms.mixed[i] = false;
-    }
-    const size_t stride = terms.stride;
-    thread_local std::vector<MediumSample> own_scratch(kMaxBatch);
-    thread_local std::vector<double> P_own;
-    P_own.resize(m * stride);
     for_each_stretch(hits, s, n, [&](uint32_t src, size_t lo, size_t hi) {
-        // The stretch's phases a SIMD vector at a time (P ≡ 1 for an isotropic source).
-        auto phases = [&](double *P) {
-            for (size_t j = 0; j < m; ++j) {
-                double *row = P + j * stride;
-                if (phases_[src].isotropic())
-                    std::fill(row + lo, row + hi, 1.0);
-                else
-                    evaluators_[src].batch(mu + j * stride + lo, hi - lo, row + lo);
-            }
-        };
-        // Where no source has added to the stretch yet (most stretches: one puff alone), the
-        // sums are its terms: it adds in place and its phase is the points'. Elsewhere it adds
-        // alone first: adding its one term to zero and then to the sums gives the same floats
-        // as adding it in place, so ρ and ρc keep sample_on_ray's bits either way.
-        const bool first = std::none_of(touched + lo, touched + hi, [](bool t) { return t; });
-        std::fill(touched + lo, touched + hi, true);
-        if (first) {
+        const uint64_t points = range(lo, hi);
+        if (!(touched & points)) {
+            touched |= points;
             sources_[src]->add_sample_batch(ws_p + lo, hi - lo, out + lo);
-            phases(terms.P);
+            stretches.push_back({src, lo, hi, kInPlace});
             return;
         }
-        MediumSample *own = own_scratch.data();
-        std::fill(own + lo, own + hi, MediumSample{});
-        sources_[src]->add_sample_batch(ws_p + lo, hi - lo, own + lo);
-        phases(P_own.data());
+        touched |= points;
+        const size_t slot = own.size();
+        own.resize(slot + (hi - lo));
+        sources_[src]->add_sample_batch(ws_p + lo, hi - lo, own.data() + slot);
         for (size_t i = lo; i < hi; ++i) {
-            if (!(own[i].rho > 0))
+            const MediumSample &o = own[slot + i - lo];
+            if (!(o.rho > 0))
                 continue;
-            if (!(out[i].rho > 0)) {
-                // The first source with density here: its phase is the point's.
-                for (size_t j = 0; j < m; ++j)
-                    terms.P[j * stride + i] = P_own[j * stride + i];
-            } else {
-                // The mixture: the terms of the one source before it (out holds its ρc alone),
-                // then this one's.
-                if (!terms.mixed[i])
-                    for (size_t j = 0; j < m; ++j)
-                        terms.scatter[j * stride + i] = out[i].rho_c * float(terms.P[j * stride + i]);
-                terms.mixed[i] = true;
-                for (size_t j = 0; j < m; ++j)
-                    terms.scatter[j * stride + i] += own[i].rho_c * float(P_own[j * stride + i]);
+            if (out[i].rho > 0 && !(several >> i & 1)) {
+                // The first source with density here, the only one so far: a stretch that
+                // sampled alone and has it, else the stretch in place over i (there is one).
+                auto covers = [&](const Stretch &t) { return t.lo <= i && i < t.hi; };
+                uint32_t q = 0, in_place = 0;
+                for (; q < stretches.size(); ++q) {
+                    const Stretch &t = stretches[q];
+                    if (covers(t) && t.slot == kInPlace)
+                        in_place = q;
+                    if (covers(t) && t.slot != kInPlace && own[t.slot + i - t.lo].rho > 0)
+                        break;
+                }
+                first_of[i] = q < stretches.size() ? q : in_place;
+                first_rho_c[i] = out[i].rho_c;
+                several |= uint64_t(1) << i;
             }
-            out[i].rho += own[i].rho;
-            out[i].rho_c += own[i].rho_c;
-            out[i].rho_e += own[i].rho_e;
+            out[i].rho += o.rho;
+            out[i].rho_c += o.rho_c;
+            out[i].rho_e += o.rho_e;
         }
+        stretches.push_back({src, lo, hi, slot});
     });
+    // The points with density, their cosines, and each stretch's phases over its run of them
+    // (the points of lo … hi − 1 with density are consecutive), a SIMD vector at a time.
+    size_t idx[kMaxBatch], count = 0;
+    for (size_t i = 0; i < n; ++i)
+        if (out[i].rho > 0) {
+            terms.mixed[count] = several >> i & 1;
+            idx[count++] = i;
+        }
+    if (count == 0)
+        return;
+    const size_t stride = terms.stride;
+    thread_local std::vector<double> mu, P_own;
+    mu.resize(m * stride);
+    P_own.resize(m * stride);
+    cosines(idx, count, mu.data(), stride);
+    for (uint32_t q = 0; q < stretches.size(); ++q) {
+        const Stretch &st = stretches[q];
+        const size_t a_lo = size_t(std::lower_bound(idx, idx + count, st.lo) - idx);
+        const size_t a_hi = size_t(std::lower_bound(idx + a_lo, idx + count, st.hi) - idx);
+        if (a_lo == a_hi)
+            continue;
+        // In place, a stretch's points are its alone until later ones come: its P is theirs
+        // (a later single source overwrites it); sampled alone, its P goes aside first.
+        const bool in_place = st.slot == kInPlace;
+        double *P = in_place ? terms.P : P_own.data();
+        for (size_t j = 0; j < m; ++j) {
+            double *row = P + j * stride;
+            if (phases_[st.source].isotropic())
+                std::fill(row + a_lo, row + a_hi, 1.0);
+            else
+                evaluators_[st.source].batch(mu.data() + j * stride + a_lo, a_hi - a_lo, row + a_lo);
+        }
+        if (in_place && !(several & range(st.lo, st.hi)))
+            continue;
+        for (size_t a = a_lo; a < a_hi; ++a) {
+            const size_t i = idx[a];
+            const bool mixed = several >> i & 1;
+            if (!in_place && !(own[st.slot + i - st.lo].rho > 0))
+                continue; // no density of its own here
+            if (!mixed) {
+                if (!in_place)
+                    for (size_t j = 0; j < m; ++j)
+                        terms.P[j * stride + a] = P_own[j * stride + a];
+                continue;
+            }
+            // The mixture, in the sources' order: the first with density here sets it.
+            if (in_place && first_of[i] != q)
+                continue; // no density of its own here
+            const Color rho_c = first_of[i] == q ? first_rho_c[i] : own[st.slot + i - st.lo].rho_c;
+            Color *scatter = terms.scatter + a;
+            for (size_t j = 0; j < m; ++j) {
+                const Color term = rho_c * float(P[j * stride + a]);
+                scatter[j * stride] = first_of[i] == q ? term : scatter[j * stride] + term;
+            }
+        }
+    }
 }
 
 void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {

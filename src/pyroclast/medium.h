@@ -59,22 +59,24 @@ class Medium {
     /// The phase every source has, where uniform_phase() (else the first source's).
     const Phase &phase() const { return phase_; }
 
-    /// What sample_on_ray_phased finds at point i towards direction j: rows of `stride` ≥ n
-    /// entries, one a direction, [j·stride + i] (`mixed` of n), each unspecified where no source
-    /// has density.
+    /// What sample_on_ray_phased finds towards direction j at the a-th point of a batch with
+    /// density (in order): rows of `stride` entries, one a direction, [j·stride + a].
     struct PhaseTerms {
-        double *P;      ///< where one source s has density: P_s(μ_ij)
-        Color *scatter; ///< where several do: Σ_s ρ_s·c_s·P_s(μ_ij), their density-weighted mixture times ρc
-        bool *mixed;    ///< whether several sources have density at point i
-        size_t stride;  ///< entries per direction, also those of the cosines
+        double *P;      ///< where one source s has density: P_s(μ_aj)
+        Color *scatter; ///< where several do: Σ_s ρ_s·c_s·P_s(μ_aj), their density-weighted mixture times ρc
+        bool *mixed;    ///< [a]: whether several sources have density there
+        size_t stride;  ///< entries per direction (at least the batch's count)
     };
 
-    /// sample_on_ray, and the sources' phases (scene format 5) towards each of `m` directions j
-    /// at the cosines μ_ij = mu[j·terms.stride + i] between the direction towards light j and
-    /// the ray's. ρ and ρc keep sample_on_ray's bits; the mixture is formed only where sources
-    /// overlap.
+    /// Fills mu[j·stride + a] for the `count` points idx[a] of a batch: the cosines between the
+    /// direction towards light j and the ray's.
+    using CosinesAt = std::function<void(const size_t *idx, size_t count, double *mu, size_t stride)>;
+
+    /// sample_on_ray, and the sources' phases (scene format 5) towards each of `m` directions at
+    /// the points with density, their cosines asked of `cosines` once a batch. ρ and ρc keep
+    /// sample_on_ray's bits; the mixture is formed only where sources overlap.
     void sample_on_ray_phased(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
-                              MediumSample *out, size_t m, const double *mu, const PhaseTerms &terms) const;
+                              MediumSample *out, size_t m, const CosinesAt &cosines, const PhaseTerms &terms) const;
 
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;

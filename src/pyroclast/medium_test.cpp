@@ -249,9 +249,23 @@ TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
         double P_of[n * m];
         bool several[n];
         medium.sample_on_ray(hits, ws_p, s, n, along);
-        medium.sample_on_ray_phased(hits, ws_p, s, n, phased, m, mu, {P_of, scatter, several, n});
-        for (size_t k = 0; k < n; ++k) {
+        std::vector<size_t> asked; // the points whose cosines were asked for
+        medium.sample_on_ray_phased(hits, ws_p, s, n, phased, m, [&](const size_t *idx, size_t count, double *out,
+                                                                      size_t stride) {
+            asked.assign(idx, idx + count);
+            for (size_t a = 0; a < count; ++a)
+                for (size_t j = 0; j < m; ++j)
+                    out[j * stride + a] = mu[j * n + idx[a]];
+        }, {P_of, scatter, several, n});
+        std::vector<size_t> with_density;
+        for (size_t k = 0; k < n; ++k)
+            if (along[k].rho > 0)
+                with_density.push_back(k);
+        EXPECT_EQ(asked, with_density) << "cosines only where some source has density";
+        for (size_t k = 0, a = 0; k < n; ++k) {
             ASSERT_EQ(std::memcmp(&along[k], &phased[k], sizeof(MediumSample)), 0);
+            if (!(along[k].rho > 0))
+                continue;
             int inside = 0;
             for (size_t j = 0; j < m; ++j) {
                 Color expected(0, 0, 0);
@@ -265,17 +279,16 @@ TEST(Medium, PhasedSamplesAreTheDensityWeightedMixture) {
                         P_only = P(mu[j * n + k]);
                     inside += own.rho > 0;
                 }
-                if (inside == 0)
-                    continue;
-                ASSERT_EQ(several[k], inside > 1);
+                ASSERT_EQ(several[a], inside > 1);
                 // Float sums in the same order: within a few ulps of the largest term. One
                 // puff's P within the rounding of its constants (PhaseEvaluator).
                 for (int ch = 0; inside > 1 && ch < 3; ++ch)
-                    EXPECT_NEAR(scatter[j * n + k][ch], expected[ch], 1e-5f * (1 + std::abs(expected[ch])));
+                    EXPECT_NEAR(scatter[j * n + a][ch], expected[ch], 1e-5f * (1 + std::abs(expected[ch])));
                 if (inside == 1)
-                    EXPECT_NEAR(P_of[j * n + k], P_only, 1e-12 * P_only);
+                    EXPECT_NEAR(P_of[j * n + a], P_only, 1e-12 * P_only);
             }
             mixed += inside > 1;
+            ++a;
         }
     }
     EXPECT_GT(mixed, 50u) << "points where the puffs overlap";

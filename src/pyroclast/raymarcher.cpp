@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 namespace pyroclast {
@@ -439,8 +440,8 @@ void RayMarcher::in_scatter_batch(const V3d *ws_x, const MediumSample *m, const 
             // shared phase, F·V·Q·P(μ) (c applied by the caller).
             for (size_t a = 0; a < count; ++a) {
                 const size_t k = lit[a];
-                const size_t at = l * phased->stride + k;
-                if (phased->mixed[k])
+                const size_t at = l * phased->stride + a;
+                if (phased->mixed[a])
                     in_scatter[k] += lights_[l]->color() * phased->scatter[at] * float(V[a] * Q[a] / double(m[k].rho));
                 else
                     in_scatter[k] += lights_[l]->color() * float(V[a] * Q[a] * phased->P[at]);
@@ -464,15 +465,15 @@ void RayMarcher::sky_batch(const V3d *ws_x, const MediumSample *m, const size_t 
         if (!(sky_cache_ && sky_cache_->channels(ws_x[k], Q)))
             marched_sky(ws_x[k], Q, stats);
         Color S(0, 0, 0);
-        if (phased && phased->mixed[k]) {
+        if (phased && phased->mixed[a]) {
             // The mixture of the sources' phases towards each channel's mean direction.
-            const Color *scatter = phased->scatter + lights_.size() * phased->stride + k;
+            const Color *scatter = phased->scatter + lights_.size() * phased->stride + a;
             for (size_t c = 0; c < C; ++c)
                 S += channels[c].K * scatter[c * phased->stride] * Q[c];
             S *= 1.0f / m[k].rho;
         } else if (phased) {
             // One source's phase towards each channel's mean direction (c applied by the caller).
-            const double *P = phased->P + lights_.size() * phased->stride + k;
+            const double *P = phased->P + lights_.size() * phased->stride + a;
             for (size_t c = 0; c < C; ++c)
                 S += channels[c].K * float(P[c * phased->stride] * Q[c]);
         } else {
@@ -507,7 +508,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     // The last Q found towards each light along this ray (NaN: none yet), for its tail, and
     // what is left of its error budget towards each light.
     thread_local std::vector<double> Q_last, budget;
-    // The phased samples' cosines towards each light and sky channel, and their phase terms.
+    // The cosines and phase terms of the samples with density (shared phase: mu, P).
     thread_local std::vector<double> mu, P;
     thread_local std::vector<Color> scatter, sky_W;
     bool mixed[kCameraBatch];
@@ -545,24 +546,36 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 ws_x[k] = ray.origin + s_of[k] * ray.dir;
             }
             const Medium::PhaseTerms phase_terms{P.data(), scatter.data(), mixed, kCameraBatch};
-            if (phased) {
-                // Where some source is anisotropic, each sample's colour is weighted by the
-                // phase towards each light: μ = ω_l · n̂ from where the lights lie.
+            // Where some source is anisotropic, each sample with density is weighted by the
+            // phase towards each light, μ = ω_l · n̂ from where the lights lie, and each sky
+            // channel's mean direction.
+            auto cosines = [&](const size_t *idx, size_t count, double *mu_rows, size_t stride) {
+                double s_lit[kCameraBatch];
+                for (size_t a = 0; a < count; ++a)
+                    s_lit[a] = s_of[idx[a]];
                 const size_t L = lights_.size();
                 for (size_t l = 0; l < L; ++l)
-                    lights_[l]->cosines_along(ray.origin, ray.dir, s_of, n, mu.data() + l * kCameraBatch);
-                if (mixed_phases_) {
-                    for (size_t c = L; c < phase_dirs_; ++c)
-                        std::fill_n(mu.data() + c * kCameraBatch, n, sky_->channels()[c - L].omega.dot(ray.dir));
-                    medium_.sample_on_ray_phased(hits, ws_x, s_of, n, m, phase_dirs_, mu.data(), phase_terms);
-                } else {
-                    medium_.sample_on_ray(hits, ws_x, s_of, n, m);
-                    for (size_t l = 0; l < L; ++l)
-                        phase_.batch(mu.data() + l * kCameraBatch, n, P.data() + l * kCameraBatch);
-                    std::fill_n(mixed, n, false);
-                }
+                    lights_[l]->cosines_along(ray.origin, ray.dir, s_lit, count, mu_rows + l * stride);
+                // (A shared phase has the sky's in its weights, sky_W.)
+                for (size_t c = L; mixed_phases_ && c < phase_dirs_; ++c)
+                    std::fill_n(mu_rows + c * stride, count, sky_->channels()[c - L].omega.dot(ray.dir));
+            };
+            if (mixed_phases_) {
+                // std::ref: a std::function of the lambda itself would allocate every batch.
+                medium_.sample_on_ray_phased(hits, ws_x, s_of, n, m, phase_dirs_, std::ref(cosines), phase_terms);
             } else {
                 medium_.sample_on_ray(hits, ws_x, s_of, n, m);
+                if (uniform_phase_) {
+                    // The shared phase towards each light (the sky's is in sky_W).
+                    size_t idx[kCameraBatch], count = 0;
+                    for (size_t k = 0; k < n; ++k)
+                        if (m[k].rho > 0)
+                            idx[count++] = k;
+                    cosines(idx, count, mu.data(), kCameraBatch);
+                    for (size_t l = 0; l < lights_.size(); ++l)
+                        phase_.batch(mu.data() + l * kCameraBatch, count, P.data() + l * kCameraBatch);
+                    std::fill_n(mixed, count, false);
+                }
             }
             stats.camera_samples += n;
             // T before each sample depends on ρ alone: find it, and where the ray stops, first.
@@ -593,15 +606,16 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                                  phased ? &phase_terms : nullptr, sky_weights);
             if (scattering_) {
                 // The orders past the first arrive from every direction: c ⊙ u (P ≡ 1).
-                for (size_t k = 0; k < end; ++k)
+                for (size_t k = 0, a = 0; k < end; ++k)
                     if (m[k].rho > 0) {
                         const Color u = scattering_->radiance(ws_x[k], ray.dir);
-                        in_scatter[k] += phased && mixed[k] ? m[k].rho_c * u * (1.0f / m[k].rho) : u;
+                        in_scatter[k] += phased && mixed[a++] ? m[k].rho_c * u * (1.0f / m[k].rho) : u;
                     }
             }
-            for (size_t k = 0; k < end; ++k) {
+            for (size_t k = 0, a = 0; k < end; ++k) {
                 if (m[k].rho <= 0)
                     continue;
+                const bool mixture = phased && mixed[a++]; // its colour is in in_scatter
                 // Step form: ΔT = exp(−κ Δs ρ); C += (1 − ΔT)/κ · c [⊙ Σ F·Q] · T, with T
                 // before the step; T *= ΔT.
                 const double w = (1.0 - dT[k]) * inv_kappa_ * T;
@@ -610,7 +624,7 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
                 // and its own, an emissive puff's colour and its own).
                 const float inv_rho = 1.0f / m[k].rho;
                 Color c = m[k].rho_c * inv_rho;
-                if (phased && mixed[k])
+                if (mixture)
                     c = in_scatter[k];
                 else if (lit_)
                     c *= in_scatter[k];
