@@ -288,6 +288,23 @@ void Medium::density_batch(const V3d *ws_p, size_t n, float *rho) const {
             sources_[s]->add_density_batch(ws_p, n, rho);
 }
 
+void Medium::mean_cosine_batch(const V3d *ws_p, size_t n, float *rho_g) const {
+    std::fill(rho_g, rho_g + n, 0.0f);
+    if (n == 0)
+        return;
+    const Box box = box_around(ws_p, n);
+    float rho[kMaxBatch];
+    for (uint32_t s : sources_near(box.lo, box.hi)) {
+        const double g = phases_[s].mean_cosine();
+        if (g == 0 || misses(spheres_[s].center, safe_radius_[s], box))
+            continue;
+        std::fill(rho, rho + n, 0.0f);
+        sources_[s]->add_density_batch(ws_p, n, rho);
+        for (size_t i = 0; i < n; ++i)
+            rho_g[i] += float(g) * rho[i];
+    }
+}
+
 void Medium::density_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n,
                             float *rho) const {
     std::fill(rho, rho + n, 0.0f);

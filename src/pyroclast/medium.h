@@ -81,6 +81,10 @@ class Medium {
     /// ρ alone at ws_p[i], as sample_batch computes it.
     void density_batch(const V3d *ws_p, size_t n, float *rho) const;
 
+    /// rho_g[i] = Σ_s ρ_s·g_s at ws_p[i], i < n ≤ kMaxBatch, g_s the mean cosine of source s's
+    /// phase: over ρ, the mean cosine of the density-weighted mixture of the phases there.
+    void mean_cosine_batch(const V3d *ws_p, size_t n, float *rho_g) const;
+
     /// density_batch at points of one ray, as sample_on_ray takes them: the same floats.
     void density_on_ray(const std::vector<SourceHit> &hits, const V3d *ws_p, const double *s, size_t n, float *rho) const;
 

@@ -125,6 +125,11 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     // ρ·c·F·Q per unit length: c is the scattering coefficient per unit density), and ρe.
     std::vector<float> sigma_t(points, 0.0f);
     std::vector<Color> sigma_s(points, Color(0, 0, 0)), rho_e;
+    // Where the sources' phases differ, each point's σ_t·ḡ, ḡ the mean cosine of their
+    // density-weighted mixture there: a collision scatters by a Henyey–Greenstein lobe of the
+    // ḡ there, the mixture's first moment, and its flux is weighed by it.
+    const bool mixed = medium.anisotropic() && !phase;
+    std::vector<float> sigma_t_g(mixed ? points : 0, 0.0f);
     const bool emission = std::any_of(sources.begin(), sources.end(), [](const ScatterSource &s) { return !s.light && !s.sky; });
     if (emission)
         rho_e.assign(points, Color(0, 0, 0));
@@ -132,6 +137,7 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     tbb::parallel_for(tbb::blocked_range<int>(0, ny * nz), [&](const tbb::blocked_range<int> &rows) {
         V3d ws_p[Medium::kMaxBatch];
         MediumSample m[Medium::kMaxBatch];
+        float rho_g[Medium::kMaxBatch];
         for (int row = rows.begin(); row != rows.end(); ++row) {
             cancel.check();
             const int j = row % ny, k = row / ny;
@@ -140,12 +146,16 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                 for (int a = 0; a < count; ++a)
                     ws_p[a] = point(i0 + a, j, k);
                 medium.sample_batch(ws_p, size_t(count), m);
+                if (mixed)
+                    medium.mean_cosine_batch(ws_p, size_t(count), rho_g);
                 for (int a = 0; a < count; ++a) {
                     const size_t v = index(i0 + a, j, k);
                     sigma_t[v] = float(kappa) * m[a].rho;
                     sigma_s[v] = m[a].rho_c;
                     if (emission)
                         rho_e[v] = m[a].rho_e;
+                    if (mixed)
+                        sigma_t_g[v] = float(kappa) * rho_g[a];
                 }
             }
         }
@@ -275,7 +285,7 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     // With a phase that is not isotropic, the flux too: J = (1/4π)∫ω·L dω of the channels' mean
     // (its direction; each channel scaled by its u), tallied as W̄·ℓ·ω.
     const double g = phase ? phase->mean_cosine() : 0.0;
-    std::vector<int64_t> flux_tally(g != 0 ? 3 * points : 0, 0);
+    std::vector<int64_t> flux_tally(g != 0 || mixed ? 3 * points : 0, 0);
     // The collided fluence's track-length estimator: a flight of weight W adds W·ℓ to each grid
     // point whose cell (the cube of side h about it) it crosses, ℓ its length in there
     // (Amanatides & Woo's traversal); the flight is cut where it leaves the grid. Returns the
@@ -471,7 +481,17 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                             for (double &x : W)
                                 x *= 2;
                         }
-                        dir = scatter(dir, phase, rng);
+                        if (mixed) {
+                            double stg = 0;
+                            for (int o = 0; o < 8; ++o)
+                                stg += wt[o] * double(sigma_t_g[c0 + corner_offset[o]]);
+                            // A convex blend of the sources' g, inside (−1, 1) but for the
+                            // floats' rounding.
+                            const Phase local{std::clamp(stg / st, -1 + 1e-6, 1 - 1e-6), 0, 0};
+                            dir = scatter(dir, &local, rng);
+                        } else {
+                            dir = scatter(dir, phase, rng);
+                        }
                         collided = true;
                     }
                 }
@@ -492,12 +512,14 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     if (!flux_tally.empty()) {
         // The in-scattered light of the P1 radiance L ≈ u + 3·J·ω is u + 3g·J·ω_o (HG's first
         // moment is g): stored as the factor 3g·J·ω_o/ū's vector 3g·J/ū, ū the channels' mean u.
+        // Where phases differ, g is the point's ḡ.
         flux_.resize(points);
         for (size_t v = 0; v < points; ++v) {
             const double mean = (double(tally[3 * v]) + double(tally[3 * v + 1]) + double(tally[3 * v + 2])) / 3;
-            flux_[v] = mean > 0 ? V3f(float(3 * g * double(flux_tally[3 * v]) / mean),
-                                      float(3 * g * double(flux_tally[3 * v + 1]) / mean),
-                                      float(3 * g * double(flux_tally[3 * v + 2]) / mean))
+            const double g_v = !mixed ? g : sigma_t[v] > 0 ? double(sigma_t_g[v]) / double(sigma_t[v]) : 0.0;
+            flux_[v] = mean > 0 ? V3f(float(3 * g_v * double(flux_tally[3 * v]) / mean),
+                                      float(3 * g_v * double(flux_tally[3 * v + 1]) / mean),
+                                      float(3 * g_v * double(flux_tally[3 * v + 2]) / mean))
                                 : V3f(0, 0, 0);
         }
     }

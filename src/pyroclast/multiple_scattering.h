@@ -21,8 +21,8 @@ namespace pyroclast {
 inline constexpr int kScatterCellsPerSide = 64;
 
 /// Most points of the grid: 2²¹ take 109 MB while the walks run (σ_t, σ_s, three 64-bit tallies
-/// and the result per point), 25 MB more with emission (ρe) and 50 MB more with a shared
-/// anisotropic phase (the flux's tallies).
+/// and the result per point), 25 MB more with emission (ρe), 50 MB more with an anisotropic
+/// phase (the flux's tallies) and 8 MB more where phases differ (σ_t·ḡ).
 inline constexpr size_t kScatterGridPoints = size_t(1) << 21;
 
 /// Random walks per grid point with density (docs/multiple-scattering.md: the image's noise
@@ -78,7 +78,9 @@ struct ScatterStats {
 class ScatteringGrid {
   public:
     /// The walks through `medium` (extinction κ·ρ, albedo ρc/(κ·ρ) per channel, the phase
-    /// `phase` about each flight's direction, nullptr for isotropic) from each source, their
+    /// `phase` about each flight's direction: the one the sources share, or nullptr where they
+    /// have none or differ, for a Henyey–Greenstein lobe of the mean cosine of their
+    /// density-weighted mixture at each collision; isotropic if the medium is) from each source, their
     /// collided fluence tallied along their flights (delta tracking against the grid's largest
     /// κ·ρ, a track-length estimator on the cells about the grid's points). Runs in parallel (oneTBB) and gives the same
     /// grid whatever the thread count: each walk draws from its own random stream (`seed`, its
@@ -90,9 +92,9 @@ class ScatteringGrid {
                    uint32_t seed, const ScatterFootprint &footprint = {}, const Cancel &cancel = {});
 
     /// What a camera sample at ws_x (world space) on a ray along the unit vector ws_dir gains
-    /// per unit c: u, trilinear between grid points, and with a shared anisotropic phase
-    /// u·(1 + 3g·J·ω_o/ū) (the P1 radiance's in-scattering towards ω_o = −ws_dir); 0 outside
-    /// the grid.
+    /// per unit c: u, trilinear between grid points, and with an anisotropic phase
+    /// u·(1 + 3g·J·ω_o/ū) (the P1 radiance's in-scattering towards ω_o = −ws_dir, g the phase's
+    /// mean cosine, or the mixture's at each grid point); 0 outside the grid.
     Color radiance(const V3d &ws_x, const V3d &ws_dir) const;
 
     /// The spacing of the grid's points, world units.
@@ -127,7 +129,7 @@ class ScatteringGrid {
     double h_ = 1, inv_h_ = 1;
     int n_[3] = {0, 0, 0};
     std::vector<Color> u_;
-    std::vector<V3f> flux_; // with an anisotropic phase: 3g·J/ū per point
+    std::vector<V3f> flux_; // with an anisotropic phase: 3g·J/ū per point (g the mixture's ḡ where phases differ)
     ScatterStats stats_;
 };
 

@@ -82,6 +82,61 @@ TEST(MultipleScattering, WhitePuffUnderAUniformSkyIsInEquilibrium) {
     EXPECT_LT(furnace_error(puff), 0.1) << "forward scattering";
 }
 
+// The light that scattering more than once adds to a white ball lit from behind by a sun, over
+// the camera's pixels (every second one, as furnace_error), of two coincident halves of the
+// ball with phases g1 and g2.
+std::vector<double> back_lit_multiple(double g1, double g2) {
+    const double kappa = 1.2;
+    Puff half = smooth_puff({0, 0, 0}, 1.0, 4.0);
+    half.color = {kappa, kappa, kappa};
+    half.anisotropy = g1;
+    Scene s = ball_scene(half, Lighting::Lit);
+    half.anisotropy = g2;
+    s.puffs.push_back(half);
+    s.march.step = s.march.shadow_step = 0.02;
+    Light sun;
+    sun.type = LightType::Directional;
+    sun.direction = {0.3, 0.2, -1}; // from behind the ball, towards which the camera looks
+    s.lights = {sun};
+    s.march.scattering = Scattering::Multiple;
+    const RayMarcher multiple(s);
+    s.march.scattering = Scattering::Single;
+    const RayMarcher single(s);
+    const Camera camera(s.camera, s.image.width, s.image.height);
+    std::vector<double> added;
+    for (int y = 0; y < s.image.height; y += 2)
+        for (int x = 0; x < s.image.width; x += 2) {
+            const Ray ray = camera.ray(x + 0.5, y + 0.5);
+            MarchStats stats;
+            added.push_back(double(multiple.march(ray, 0.5, stats).L.x - single.march(ray, 0.5, stats).L.x));
+        }
+    return added;
+}
+
+double largest_difference(const std::vector<double> &a, const std::vector<double> &b, double &brightest) {
+    double d = 0;
+    brightest = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        d = std::max(d, std::abs(a[i] - b[i]));
+        brightest = std::max(brightest, std::abs(b[i]));
+    }
+    return d;
+}
+
+// Where the puffs' phases differ the walks scatter by the mean cosine of their mixture: two
+// halves of g = 0.6 and 0.6 + 10⁻⁶ scatter as one phase of g = 0.6 does, within the noise of
+// walks whose draws part ways (measured 2.5% of the brightest value; two seeds differ by up to
+// 4.5% on the demo, docs/multiple-scattering.md), and forward scattering matters here:
+// isotropic walks, what differing phases took before, are 59% off.
+TEST(MultipleScattering, DifferingPhasesScatterByTheirMixturesMeanCosine) {
+    const std::vector<double> shared = back_lit_multiple(0.6, 0.6);
+    double brightest = 0;
+    const double mixed = largest_difference(back_lit_multiple(0.6, 0.6 + 1e-6), shared, brightest);
+    EXPECT_LT(mixed, 0.05 * brightest);
+    const double isotropic = largest_difference(back_lit_multiple(0, 0), shared, brightest);
+    EXPECT_GT(isotropic, 0.3 * brightest);
+}
+
 TEST(ScatteringGrid, SameBitsWhateverTheThreadCount) {
     Puff puff;
     puff.color = {0.9, 0.8, 0.7};

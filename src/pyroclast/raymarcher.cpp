@@ -255,8 +255,8 @@ void RayMarcher::build_scattering(const Scene &scene) {
     }
     if (emits_)
         sources.emplace_back();
-    // A phase the sources share steers every scattering; where phases differ, the walks scatter
-    // isotropically (docs/multiple-scattering.md).
+    // A phase the sources share steers every scattering; where phases differ, the mean cosine
+    // of their mixture at each collision does (docs/multiple-scattering.md).
     const Phase *phase = medium_.anisotropic() && medium_.uniform_phase() ? &medium_.phase() : nullptr;
     scattering_ = std::make_unique<ScatteringGrid>(medium_, kappa_, sources, phase, scene.march.seed,
                                                    scattering_footprint(scene, medium_), cancel_);
