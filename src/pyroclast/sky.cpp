@@ -65,14 +65,21 @@ void SkyQuadrature::weights(const V3d &n_hat, const PhaseEvaluator *phase, Color
     // The phase's mean over the directions is 1 over the sphere but not over 256 points of a
     // lobe a few of them wide (1.4% short at g = 0.6): it is divided out, so that a uniform
     // sky scatters exactly what an isotropic phase would, as ∫P dω/4π = 1 says.
-    std::vector<double> P(channels_.size(), 1.0);
+    thread_local std::vector<double> P, mu, P_of;
+    P.assign(channels_.size(), 1.0);
     double total = 1;
     if (phase) {
+        // The phase at every direction first, a SIMD vector at a time (the same doubles).
+        mu.resize(directions_.size());
+        P_of.resize(directions_.size());
+        for (size_t i = 0; i < directions_.size(); ++i)
+            mu[i] = directions_[i].dot(n_hat);
+        phase->batch(mu.data(), mu.size(), P_of.data());
         total = 0;
         for (size_t c = 0; c < channels_.size(); ++c) {
             P[c] = 0;
             for (uint32_t i : members_[c])
-                P[c] += (*phase)(directions_[i].dot(n_hat));
+                P[c] += P_of[i];
             total += P[c];
             P[c] /= double(members_[c].size());
         }

@@ -155,11 +155,15 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             inv_mean_P.resize(index.size());
             tbb::parallel_for(tbb::blocked_range<size_t>(0, index.size()), [&](const tbb::blocked_range<size_t> &r) {
                 cancel.check();
+                std::vector<double> mu(omega.size()), P_of(omega.size());
                 for (size_t k = r.begin(); k != r.end(); ++k) {
                     n_hat[k] = (ws_point(index[k]) - view->ws_eye).normalized();
+                    for (size_t i = 0; i < omega.size(); ++i)
+                        mu[i] = omega[i].dot(n_hat[k]);
+                    P.batch(mu.data(), mu.size(), P_of.data()); // a SIMD vector at a time, the same doubles
                     double sum = 0;
-                    for (const V3d &w : omega)
-                        sum += P(w.dot(n_hat[k]));
+                    for (double p : P_of)
+                        sum += p;
                     inv_mean_P[k] = float(double(omega.size()) / sum);
                 }
             });
@@ -179,15 +183,20 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
             // Each row's needed points looked up at once.
             tbb::parallel_for(tbb::blocked_range<size_t>(0, n * n), [&](const tbb::blocked_range<size_t> &rows) {
                 std::vector<float> Q(n), spread(n);
+                std::vector<double> mu(view ? n : 0), P_of(view ? n : 0);
                 for (size_t row = rows.begin(); row != rows.end(); ++row) {
                     const size_t b = row_start[row], count = row_start[row + 1] - b;
                     if (count == 0)
                         continue;
                     f.transmittance_batch(ox.data() + b, oy.data() + b, oz.data() + b, count, Q.data(), spread.data());
+                    if (view) {
+                        for (size_t k = 0; k < count; ++k)
+                            mu[k] = omega[i].dot(n_hat[b + k]);
+                        P.batch(mu.data(), count, P_of.data());
+                    }
                     for (size_t k = 0; k < count; ++k) {
                         const size_t e = b + k; // its entry in index
-                        acc[index[e] * C_ + c] +=
-                            view ? w * Q[k] * float(P(omega[i].dot(n_hat[e]))) * inv_mean_P[e] : w * Q[k];
+                        acc[index[e] * C_ + c] += view ? w * Q[k] * float(P_of[k]) * inv_mean_P[e] : w * Q[k];
                     }
                 }
             });
