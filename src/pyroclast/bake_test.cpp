@@ -5,6 +5,7 @@
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
 #include "pyroclast/test_images.h"
+#include "pyroclast/test_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -17,7 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path temp(const std::string &name) { return fs::path(testing::TempDir()) / name; }
+fs::path temp(const std::string &name) { return test_dir() / name; }
 
 // The image, camera and step that the puff and its bakes are seen with: emissive, Δs = 0.01.
 const std::string kView = R"(

@@ -5,6 +5,7 @@
 #include "pyroclast/image_io.h"
 #include "pyroclast/pipeline.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_dir.h"
 #include "test_ocio.h"
 
 #include <gtest/gtest.h>
@@ -17,7 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path config_dir() { return fs::path(testing::TempDir()) / "display_test"; }
+fs::path config_dir() { return test_dir(); }
 
 // The 8-bit code of one linear value through `t`.
 int code(const DisplayTransform &t, float linear) {

@@ -1,4 +1,5 @@
 #include "pyroclast/image_io.h"
+#include "pyroclast/test_dir.h"
 
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
@@ -24,7 +25,7 @@ Image gradient(int w, int h) {
     return im;
 }
 
-fs::path temp(const std::string &name) { return fs::path(testing::TempDir()) / name; }
+fs::path temp(const std::string &name) { return test_dir() / name; }
 
 TEST(ImageIO, SrgbCurveOfIec61966) {
     EXPECT_EQ(srgb_quantize(0.0f), 0);

@@ -2,6 +2,7 @@
 
 #include "pyroclast/animation.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -37,7 +38,7 @@ radius = { keys = [[1, 0.6], [3, 1.2]] }
 )";
 
 fs::path fresh_dir(const std::string &name) {
-    const fs::path dir = fs::path(testing::TempDir()) / ("pipeline_" + name);
+    const fs::path dir = test_dir() / name;
     fs::remove_all(dir);
     fs::create_directories(dir);
     return dir;

@@ -4,6 +4,7 @@
 #include "pyroclast/openvdb_init.h"
 #include "pyroclast/render.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_dir.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/points/PointConversion.h>
@@ -22,12 +23,7 @@ namespace fs = std::filesystem;
 // A folder of its own per test, removed afterwards.
 class PointsFileTest : public ::testing::Test {
   protected:
-    void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pyroclast_points_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
-    }
+    void SetUp() override { dir_ = test_dir(); }
     void TearDown() override { fs::remove_all(dir_); }
 
     fs::path write(const std::string &name, const std::string &text) const {

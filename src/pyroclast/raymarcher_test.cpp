@@ -4,6 +4,7 @@
 #include "pyroclast/image_io.h"
 #include "pyroclast/render.h"
 #include "pyroclast/test_images.h"
+#include "pyroclast/test_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -40,7 +41,7 @@ Scene closed_form_scene(double step) {
 // L = c·(1 − exp(−κτ))/κ, A = 1 − exp(−κτ) with τ the chord's optical depth.
 double closed_form_max_error(double step) {
     const Scene scene = closed_form_scene(step);
-    const std::filesystem::path path = std::filesystem::path(testing::TempDir()) / "closed_form.exr";
+    const std::filesystem::path path = test_dir() / "closed_form.exr";
     write_image(path, render(scene));
     const Image image = read_image(path).image;
     const Camera camera(scene.camera, scene.image.width, scene.image.height);

@@ -4,6 +4,7 @@
 #include "pyroclast/image_io.h"
 #include "pyroclast/noise.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -280,7 +281,7 @@ TEST(Render, ExrOverTheBackgroundIsTheOpaquePng) {
     Scene s = small_scene();
     s.image.background = Rgb(0.2, 0.3, 0.5);
     const Image image = render(s);
-    const fs::path exr = fs::path(testing::TempDir()) / "comp.exr", png = fs::path(testing::TempDir()) / "comp.png";
+    const fs::path exr = test_dir() / "comp.exr", png = test_dir() / "comp.png";
     write_image(exr, image);
     ImageWriteOptions over;
     over.background = to_color(s.image.background);

@@ -2,6 +2,7 @@
 
 #include "pyroclast/animation.h"
 #include "pyroclast/scene_file.h"
+#include "pyroclast/test_dir.h"
 #include "test_ocio.h"
 
 #include <gtest/gtest.h>
@@ -15,8 +16,7 @@ namespace {
 
 // The test's OpenColorIO config, for the colour keys' values.
 std::string test_config() {
-    static const std::string path =
-        write_test_ocio_config(std::filesystem::path(testing::TempDir()) / "scene_keys_test").string();
+    static const std::string path = write_test_ocio_config(test_dir()).string();
     return path;
 }
 

@@ -2,6 +2,7 @@
 
 #include "pyroclast/error.h"
 #include "pyroclast/openvdb_init.h"
+#include "pyroclast/test_dir.h"
 
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>
@@ -16,7 +17,7 @@ namespace fs = std::filesystem;
 // A density grid written with OpenVDB's own API, for the reader's edge cases.
 Volume volume_of(const openvdb::FloatGrid::Ptr &grid, const std::string &name) {
     initialize_openvdb();
-    const fs::path path = fs::path(testing::TempDir()) / name;
+    const fs::path path = test_dir() / name;
     grid->setName("density");
     openvdb::io::File(path.string()).write({grid});
     Volume v;
