@@ -60,17 +60,21 @@ TEST(Phase, DefaultsAreIsotropicToTheBit) {
 
 TEST(Phase, BatchGivesTheScalarBits) {
     // The SIMD batch does the scalar evaluator's operations lane by lane: the same doubles, at
-    // every count (whole vectors and a padded tail), for one lobe and for two.
+    // every count (whole vectors and a padded tail), for one lobe and for two; and a run of one
+    // cosine, which takes one evaluation, and one whose last cosine differs, which cannot.
     for (const Phase &p : {Phase{0.6, 0, 0}, Phase{0.8, -0.3, 0.25}, Phase{0.2, 0.9, 1.0}}) {
         const PhaseEvaluator P(p);
-        for (size_t n : {1, 3, 8, 13, 32}) {
-            std::vector<double> mu(n), out(n);
-            for (size_t i = 0; i < n; ++i)
-                mu[i] = std::cos(0.37 * double(i * i + 1));
-            P.batch(mu.data(), n, out.data());
-            for (size_t i = 0; i < n; ++i)
-                EXPECT_EQ(out[i], P(mu[i])) << "n = " << n << ", i = " << i;
-        }
+        for (size_t n : {1, 3, 8, 13, 32})
+            for (int kind = 0; kind < 3; ++kind) {
+                std::vector<double> mu(n), out(n);
+                for (size_t i = 0; i < n; ++i)
+                    mu[i] = std::cos(0.37 * double(kind == 0 ? i * i + 1 : 1));
+                if (kind == 2)
+                    mu[n - 1] = -0.5;
+                P.batch(mu.data(), n, out.data());
+                for (size_t i = 0; i < n; ++i)
+                    EXPECT_EQ(out[i], P(mu[i])) << "n = " << n << ", kind " << kind << ", i = " << i;
+            }
     }
 }
 

@@ -168,11 +168,11 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                 }
             });
         }
-        // The points not looked up see the sky unshadowed in every channel.
-        std::vector<float> acc(points * C_, 0.0f);
-        for (size_t q = 0; q < points; ++q)
-            if (!needed[q])
-                std::fill_n(acc.data() + q * C_, C_, 1.0f);
+        // The sums per channel over the needed points, channel by channel ([c·E + e], e the
+        // entry in index): a direction's lookups add to consecutive floats, where the grid's
+        // layout (channels of a point together) would put each of them on a cache line of its own.
+        const size_t E = index.size();
+        std::vector<float> acc(E * C_, 0.0f);
         for (size_t i = 0; i < omega.size(); ++i) {
             const ShadowFrustum f = ShadowFrustum::toward(medium, omega[i], s.center, s.radius,
                                                           directional_start(medium, omega[i], s.center, s.radius),
@@ -194,16 +194,21 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                             mu[k] = omega[i].dot(n_hat[b + k]);
                         P.batch(mu.data(), count, P_of.data());
                     }
-                    for (size_t k = 0; k < count; ++k) {
-                        const size_t e = b + k; // its entry in index
-                        acc[index[e] * C_ + c] += view ? w * Q[k] * float(P_of[k]) * inv_mean_P[e] : w * Q[k];
-                    }
+                    float *sum = acc.data() + c * E + b;
+                    for (size_t k = 0; k < count; ++k)
+                        sum[k] += view ? w * Q[k] * float(P_of[k]) * inv_mean_P[b + k] : w * Q[k];
                 }
             });
         }
-        g.Q.resize(acc.size());
-        for (size_t k = 0; k < acc.size(); ++k)
-            g.Q[k] = uint16_t(std::lround(std::clamp(acc[k] * (1.0f / scale_), 0.0f, 1.0f) * 65535.0f));
+        // At 16 bits, of the most a channel holds; the points not looked up see the sky
+        // unshadowed in every channel.
+        auto quantised = [&](float v) { return uint16_t(std::lround(std::clamp(v * (1.0f / scale_), 0.0f, 1.0f) * 65535.0f)); };
+        g.Q.assign(points * C_, quantised(1.0f));
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, E), [&](const tbb::blocked_range<size_t> &r) {
+            for (size_t e = r.begin(); e != r.end(); ++e)
+                for (size_t c = 0; c < C_; ++c)
+                    g.Q[index[e] * C_ + c] = quantised(acc[c * E + e]);
+        });
     }
     std::vector<Sphere> covered;
     for (const Grid &g : grids_)
