@@ -321,12 +321,21 @@ no_file "$dir/s2.png"
 # Signals: SIGINT and SIGTERM stop any work at once (the loops poll every batch of samples, not
 # every tile), exit 128 + the signal (130, 143) and leave no file, not even a temporary.
 # stopped SIGNAL STATUS OUTPUT -- COMMAND...: starts the command (work for hours), signals it
-# after a second, and checks that it stopped within 10 s (a batch takes milliseconds; the slack
-# is for a sanitizer build on a loaded machine), its status and the file.
+# a second after it catches SIGINT and SIGTERM (/proc's SigCgt: a sanitizer build on a loaded
+# machine can take seconds to reach main, and a background job of this shell inherits SIGINT
+# ignored until then), and checks that it stopped within 10 s (a batch takes milliseconds), its
+# status and the file.
 stopped() {
   local sig=$1 want=$2 out=$3; shift 4
   "$@" >/dev/null 2>"$dir/err" &
   local pid=$!
+  for _ in $(seq 200); do
+    local caught
+    caught=$(awk '/^SigCgt:/ { print $2 }' "/proc/$pid/status" 2>/dev/null)
+    # SIGINT is bit 1 (0x2), SIGTERM bit 14 (0x4000).
+    [ -n "$caught" ] && (( (16#$caught & 0x4002) == 0x4002 )) && break
+    sleep 0.1
+  done
   sleep 1
   kill -"$sig" $pid
   for _ in $(seq 100); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done

@@ -485,6 +485,10 @@ int run_preview(const CommonOptions &common, const std::string &output) {
 } // namespace
 
 int main(int argc, char **argv) {
+    // First of all: a signal before the handlers would end the process without its message, or
+    // be lost where the parent left it ignored (a shell's background job ignores SIGINT).
+    std::signal(SIGINT, on_interrupt);
+    std::signal(SIGTERM, on_interrupt);
     CLI::App app{"Pyroclast: a volume renderer for procedural pyroclastic puffs", "pyroclast"};
     app.set_version_flag("--version", std::string("pyroclast ") + PYROCLAST_VERSION);
     app.require_subcommand(1);
@@ -609,8 +613,6 @@ int main(int argc, char **argv) {
         return kExitUsage;
     }
 
-    std::signal(SIGINT, on_interrupt);
-    std::signal(SIGTERM, on_interrupt);
     start_stop_watchdog();
     try {
         if (*render_cmd) {
