@@ -185,11 +185,13 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
                                                           : cached ? kSkyChannelsPerHemisphere
                                                                    : kSkyDirectionsPerHemisphere);
         if (cached) {
+            const double spacing = sky_cache_spacing(medium_, kappa_);
             if (!cache_)
-                medium_.build_cache_tables({}, cancel);
+                medium_.build_cache_tables(
+                    SkyCache::table_coarsening(medium_, SkyCache::layout(medium_, spacing, sky_->channels().size())), cancel);
             const SkyView view{scene.camera.position, medium_.phase()};
-            sky_cache_ = std::make_unique<SkyCache>(medium_, *sky_, sky_cache_spacing(medium_, kappa_), shadow_step_,
-                                                    kappa_, cancel, baked_phase_ ? &view : nullptr);
+            sky_cache_ = std::make_unique<SkyCache>(medium_, *sky_, spacing, shadow_step_, kappa_, cancel,
+                                                    baked_phase_ ? &view : nullptr);
         }
         sky_W_.resize(sky_->channels().size());
         sky_->weights(V3d(0, 0, 1), nullptr, sky_W_.data());

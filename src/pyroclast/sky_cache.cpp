@@ -76,6 +76,11 @@ SkyLayout SkyCache::layout(const Medium &medium, double spacing, size_t channels
     return out;
 }
 
+std::vector<double> SkyCache::table_coarsening(const Medium &medium, const SkyLayout &layout) {
+    // The grid's rays and steps lie layout.spacing apart: tables finer than that only alias.
+    return std::vector<double>(medium.sources().size(), std::max(1.0, layout.spacing / light_cache_spacing(medium)));
+}
+
 SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacing, double shadow_step, double kappa,
                    const Cancel &cancel, const SkyView *view)
     : C_(sky.channels().size()),

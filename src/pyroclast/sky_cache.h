@@ -62,6 +62,11 @@ class SkyCache {
     /// kSkyCachePoints and kSkyCacheBytes) would have.
     static SkyLayout layout(const Medium &medium, double spacing, size_t channels);
 
+    /// Per source of `medium`, the coarsening of its cache tables (DensitySource::
+    /// build_cache_tables) that grids of `layout.spacing` resolve: their spacing over
+    /// light_cache_spacing, at least 1, as the light cache's plan coarsens them.
+    static std::vector<double> table_coarsening(const Medium &medium, const SkyLayout &layout);
+
     /// The grids over `medium`'s sources (their cache tables built), points about `spacing`
     /// world units apart (wider where the budgets would be passed: layout()), each direction of
     /// `sky` marched with `shadow_step` and extinction `kappa` from where the medium begins.
