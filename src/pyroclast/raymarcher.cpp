@@ -520,7 +520,8 @@ RaySample RayMarcher::march(const Ray &ray, double zeta, MarchStats &stats) cons
     if (phased) {
         mu.resize(phase_dirs_ * kCameraBatch);
         P.resize(phase_dirs_ * kCameraBatch);
-        scatter.resize(phase_dirs_ * kCameraBatch);
+        if (mixed_phases_) // only a mixture has terms of several sources
+            scatter.resize(phase_dirs_ * kCameraBatch);
     }
     // The sky's channel weights for this ray: with a shared phase P(ω_i·n̂) summed per channel.
     const Color *sky_weights = sky_W_.data();
