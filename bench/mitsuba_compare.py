@@ -101,7 +101,7 @@ def cached_mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp, matched=None)
     return image
 
 
-def pyroclast_ball(sigma_t, albedo, sun, res, tmp, softness=SOFTNESS, samples=4, scattering="single"):
+def pyroclast_ball(sigma_t, albedo, sun, res, tmp, softness=SOFTNESS, samples=16, scattering="single"):
     # Δs small enough for the ramp (the format's density·Δs/(softness·r) ≤ 0.8).
     step = min(0.01, 0.8 * softness / sigma_t)
     scene = os.path.join(tmp, "ball.toml")
@@ -143,7 +143,10 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--radii", default="2,8,32", help="optical radii, comma-separated")
     ap.add_argument("--softness", type=float, default=SOFTNESS, help="the Pyroclast ball's edge ramp")
-    ap.add_argument("--samples", type=int, default=4, help="Pyroclast's rays per pixel, a square")
+    # 16: Mitsuba's pixels are box-filtered means of 1024 rays, and at the limb of a dense ball
+    # 2×2 rays miss that mean (optical radius 32, albedo 0.99, from the side: 11.5% of the
+    # brightest value at 4 rays, 8.7% at 16, 8.2% at 64).
+    ap.add_argument("--samples", type=int, default=16, help="Pyroclast's rays per pixel, a square")
     ap.add_argument("--only", help="one ball: RADIUS,ALBEDO,SUN (e.g. 32,0.99,behind)")
     ap.add_argument("--scattering", choices=["single", "multiple"], default="single",
                     help="multiple: Pyroclast's every order against Mitsuba's")
