@@ -233,35 +233,44 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
             const Ray ray = camera.ray((i + 0.5) * width / nx, (j + 0.5) * height / ny);
             intervals.clear();
             medium.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
+            double n = 0, length = 0; // the ray's samples, and its length in the medium
             for (const Interval &iv : intervals) {
-                const double n = std::floor((iv.t1 - iv.t0) / step) + 1;
-                est.camera_samples += n * rays_per_probe;
-                if (!lit)
-                    continue;
-                // The shadow rays of at most kShadowProbes points of the interval, each standing
-                // for its share of the interval's samples: a fine step or a long interval does
-                // not make the estimate dear.
-                constexpr double kShadowProbes = 8;
-                const double m = std::min(n, kShadowProbes), weight = n / m;
-                for (double q = 0; q < m; ++q) {
-                    const double s = iv.t0 + (q + 0.5) * (iv.t1 - iv.t0) / m;
-                    const V3d ws_x = ray.origin + s * ray.dir;
-                    for (const auto &light : lights) {
-                        const LightArrival a = light->at(ws_x);
-                        if (a.D <= 0 || a.V <= 0)
-                            continue;
-                        shadow_intervals.clear();
-                        medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow_intervals);
-                        for (const Interval &sv : shadow_intervals)
-                            est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
-                    }
-                    for (const V3d &w : sky_probes) {
-                        shadow_intervals.clear();
-                        medium.intersect({ws_x, w}, 0.0, std::numeric_limits<double>::infinity(), shadow_intervals);
-                        for (const Interval &sv : shadow_intervals)
-                            est.shadow_samples +=
-                                ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe * sky_weight;
-                    }
+                n += std::floor((iv.t1 - iv.t0) / step) + 1;
+                length += iv.t1 - iv.t0;
+            }
+            est.camera_samples += n * rays_per_probe;
+            if (!lit || n == 0)
+                continue;
+            // The shadow rays of at most kShadowProbes points of the ray, evenly spaced along its
+            // length in the medium, each standing for its share of the ray's samples: a fine
+            // step, a long ray or one through thousands of small puffs does not make the
+            // estimate dear.
+            constexpr double kShadowProbes = 8;
+            const double m = std::min(n, kShadowProbes), weight = n / m;
+            size_t k = 0;
+            double before = 0; // the length of the intervals before interval k
+            for (double q = 0; q < m; ++q) {
+                const double at = (q + 0.5) * length / m;
+                for (; k + 1 < intervals.size() && before + (intervals[k].t1 - intervals[k].t0) < at; ++k)
+                    before += intervals[k].t1 - intervals[k].t0;
+                const V3d ws_x = ray.origin + (intervals[k].t0 + (at - before)) * ray.dir;
+                for (const auto &light : lights) {
+                    const LightArrival a = light->at(ws_x);
+                    if (a.D <= 0 || a.V <= 0)
+                        continue;
+                    shadow_intervals.clear();
+                    medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow_intervals);
+                    for (const Interval &sv : shadow_intervals)
+                        est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
+                }
+                // The sky's probe directions dealt out over the points: each taken at one of
+                // the m, standing for all of them.
+                for (size_t d = size_t(q); d < sky_probes.size(); d += size_t(m)) {
+                    shadow_intervals.clear();
+                    medium.intersect({ws_x, sky_probes[d]}, 0.0, std::numeric_limits<double>::infinity(), shadow_intervals);
+                    for (const Interval &sv : shadow_intervals)
+                        est.shadow_samples +=
+                            ((sv.t1 - sv.t0) / shadow_step + 1) * m * weight * rays_per_probe * sky_weight;
                 }
             }
         }
