@@ -37,8 +37,7 @@ class PhaseEvaluator {
 
     /// P(μ).
     double operator()(double mu) const { return lobe(lobes_[0], mu) + (lobes_[1].weight != 0 ? lobe(lobes_[1], mu) : 0.0); }
-    /// P[i] = P(mu[i]) for i < n, the same doubles, a SIMD vector of cosines at a time; n equal
-    /// cosines (a sun's or a sky channel's along a camera ray) take one evaluation.
+    /// P[i] = P(mu[i]) for i < n, the same doubles, a SIMD vector of cosines at a time.
     void batch(const double *mu, size_t n, double *P) const;
 
   private:

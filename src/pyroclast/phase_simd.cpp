@@ -59,12 +59,6 @@ namespace pyroclast {
 HWY_EXPORT(PhaseBatch);
 
 void PhaseEvaluator::batch(const double *mu, size_t n, double *P) const {
-    if (n > 1 && std::all_of(mu + 1, mu + n, [&](double v) { return v == mu[0]; })) {
-        // One direction for the whole run: P(μ) once, the value a lane would give.
-        batch(mu, 1, P);
-        std::fill(P + 1, P + n, P[0]);
-        return;
-    }
     const double lobes[8] = {lobes_[0].k, lobes_[0].a, lobes_[0].b, lobes_[0].weight,
                              lobes_[1].k, lobes_[1].a, lobes_[1].b, lobes_[1].weight};
     HWY_DYNAMIC_DISPATCH(PhaseBatch)(lobes, mu, n, P);

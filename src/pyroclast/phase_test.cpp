@@ -60,8 +60,8 @@ TEST(Phase, DefaultsAreIsotropicToTheBit) {
 
 TEST(Phase, BatchGivesTheScalarBits) {
     // The SIMD batch does the scalar evaluator's operations lane by lane: the same doubles, at
-    // every count (whole vectors and a padded tail), for one lobe and for two; and a run of one
-    // cosine, which takes one evaluation, and one whose last cosine differs, which cannot.
+    // every count (whole vectors and a padded tail), for one lobe and for two; for cosines that
+    // differ, one cosine throughout (a sun's along a camera ray) and one whose last differs.
     for (const Phase &p : {Phase{0.6, 0, 0}, Phase{0.8, -0.3, 0.25}, Phase{0.2, 0.9, 1.0}}) {
         const PhaseEvaluator P(p);
         for (size_t n : {1, 3, 8, 13, 32})
