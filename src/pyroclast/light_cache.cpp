@@ -57,19 +57,19 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3
     const V3d axis = to_center / dist;
     const V3d e1 = window_axis(axis);
     build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
-          dist + radius, h, shadow_step, kappa, false, cancel, source);
+          dist + radius, h, shadow_step, kappa, false, FrustumValue::transmittance, cancel, source);
 }
 
 ShadowFrustum ShadowFrustum::toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
                                     double start, double h, double shadow_step, double kappa, const Cancel &cancel,
-                                    int source) {
+                                    int source, FrustumValue value) {
     ShadowFrustum f;
     f.origin_ = ws_center;
     f.light_ = ws_center + start * ws_omega;
     const V3d axis = -ws_omega;
     const V3d e1 = window_axis(axis);
     f.build(medium, axis, e1, axis.cross(e1), radius, start, std::max(0.0, start - radius), start + radius, h,
-            shadow_step, kappa, true, cancel, source);
+            shadow_step, kappa, true, value, cancel, source);
     return f;
 }
 
@@ -80,18 +80,25 @@ ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
-    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false, cancel, source);
+    build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false,
+          FrustumValue::transmittance, cancel, source);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
                           double dist, double t_near, double t_far, double h, double ds, double kappa, bool ortho,
-                          const Cancel &cancel, int source) {
+                          FrustumValue value, const Cancel &cancel, int source) {
     // The window's width at the far side: in tangent units times t_far, or in world units.
     const double width = 2 * tan_half * (ortho ? 1.0 : t_far);
     const int n = std::clamp(int(std::ceil(width / h)) + 1, 2, kMaxResolution);
     // Spans count their steps from k_base = ⌊t_near/Δs'⌋, so that lookups subtract small numbers.
     const int64_t k_base = int64_t(std::floor(t_near / ds));
     const double max_depth = -std::log(kMinTransmittance) / kappa;
+    // Optical depth is stored over [0, X]: a ray stops one step past κτ = −ln kMinTransmittance.
+    const bool depth = value == FrustumValue::optical_depth;
+    const double X = 2 * -std::log(kMinTransmittance);
+    auto quantised = [&](double Q) {
+        return depth ? uint16_t(std::min(-std::log(std::max(Q, 1e-300)), X) * (65535.0 / X) + 0.5) : uint16_t(Q * 65535.0 + 0.5);
+    };
     const size_t rows = size_t(n);
     std::vector<std::vector<uint16_t>> row_Q(rows);
     std::vector<std::vector<Span>> row_spans(rows);
@@ -133,7 +140,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                     const uint16_t before = Qs.size() == size_t(span.offset) ? 0 : Qs.back();
                     for (; last + 1 < k; ++last)
                         Qs.push_back(before);
-                    Qs.push_back(uint16_t(Q_k * 65535.0 + 0.5));
+                    Qs.push_back(quantised(Q_k));
                     last = k;
                 };
                 bool opaque = false;
@@ -162,7 +169,7 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                             tau += double(rho[k]) * ds;
                             Q *= step_T;
                             if (last == step) { // the step before had density and was stored
-                                Qs.push_back(uint16_t(Q * 65535.0 + 0.5));
+                                Qs.push_back(quantised(Q));
                                 last = step + 1;
                             } else if (double(step + 1) * ds > t_near) {
                                 if (last < step)
@@ -222,6 +229,8 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
     f.steps0 = float((dist - double(k_base) * ds) / ds);
     f.n = n;
     f.ortho = ortho ? 1 : 0;
+    f.unit = depth ? float(X / 65535.0) : 1.0f / 65535.0f;
+    f.outside = depth ? 0.0f : 1.0f;
     f.spans = nullptr;
     f.Q = nullptr;
 }
@@ -243,7 +252,7 @@ float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) 
     const float z = f.dist + pa;
     if (!(z > 0)) { // at the light itself (or before a directional light's plane): no way through the medium
         spread = 0;
-        return 1;
+        return f.outside;
     }
     float steps, zs;
     if (f.ortho) {
@@ -268,7 +277,7 @@ float ShadowFrustum::transmittance(float px, float py, float pz, float &spread) 
         const int a = int(m);
         const uint16_t *e = Q_.data() + sp.offset + a;
         const float v0 = float(e[0]), v1 = float(e[1]);
-        return (v0 + (m - float(a)) * (v1 - v0)) * (1.0f / 65535.0f);
+        return (v0 + (m - float(a)) * (v1 - v0)) * f.unit;
     };
     const float q00 = ray_Q(r), q10 = ray_Q(r + 1), q01 = ray_Q(r + f.n), q11 = ray_Q(r + f.n + 1);
     spread = std::max(std::max(q00, q10), std::max(q01, q11)) - std::min(std::min(q00, q10), std::min(q01, q11));

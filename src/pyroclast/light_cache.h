@@ -23,8 +23,10 @@ struct FrustumTable {
     float steps0;                // the origin's distance from step k_base, in steps of Δs'
     int n;                       // rays per side
     int ortho;                   // 1: parallel rays from a plane (a directional light), not from a point
+    float unit;                  // what one step of an entry of Q is worth: 1/65535, or X/65535 for optical depth
+    float outside;               // the value at or behind the light: Q = 1, optical depth 0
     const int32_t *spans;        // per ray: its offset into Q, its first step − k_base, its count
-    const uint16_t *Q;           // Q·65535 at the step ends, one entry past the last readable
+    const uint16_t *Q;           // the value at the step ends in units of `unit`, one entry past the last readable
 };
 
 /// Q and the spread of the four rays around the first of `count` points (offsets os_x, os_y,
@@ -36,6 +38,11 @@ size_t frustum_lookup_batch(const FrustumTable &table, const float *os_x, const 
 
 /// ShadowFrustum's `source` for rays that march the whole medium's density.
 inline constexpr int kEverySource = -1;
+
+/// What a ShadowFrustum stores at its rays' step ends and blends between them: Q, or the
+/// optical depth κτ = −ln Q, whose blend across a shadow's depth is linear where Q's, convex,
+/// is too bright (Q = exp(−κτ) of the blend is the geometric mean of the rays' Q).
+enum class FrustumValue { transmittance, optical_depth };
 
 /// One light's view of one puff's bounding sphere (a deep shadow map, Lokovic & Veach 2000):
 /// n×n rays from the light through a square window that covers the sphere, each holding its
@@ -59,10 +66,11 @@ class ShadowFrustum {
     /// A directional light's view of the sphere (ws_center, radius): n×n parallel rays along
     /// −ws_omega (ω_l, unit, toward the light) through a square window of side 2·radius,
     /// marched from the plane `start` world units from the centre towards the light (where the
-    /// medium begins: nothing lies beyond it), steps counted from that plane. Otherwise as above.
+    /// medium begins: nothing lies beyond it), steps counted from that plane. Otherwise as above;
+    /// with `value` optical_depth its lookups return κτ instead of Q.
     static ShadowFrustum toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
                                 double start, double h, double shadow_step, double kappa, const Cancel &cancel = {},
-                                int source = kEverySource);
+                                int source = kEverySource, FrustumValue value = FrustumValue::transmittance);
 
     /// Face `face` (0…5: +x, −x, +y, −y, +z, −z) of a cube map around the light at ws_light: a
     /// 90° window along that axis, its rays from the light out to t_far (world units), for a
@@ -70,8 +78,9 @@ class ShadowFrustum {
     ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h, double shadow_step,
                   double kappa, const Cancel &cancel = {}, int source = kEverySource);
 
-    /// Q from the light to ws_x: bilinear across the four nearest rays, each linear between its
-    /// step ends (an O(1) lookup, in float from ws_x − origin(), as transmittance_batch does).
+    /// Q from the light to ws_x (κτ where the frustum stores optical depth): bilinear across the
+    /// four nearest rays, each linear between its step ends (an O(1) lookup, in float from
+    /// ws_x − origin(), as transmittance_batch does).
     /// `spread`: the largest difference between those four, large where a shadow edge passes
     /// between them and the blend could be far off. ws_x must lie in the sphere (elsewhere the
     /// window coordinates are clamped to its edge).
@@ -107,10 +116,10 @@ class ShadowFrustum {
     // along the axis. `ortho`: the rays are parallel to the axis, from light_ + u·e1 + v·e2 with
     // |u|, |v| ≤ tan_half in world units. light_ and origin_ are set.
     void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double dist,
-               double t_near, double t_far, double h, double ds, double kappa, bool ortho, const Cancel &cancel,
-               int source);
+               double t_near, double t_far, double h, double ds, double kappa, bool ortho, FrustumValue value,
+               const Cancel &cancel, int source);
 
-    // Ray r's Q at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m] / 65535,
+    // Ray r's Q (or κτ) at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m]·unit,
     // m < count, k_base = ⌊t_near/Δs'⌋. Three int32 in a row, as the SIMD lookup gathers them.
     struct Span {
         int32_t offset;

@@ -38,7 +38,7 @@ HWY_INLINE VF RayQ(DF df, const FrustumTable &f, VI ray, VF steps) {
     const VF v0 = hn::ConvertTo(df, hn::BitCast(di, hn::And(word, hn::Set(du, 0xFFFFu))));
     const VF v1 = hn::ConvertTo(df, hn::BitCast(di, hn::ShiftRight<16>(word)));
     const VF w = hn::Sub(m, hn::ConvertTo(df, a));
-    return hn::Mul(hn::Add(v0, hn::Mul(w, hn::Sub(v1, v0))), hn::Set(df, 1.0f / 65535.0f));
+    return hn::Mul(hn::Add(v0, hn::Mul(w, hn::Sub(v1, v0))), hn::Set(df, f.unit));
 }
 
 // Q and the spread of the four rays around points (px, py, pz), offsets from the frustum's
@@ -52,7 +52,7 @@ HWY_INLINE void Lookup(DF df, const FrustumTable &f, VF px, VF py, VF pz, VF &Q,
     };
     const VF pa = dot(f.axis), u = dot(f.e1), v = dot(f.e2);
     const VF z = hn::Add(hn::Set(df, f.dist), pa);
-    // At the light itself or behind it there is no way through the medium: Q = 1.
+    // At the light itself or behind it there is no way through the medium: Q = 1 (κτ = 0).
     const auto ahead = hn::Gt(z, hn::Zero(df));
     const VF zz = hn::IfThenElse(ahead, z, hn::Set(df, 1.0f));
     // Steps from k_base at the point's distance from the light (or its plane), as lambdas: a
@@ -88,7 +88,7 @@ HWY_INLINE void Lookup(DF df, const FrustumTable &f, VF px, VF py, VF pz, VF &Q,
     const VF nu = hn::Sub(one, wu);
     const VF blend = hn::Add(hn::Mul(hn::Sub(one, wv), hn::Add(hn::Mul(nu, q00), hn::Mul(wu, q10))),
                              hn::Mul(wv, hn::Add(hn::Mul(nu, q01), hn::Mul(wu, q11))));
-    Q = hn::IfThenElse(ahead, blend, one);
+    Q = hn::IfThenElse(ahead, blend, hn::Set(df, f.outside));
 }
 
 size_t FrustumLookupBatch(const FrustumTable &f, const float *HWY_RESTRICT xs, const float *HWY_RESTRICT ys,

@@ -299,6 +299,54 @@ TEST(LightCache, ComposedSourcesMultiplyTheirOwnTransmittance) {
     }
 }
 
+TEST(ShadowFrustum, OpticalDepthIsTheLogOfTransmittance) {
+    // A sun over a smooth dense ball, its map stored both ways (the sky's maps hold κτ): on the
+    // axis, on a ray, the two agree with the closed form; between rays the blend of κτ gives
+    // the geometric mean of the rays' Q, never more than Q's own (convex) blend.
+    const std::vector<Puff> puffs = {smooth_puff({0, 0, 0}, 1, 50)};
+    Medium medium(scene_of(puffs));
+    medium.build_cache_tables();
+    const V3d sun(0, 0, 1);
+    const ShadowFrustum Q_map = ShadowFrustum::toward(medium, sun, puffs[0].center, 1.0, 2.0, 0.02, 0.01, 1.0);
+    const ShadowFrustum tau_map = ShadowFrustum::toward(medium, sun, puffs[0].center, 1.0, 2.0, 0.02, 0.01, 1.0, {},
+                                                        kEverySource, FrustumValue::optical_depth);
+    double spread;
+    const double z0 = 0.84, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
+    // Both within the linear blend's (κρΔs')²/8 ≈ 1e-3 of Q along the ray (as above).
+    EXPECT_NEAR(Q_map.transmittance({0, 0, z0}, spread), expected, 1e-3);
+    EXPECT_NEAR(std::exp(-tau_map.transmittance({0, 0, z0}, spread)), expected, 1e-3);
+    EXPECT_EQ(tau_map.transmittance({0, 0, 1.5}, spread), 0.0) << "before the ball: no depth";
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> c(-0.9, 0.9);
+    int darker = 0;
+    for (int k = 0; k < 200; ++k) {
+        const V3d p(c(rng) * 0.6, c(rng) * 0.6, c(rng));
+        const double Q = Q_map.transmittance(p, spread), tau = tau_map.transmittance(p, spread);
+        // Quantisation: Q to 1/65535, κτ to 18.4/65535 (2.8e-4 of Q).
+        EXPECT_LE(std::exp(-tau), Q * (1 + 3e-4) + 2e-5) << "at " << p.x << ", " << p.y << ", " << p.z;
+        darker += std::exp(-tau) < Q - 1e-4;
+    }
+    EXPECT_GT(darker, 20) << "the blends differ where Q curves across the rays";
+    // The batch lookup gives each point's bits on every SIMD target, as for Q.
+    std::vector<float> x, y, z;
+    for (int k = 0; k < 37; ++k) {
+        x.push_back(float(c(rng)) * 0.6f);
+        y.push_back(float(c(rng)) * 0.6f);
+        z.push_back(float(c(rng)));
+    }
+    for (int64_t target : simd_targets()) {
+        force_simd_target(target);
+        std::vector<float> tau(x.size()), s(x.size());
+        tau_map.transmittance_batch(x.data(), y.data(), z.data(), x.size(), tau.data(), s.data());
+        for (size_t k = 0; k < x.size(); ++k) {
+            float one_s;
+            const float one = tau_map.transmittance(x[k], y[k], z[k], one_s);
+            EXPECT_EQ(std::memcmp(&one, &tau[k], sizeof(float)), 0) << simd_target_name(target) << ", point " << k;
+        }
+    }
+    force_simd_target(0);
+}
+
 TEST(LightCache, BatchLookupHasTheBitsOfOneByOneOnEveryTarget) {
     // The three puffs, a light far off (one window per puff) and one inside a puff (a cube
     // map): a camera batch's knots looked up a SIMD vector at a time must give each point's

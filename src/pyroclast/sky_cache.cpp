@@ -179,9 +179,12 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
         const size_t E = index.size();
         std::vector<float> acc(E * C_, 0.0f);
         for (size_t i = 0; i < omega.size(); ++i) {
+            // Optical depth, blended across rays and along them: Q's own blend, convex across a
+            // shadow's depth, made the grid bright on every noisy puff (docs/sky.md).
             const ShadowFrustum f = ShadowFrustum::toward(medium, omega[i], s.center, s.radius,
                                                           directional_start(medium, omega[i], s.center, s.radius),
-                                                          g.h, step, kappa, cancel);
+                                                          g.h, step, kappa, cancel, kEverySource,
+                                                          FrustumValue::optical_depth);
             samples_ += f.samples();
             const size_t c = channel_of[i];
             const float w = 1.0f / float(sky.members(c)); // the channel's mean: Σ Q / n_c
@@ -194,6 +197,8 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                     if (count == 0)
                         continue;
                     f.transmittance_batch(ox.data() + b, oy.data() + b, oz.data() + b, count, Q.data(), spread.data());
+                    for (size_t k = 0; k < count; ++k)
+                        Q[k] = std::exp(-Q[k]);
                     if (view) {
                         for (size_t k = 0; k < count; ++k)
                             mu[k] = omega[i].dot(n_hat[b + k]);

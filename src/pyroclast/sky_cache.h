@@ -23,7 +23,8 @@ inline constexpr double kSkyCacheBytes = 128e6;
 
 /// The sky cache's grid spacing, in light-cache ray spacings (light_cache_spacing). Against
 /// every direction marched, on the demo's puffs under a sky alone at 64×36 (one ray a pixel):
-/// 1.3 (capped at the grid budget) 5.5%, 2 6.9%, 4 15% of the brightest value (docs/sky.md).
+/// 1.3 (capped at the grid budget) 5.5%, 2 6.9%, 4 15% of the brightest value while the shadow
+/// maps blended Q; 2 gives 5.2% with optical depth (docs/sky.md).
 inline constexpr double kSkySpacing = 2.0;
 
 /// The sky cache's grid spacing at most, in extinction lengths 1/(κ·ρ_max): where the density

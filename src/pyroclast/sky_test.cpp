@@ -159,9 +159,11 @@ TEST(Sky, SkyLitBallMatchesTheIntegral) {
 }
 
 // A phase the sources share is baked into the cache along the eye's rays: forward scattering
-// of g = 0.3 through a thin ball holds the 1%.
+// of g = 0.3 holds the 1% through a thin ball (0.68%) and a dense one (0.59%; 1.02% while the
+// cache's shadow maps blended Q instead of optical depth).
 TEST(Sky, ForwardScatteringBallMatchesTheIntegral) {
-    EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{0.3, 0, 0}, 2.0), 0.01);
+    for (double density : {2.0, 10.0})
+        EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{0.3, 0, 0}, density), 0.01) << "density " << density;
 }
 
 // Puffs whose phases differ read 2×32 channels of directions, each weighted by the mixture of
@@ -173,13 +175,12 @@ TEST(Sky, MixedPhasesBallMatchesTheIntegral) {
     EXPECT_LT(sky_ball_error(Shadows::Exact, mixture, 10.0, 8, true), 0.01);
 }
 
-// Not yet within the 1% (issue 14, docs/sky.md): the dense ball under g = 0.3 is 1.02% off,
-// under g = 0.6 2.2% (1.05% with every direction marched), the mixture above 2.1%: 256
-// directions, or 64 channels of them, resolve too little of P·Q where the lobe narrows and Q's
-// edge sharpens. Run with --gtest_also_run_disabled_tests.
+// Not yet within the 1% (issue 14, docs/sky.md): the dense ball under g = 0.6 is 1.34% off
+// (1.05% with every direction marched), the mixture above 1.12%: 256 directions, or 64
+// channels of them, resolve too little of P·Q where the lobe narrows and Q's edge sharpens.
+// Run with --gtest_also_run_disabled_tests.
 TEST(Sky, DISABLED_DenseForwardScatteringBallMatchesTheIntegral) {
-    for (double g : {0.3, 0.6})
-        EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{g, 0, 0}, 10.0), 0.01) << "g " << g;
+    EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{0.6, 0, 0}, 10.0), 0.01) << "g 0.6";
     EXPECT_LT(sky_ball_error(Shadows::Cached, Phase{0.5, -0.3, 0.5}, 10.0, 2, true), 0.01) << "mixture";
 }
 
