@@ -1,8 +1,10 @@
 #include "pyroclast/sphere_bvh.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace pyroclast {
 
@@ -10,6 +12,42 @@ namespace {
 
 // Nodes deep enough for any tree of median splits over 2³² spheres.
 constexpr int kMaxDepth = 64;
+
+// Below this many candidates a comparison sort is quicker than the radix sort's passes.
+constexpr size_t kRadixSortMin = 256;
+
+// Sorts the distinct indices [begin, end), each below `limit`: a ray through a particle cloud
+// collects thousands, whose comparison sort took 16% of a render of 100 000 overlapping
+// particles (bench/RESULTS.md, 2026-12-25). An LSD radix sort in passes of at most 11 bits
+// (2048 counters) costs O(n) a pass.
+void sort_indices(uint32_t *begin, uint32_t *end, size_t limit) {
+    const size_t n = size_t(end - begin);
+    if (n < kRadixSortMin) {
+        std::sort(begin, end);
+        return;
+    }
+    const int bits = std::max(1, int(std::bit_width(limit - 1)));
+    const int passes = (bits + 10) / 11, width = (bits + passes - 1) / passes;
+    const uint32_t mask = (1u << width) - 1;
+    thread_local std::vector<uint32_t> scratch;
+    scratch.resize(n);
+    uint32_t *from = begin, *to = scratch.data();
+    uint32_t count[1u << 11];
+    for (int pass = 0; pass < passes; ++pass) {
+        const int shift = pass * width;
+        std::fill_n(count, mask + 1, 0u);
+        for (size_t k = 0; k < n; ++k)
+            ++count[(from[k] >> shift) & mask];
+        uint32_t sum = 0;
+        for (uint32_t d = 0; d <= mask; ++d)
+            sum += std::exchange(count[d], sum);
+        for (size_t k = 0; k < n; ++k)
+            to[count[(from[k] >> shift) & mask]++] = from[k];
+        std::swap(from, to);
+    }
+    if (from != begin)
+        std::copy(from, from + n, begin);
+}
 
 } // namespace
 
@@ -103,7 +141,7 @@ template <class Meets> void SphereBvh::collect(const Meets &meets, std::vector<u
                 out.push_back(i);
         }
     }
-    std::sort(out.begin() + std::ptrdiff_t(first), out.end());
+    sort_indices(out.data() + first, out.data() + out.size(), count_);
 }
 
 void SphereBvh::overlapping(const V3d &lo, const V3d &hi, std::vector<uint32_t> &out) const {

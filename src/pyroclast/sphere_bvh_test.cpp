@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <random>
 
 namespace pyroclast {
@@ -95,6 +97,44 @@ TEST(SphereBvh, RayQueriesFindEverySphereTheRayCrosses) {
     // A ray's candidates are a small part of all spheres (this is what the hierarchy is for):
     // boxes hold a sphere's volume 6/π times over, so fewer than twice the spheres crossed.
     EXPECT_LT(candidates, 2 * found + 300);
+}
+
+TEST(SphereBvh, ThousandsOfCandidatesComeSortedAndComplete) {
+    // A particle cloud hundreds deep (the burst of 100 000 particles): rays and boxes collect
+    // thousands of candidates, sorted by passes of a radix sort, with one pass (300 spheres,
+    // 9 bits) and two (30 000, 15 bits).
+    for (size_t n : {300u, 30000u}) {
+        std::mt19937 rng{uint32_t(n)};
+        std::normal_distribution<double> g(0, 0.5);
+        std::vector<Sphere> spheres;
+        for (size_t i = 0; i < n; ++i)
+            spheres.push_back({V3d(g(rng), g(rng), g(rng)), n < 1000 ? 1.5 : 0.25});
+        const SphereBvh bvh(spheres);
+        size_t most = 0;
+        for (int q = 0; q < 20; ++q) {
+            const Ray ray{V3d(g(rng), g(rng), 4), V3d(0.1 * g(rng), 0.1 * g(rng), -1).normalized()};
+            std::vector<uint32_t> got = {7}; // appended after what the caller holds
+            bvh.along(ray, 0.0, std::numeric_limits<double>::infinity(), got);
+            ASSERT_EQ(got[0], 7u);
+            got.erase(got.begin());
+            EXPECT_TRUE(std::adjacent_find(got.begin(), got.end(), std::greater_equal<>()) == got.end())
+                << "increasing, each once";
+            most = std::max(most, got.size());
+            for (size_t i = 0; i < n; ++i)
+                if (meets(spheres[i], ray, 0.0, std::numeric_limits<double>::infinity())) {
+                    EXPECT_TRUE(std::binary_search(got.begin(), got.end(), uint32_t(i))) << "query " << q;
+                }
+            const V3d lo(g(rng), g(rng), g(rng));
+            std::vector<uint32_t> boxed;
+            bvh.overlapping(lo, lo + V3d(0.3), boxed);
+            EXPECT_TRUE(std::adjacent_find(boxed.begin(), boxed.end(), std::greater_equal<>()) == boxed.end());
+            for (size_t i = 0; i < n; ++i)
+                if (meets(spheres[i], lo, lo + V3d(0.3))) {
+                    EXPECT_TRUE(std::binary_search(boxed.begin(), boxed.end(), uint32_t(i))) << "box " << q;
+                }
+        }
+        EXPECT_GT(most, 256u) << "the radix sort's path is taken";
+    }
 }
 
 } // namespace
