@@ -535,33 +535,43 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         // Every source's rays and bytes, and the length of its central ray in the medium from
         // every stride-th one (the length is a search through the medium: 100 000
         // particles took seconds), each standing for its neighbours in the sources' order.
+        // The central rays are measured in parallel first (through 100 000 overlapping
+        // particles, thousands of spheres each: 40 s of one core), then summed in order.
         const size_t stride = (spheres.size() + kLengthSamples - 1) / kLengthSamples;
+        const size_t samples = (spheres.size() + stride - 1) / stride;
+        std::vector<double> sample_length(samples, 0), sample_crossings(samples, 0);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, samples), [&](const tbb::blocked_range<size_t> &r) {
+            std::vector<Interval> intervals;
+            for (size_t m = r.begin(); m != r.end(); ++m) {
+                const size_t i = m * stride;
+                const double R = spheres[i].radius;
+                if (!(R > 0))
+                    continue;
+                if (parallel) {
+                    const double start = parallel_start(reach, x_l, spheres[i].center, R);
+                    const Ray central{spheres[i].center + start * x_l, -x_l};
+                    sample_length[m] = length_in_medium(medium, central, start + R, cap, intervals);
+                    sample_crossings[m] = spheres_crossed(medium, central, start);
+                } else {
+                    const V3d to = spheres[i].center - x_l;
+                    const double dist = to.length();
+                    sample_length[m] = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, intervals) : R;
+                    sample_crossings[m] = dist > 0 ? spheres_crossed(medium, {x_l, to / dist}, dist) : 1.0;
+                }
+            }
+        });
         double length = 0;
         for (size_t i = 0; i < spheres.size(); ++i) {
             const double R = spheres[i].radius, h = plan.source_spacing[i];
             if (!(R > 0))
                 continue; // no density, no frustum
-            double rays;
-            const bool measure = i % stride == 0;
-            if (parallel) {
-                const double start = parallel_start(reach, x_l, spheres[i].center, R);
-                if (measure) {
-                    const Ray central{spheres[i].center + start * x_l, -x_l};
-                    length = length_in_medium(medium, central, start + R, cap, scratch);
-                    crossings += spheres_crossed(medium, central, start);
-                    measured += 1;
-                }
-                rays = parallel_rays(R, h, per_puff_fits);
-            } else {
-                const V3d to = spheres[i].center - x_l;
-                const double dist = to.length();
-                if (measure) {
-                    length = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, scratch) : R;
-                    crossings += dist > 0 ? spheres_crossed(medium, {x_l, to / dist}, dist) : 1.0;
-                    measured += 1;
-                }
-                rays = frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
+            if (i % stride == 0) {
+                length = sample_length[i / stride];
+                crossings += sample_crossings[i / stride];
+                measured += 1;
             }
+            const double rays = parallel ? parallel_rays(R, h, per_puff_fits)
+                                         : frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
             const double step = cache_step_for(h, shadow_step, extinction_step);
             per_puff += rays * (overlap * length / step + kRayCost);
             // A ray stores Q from its first density in the sphere until it is opaque.
