@@ -226,8 +226,13 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
     }
     const double sky_weight = sky_probes.empty() ? 0.0 : 2.0 * kSkyDirectionsPerHemisphere / double(sky_probes.size());
     WorkEstimate est;
-    std::vector<Interval> intervals, shadow_intervals;
-    for (int j = 0; j < ny; ++j)
+    // Rows in parallel (a probe through 100 000 overlapping particles crosses thousands of
+    // spheres: `check` took 56 s of one core), their sums added in row order: the same
+    // estimate whatever the thread count.
+    std::vector<double> row_camera(size_t(ny), 0), row_shadow(size_t(ny), 0);
+    tbb::parallel_for(0, ny, [&](int j) {
+        std::vector<Interval> intervals, shadow_intervals;
+        double &camera_samples = row_camera[size_t(j)], &shadow_samples = row_shadow[size_t(j)];
         for (int i = 0; i < nx; ++i) {
             cancel.check();
             const Ray ray = camera.ray((i + 0.5) * width / nx, (j + 0.5) * height / ny);
@@ -238,7 +243,7 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
                 n += std::floor((iv.t1 - iv.t0) / step) + 1;
                 length += iv.t1 - iv.t0;
             }
-            est.camera_samples += n * rays_per_probe;
+            camera_samples += n * rays_per_probe;
             if (!lit || n == 0)
                 continue;
             // The shadow rays of at most kShadowProbes points of the ray, evenly spaced along its
@@ -261,7 +266,7 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
                     shadow_intervals.clear();
                     medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow_intervals);
                     for (const Interval &sv : shadow_intervals)
-                        est.shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
+                        shadow_samples += ((sv.t1 - sv.t0) / shadow_step + 1) * weight * rays_per_probe;
                 }
                 // The sky's probe directions dealt out over the points: each taken at one of
                 // the m, standing for all of them.
@@ -269,11 +274,16 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
                     shadow_intervals.clear();
                     medium.intersect({ws_x, sky_probes[d]}, 0.0, std::numeric_limits<double>::infinity(), shadow_intervals);
                     for (const Interval &sv : shadow_intervals)
-                        est.shadow_samples +=
+                        shadow_samples +=
                             ((sv.t1 - sv.t0) / shadow_step + 1) * m * weight * rays_per_probe * sky_weight;
                 }
             }
         }
+    });
+    for (int j = 0; j < ny; ++j) {
+        est.camera_samples += row_camera[size_t(j)];
+        est.shadow_samples += row_shadow[size_t(j)];
+    }
     if (lit && scene.sky.lights() && scene.march.shadows == Shadows::Cached && !medium.spheres().empty()) {
         // Channels as RayMarcher lays them: of directions where the phases differ.
         const size_t channels = medium.anisotropic() && !medium.uniform_phase() ? 2 * kSkyChannelsPerHemisphere : 2;
