@@ -441,17 +441,25 @@ constexpr double kMeanChord = std::numbers::pi / 3;
 // its segments crossing about 1.3 sources.
 constexpr double kComposedLookupCost = 3.0;
 
-// How many sources' bounding spheres `ray` meets within [0, t_far], the one it reaches at
-// t_far included.
-double spheres_crossed(const Medium &medium, const Ray &ray, double t_far) {
+// A central ray's length in the medium up to t_far (length_in_medium) and how many sources'
+// bounding spheres it meets within [0, t_cross ≤ t_far], the one it reaches at t_cross
+// included, from one search of the hierarchy: the widened spheres it finds hold every one.
+void measure_central_ray(const Medium &medium, const Ray &ray, double t_cross, double t_far, double cap,
+                         std::vector<Interval> &scratch, double &length, double &crossings) {
+    scratch.clear();
+    const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, scratch);
+    length = 0;
+    for (const Interval &iv : scratch)
+        length += iv.t1 - iv.t0;
+    length = std::min(length, cap);
     double count = 0;
-    for (uint32_t i : medium.sources_along(ray, 0.0, t_far)) {
+    for (const Medium::SourceHit &hit : hits) {
         double t0, t1;
-        const Sphere &s = medium.spheres()[i];
-        if (s.radius > 0 && sphere_chord(s, ray, t0, t1) && t1 > 0 && t0 <= t_far)
+        const Sphere &s = medium.spheres()[hit.source];
+        if (s.radius > 0 && sphere_chord(s, ray, t0, t1) && t1 > 0 && t0 <= t_cross)
             count += 1;
     }
-    return std::max(count, 1.0);
+    crossings = std::max(count, 1.0);
 }
 
 } // namespace
@@ -550,13 +558,18 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
                 if (parallel) {
                     const double start = parallel_start(reach, x_l, spheres[i].center, R);
                     const Ray central{spheres[i].center + start * x_l, -x_l};
-                    sample_length[m] = length_in_medium(medium, central, start + R, cap, intervals);
-                    sample_crossings[m] = spheres_crossed(medium, central, start);
+                    measure_central_ray(medium, central, start, start + R, cap, intervals, sample_length[m],
+                                        sample_crossings[m]);
                 } else {
                     const V3d to = spheres[i].center - x_l;
                     const double dist = to.length();
-                    sample_length[m] = dist > 0 ? length_in_medium(medium, {x_l, to / dist}, dist + R, cap, intervals) : R;
-                    sample_crossings[m] = dist > 0 ? spheres_crossed(medium, {x_l, to / dist}, dist) : 1.0;
+                    if (dist > 0) {
+                        measure_central_ray(medium, {x_l, to / dist}, dist, dist + R, cap, intervals, sample_length[m],
+                                            sample_crossings[m]);
+                    } else {
+                        sample_length[m] = R;
+                        sample_crossings[m] = 1.0;
+                    }
                 }
             }
         });
