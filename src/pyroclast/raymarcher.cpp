@@ -35,6 +35,10 @@ double sum_of(const float *rho, size_t n) {
 constexpr size_t kCameraBatch = 32;
 constexpr size_t kShadowBatch = 32;
 
+// The first stretch of an exact shadow ray searched for its sources, in steps at least (then
+// doubling).
+constexpr int64_t kShadowSegmentSteps = 8;
+
 // How far past a bounding sphere's surface a shadow ray's point moves to be inside it, world
 // units: far above the rounding of the intersection, far below any puff's detail (ρ is zero at
 // the bounding sphere).
@@ -146,7 +150,8 @@ ScatterFootprint scattering_footprint(const Scene &scene, const Medium &medium) 
 }
 
 RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
-    : cancel_(cancel), medium_(scene, camera_samples_of(scene), cancel), step_(scene.march.step), shadow_step_(scene.march.shadow_step),
+    : cancel_(cancel), medium_(scene, camera_samples_of(scene), cancel), bound_(enclosing_sphere(medium_.spheres())),
+      step_(scene.march.step), shadow_step_(scene.march.shadow_step),
       kappa_(scene.march.kappa), inv_kappa_(1.0 / scene.march.kappa), lit_(scene.march.lighting == Lighting::Lit) {
     // A black light adds nothing: leaving it out changes no pixel and saves its shadow rays.
     std::vector<LightPlace> places;
@@ -694,17 +699,49 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, do
     const int64_t k_end = std::min(k_last, max_steps - 1); // last step to take
     std::vector<Interval> &intervals = interval_scratch(1);
     const double t_end = std::min(D, double(k_end + 1) * ds);
-    // An exact march reads the sources it crosses with their stretches, found with its intervals.
-    const std::vector<Medium::SourceHit> *hits = nullptr;
-    if (mapped)
-        medium_.intersect(shadow, 0.0, t_end, intervals);
-    else
-        hits = &medium_.intersect_with_hits(shadow, 0.0, t_end, intervals);
-    if (intervals.empty())
-        return 0.0;
-
     double tau = 0; // ∫ρ ds' so far
     int64_t next = 0;
+    // An exact march reads the sources it crosses with their stretches, found with its
+    // intervals a stretch of the ray at a time: twice the steps this thread's last exact shadow
+    // ray took (at least kShadowSegmentSteps), then twice as long each time. Into dense smoke a
+    // shadow ray turns opaque within a few steps, and finding every sphere to the light had cost
+    // more than its samples (100 000 overlapping particles); through thin puffs the rays run to
+    // their end and one stretch takes the whole ray, as before. A stretch ends at a step's start
+    // and takes the steps whose samples lie in it: the samples, their densities and their sum
+    // are the same as from one search of the whole ray, whatever the stretches.
+    double t0_bound, t_out = 0; // where the ray leaves the sphere around every source
+    if (!sphere_chord(bound_, shadow, t0_bound, t_out))
+        t_out = 0;
+    thread_local int64_t last_steps = kShadowSegmentSteps;
+    int64_t k_begin = 0, segment = std::max(kShadowSegmentSteps, 2 * last_steps);
+    for (;;) {
+        int64_t k_stop = k_begin + segment - 1; // the stretch's last step
+        const bool last = mapped || k_stop >= k_end || double(k_stop + 1) * ds >= t_out;
+        if (last)
+            k_stop = k_end;
+        const double t_a = double(k_begin) * ds, t_b = last ? t_end : double(k_stop + 1) * ds;
+        intervals.clear();
+        const std::vector<Medium::SourceHit> *hits = nullptr;
+        if (mapped)
+            medium_.intersect(shadow, t_a, t_b, intervals);
+        else
+            hits = &medium_.intersect_with_hits(shadow, t_a, t_b, intervals);
+        const bool opaque = march_stretch(shadow, D, ds, inv_ds, k_last, k_stop, mapped, hits, intervals, tau, next, stats);
+        if (opaque || last) {
+            if (!mapped) // the steps it took, to opacity or out of the medium
+                last_steps = opaque ? next : int64_t(std::min(t_out, t_end) * inv_ds) + 1;
+            return tau;
+        }
+        k_begin = k_stop + 1;
+        segment *= 2;
+    }
+}
+
+bool RayMarcher::march_stretch(const Ray &shadow, double D, double ds, double inv_ds, int64_t k_last, int64_t k_end,
+                               bool mapped, const std::vector<Medium::SourceHit> *hits,
+                               const std::vector<Interval> &intervals, double &tau, int64_t &next,
+                               MarchStats &stats) const {
+    const V3d &ws_x = shadow.origin;
     for (const Interval &iv : intervals) {
         const int64_t k0 = std::max(next, static_cast<int64_t>(std::ceil(iv.t0 * inv_ds - 0.5)));
         // One past the last full-step sample in the interval: the clipped last step's sample lies
@@ -728,8 +765,10 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, do
                 }
                 for (size_t j = 0; j < n; ++j) {
                     tau += double(rho[j]) * ds;
-                    if (kappa_ * tau > kMaxOpticalDepth)
-                        return tau;
+                    if (kappa_ * tau > kMaxOpticalDepth) {
+                        next = b0 + int64_t(j) + 1;
+                        return true;
+                    }
                 }
                 continue;
             }
@@ -755,13 +794,15 @@ double RayMarcher::optical_depth(const V3d &ws_x, const V3d &omega, double D, do
             // fall, so that the result depends on the samples alone.
             for (size_t j = 0; j < n; ++j) {
                 tau += double(rho[j]) * w[j];
-                if (kappa_ * tau > kMaxOpticalDepth)
-                    return tau;
+                if (kappa_ * tau > kMaxOpticalDepth) {
+                    next = b0 + int64_t(j) + 1;
+                    return true;
+                }
             }
         }
         next = std::max(next, k1 + 1);
     }
-    return tau;
+    return false;
 }
 
 } // namespace pyroclast

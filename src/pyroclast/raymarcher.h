@@ -160,9 +160,16 @@ class RayMarcher {
     // the last one clipped at a finite D.
     double optical_depth(const V3d &ws_x, const V3d &omega, double D, double ds, int64_t max_steps, bool mapped,
                          MarchStats &stats) const;
+    // optical_depth's steps up to k_end through one stretch's `intervals` (and the sources `hits`
+    // of an exact march), adding to tau from step `next` on; true once the way is opaque (then
+    // `next` is one past the step that made it so).
+    bool march_stretch(const Ray &shadow, double D, double ds, double inv_ds, int64_t k_last, int64_t k_end,
+                       bool mapped, const std::vector<Medium::SourceHit> *hits, const std::vector<Interval> &intervals,
+                       double &tau, int64_t &next, MarchStats &stats) const;
 
     Cancel cancel_;
     Medium medium_;
+    Sphere bound_;                      // around every source's bounding sphere, world space
     std::vector<std::unique_ptr<LightSource>> lights_; // those that add light, in scene order
     LightCachePlan plan_;               // the cache's layout per light (empty without a cache)
     std::unique_ptr<LightCache> cache_; // after medium_, which it refers to

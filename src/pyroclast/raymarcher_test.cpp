@@ -97,6 +97,29 @@ TEST(RayMarcher, LightBehindPuffGetsClosedFormQ) {
     EXPECT_GT(stats.shadow_samples, 0u);
 }
 
+TEST(RayMarcher, ShadowRayThroughARowOfPuffsIsTheirClosedForm) {
+    // Exact shadow rays find their sources a stretch at a time, sized from the thread's last
+    // shadow ray: a short one after an opaque ray, then doubling. A light past 20 thin smooth
+    // puffs in a row, asked after a ray into a dense puff (short stretches) and alone (the first
+    // stretch), gives Q = exp(−κ·Σ density·4h³/(3r²)) and the same bits both ways.
+    Scene s;
+    s.march.step = s.march.shadow_step = 0.01;
+    s.march.kappa = 0.7;
+    for (int i = 0; i < 20; ++i)
+        s.puffs.push_back(smooth_puff({double(i), 0, 0}, 0.45, 0.3));
+    s.puffs.push_back(smooth_puff({0, 5, 0}, 1.0, 1000));
+    const double b = 0.2;
+    const double expected = std::exp(-s.march.kappa * 20 * 0.3 * chord_depth(b, 0.45));
+    MarchStats stats;
+    const RayMarcher first(s);
+    const double alone = first.light_transmittance({-1, b, 0}, {25, b, 0}, stats);
+    const RayMarcher second(s);
+    EXPECT_LT(second.light_transmittance({-2, 5, 0}, {2, 5, 0}, stats), kMinTransmittance) << "the dense puff";
+    const double after = second.light_transmittance({-1, b, 0}, {25, b, 0}, stats);
+    EXPECT_NEAR(alone, expected, 1e-4); // the midpoint rule at Δs' = 0.01, as above
+    EXPECT_EQ(alone, after) << "the stretches change no sample";
+}
+
 TEST(RayMarcher, ClippedLastShadowStepEndsAtTheLight) {
     // The light at the puff's centre: τ = density·∫_{−1}^{0}(1 − t²)dt = density·2/3. D = 2 is no
     // multiple of Δs' = 0.03, so the last step is clipped; a full last step would overshoot the

@@ -44,21 +44,12 @@ SkyLayout SkyCache::layout(const Medium &medium, double spacing, size_t channels
     // than the per-sphere grids' together, which each march through their neighbours (puffs
     // that overlap: a cumulus of 60 took 8·10⁸ samples per sphere, 6·10⁷ shared), or past
     // kMaxGrids spheres.
-    V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
     double area = 0;
-    for (const Sphere &s : spheres) {
-        area += s.radius * s.radius;
-        for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], s.center[a] - s.radius);
-            hi[a] = std::max(hi[a], s.center[a] + s.radius);
-        }
-    }
-    const V3d c = 0.5 * (lo + hi);
-    double R = 0;
     for (const Sphere &s : spheres)
-        R = std::max(R, (s.center - c).length() + s.radius);
-    if (spheres.size() > 1 && (spheres.size() > kMaxGrids || R * R < area))
-        spheres = {{c, R}};
+        area += s.radius * s.radius;
+    const Sphere all = enclosing_sphere(spheres);
+    if (spheres.size() > 1 && (spheres.size() > kMaxGrids || all.radius * all.radius < area))
+        spheres = {all};
     // Widen the spacing until every grid's points fit the budgets.
     const double budget = std::min(kSkyCachePoints, kSkyCacheBytes / (double(channels) * sizeof(uint16_t)));
     double h = spacing;

@@ -51,6 +51,24 @@ void sort_indices(uint32_t *begin, uint32_t *end, size_t limit) {
 
 } // namespace
 
+Sphere enclosing_sphere(const std::vector<Sphere> &spheres) {
+    V3d lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+    for (const Sphere &s : spheres)
+        if (s.radius > 0)
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], s.center[a] - s.radius);
+                hi[a] = std::max(hi[a], s.center[a] + s.radius);
+            }
+    if (!(lo.x <= hi.x))
+        return {V3d(0, 0, 0), 0};
+    const V3d c = 0.5 * (lo + hi);
+    double R = 0;
+    for (const Sphere &s : spheres)
+        if (s.radius > 0)
+            R = std::max(R, (s.center - c).length() + s.radius);
+    return {c, R};
+}
+
 SphereBvh::SphereBvh(const std::vector<Sphere> &spheres, double margin, double abs_margin)
     : margin_(margin), abs_margin_(abs_margin), count_(spheres.size()) {
     box_lo_.resize(3 * count_);

@@ -31,6 +31,9 @@ inline bool sphere_chord(const Sphere &sphere, const Ray &ray, double &t0, doubl
     return true;
 }
 
+/// A sphere around every sphere of radius > 0 (centred on their bounding box); radius 0 if none.
+Sphere enclosing_sphere(const std::vector<Sphere> &spheres);
+
 /// Axis-aligned boxes around the spheres, split at the median of the longest axis of their
 /// centres until a node holds at most kLeafSize (Wald's "binned" builds gain little for spheres of
 /// similar size, the cloud banks and particle systems this is for). Queries return candidates:
