@@ -17,13 +17,11 @@ largest pixel difference over the reference's brightest value, for Pyroclast and
 --mitsuba (a cached image of bench/mitsuba_compare.py, max_depth = 2), for Mitsuba.
 """
 import argparse
-import os
-import subprocess
-import tempfile
 
 import numpy as np
 
 import pyroclast
+from ball_scene import render_ball
 
 SUNS = {"front": (0.3, 0.3, 1.0), "side": (1.0, 0.3, 0.0), "behind": (0.3, 0.3, -1.0)}
 EYE = np.array([0.0, 0.0, 4.0])
@@ -76,37 +74,8 @@ def reference(sigma, albedo, sun, res, sub, s, dt):
 
 
 def pyroclast_image(sigma, albedo, sun, res, samples, s):
-    scene = f"""format = 5
-[image]
-width = {res}
-height = {res}
-samples = {samples}
-[camera]
-position = [0, 0, 4]
-look_at = [0, 0, 0]
-fov = {FOV}
-[march]
-step = {min(0.01, 0.8 * s / sigma)}
-lighting = "lit"
-[[light]]
-type = "directional"
-direction = [{sun[0]}, {sun[1]}, {sun[2]}]
-[[puff]]
-center = [0, 0, 0]
-octaves = 0
-thickness = {1 + s / 2}
-softness = {s}
-density = {sigma}
-color = [{albedo}, {albedo}, {albedo}]
-"""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    binary = os.environ.get("PYROCLAST", os.path.join(root, "build", "pyroclast"))
-    with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "ball.toml")
-        with open(path, "w") as f:
-            f.write(scene)
-        subprocess.run([binary, "render", path, "-q", "-o", os.path.join(tmp, "ball.exr")], check=True)
-        return pyroclast.read_image(os.path.join(tmp, "ball.exr"))[0][..., 0].astype(np.float64)
+    return render_ball(sigma, albedo, sun, res, s, lambda path: pyroclast.read_image(path)[0][..., 0].astype(np.float64),
+                       samples)
 
 
 def main():

@@ -28,8 +28,6 @@ Usage: bench/mitsuba_setup.sh, then
 """
 import argparse
 import os
-import subprocess
-import tempfile
 import time
 
 here = os.path.dirname(os.path.abspath(__file__))
@@ -39,6 +37,8 @@ os.environ.setdefault("DRJIT_LIBLLVM_PATH", llvm)
 
 import mitsuba as mi  # noqa: E402
 import numpy as np  # noqa: E402
+
+from ball_scene import render_ball  # noqa: E402
 
 mi.set_variant("llvm_ad_rgb")
 
@@ -101,39 +101,9 @@ def cached_mitsuba_ball(sigma_t, albedo, sun, max_depth, res, spp, matched=None)
     return image
 
 
-def pyroclast_ball(sigma_t, albedo, sun, res, tmp, softness=SOFTNESS, samples=16, scattering="single"):
-    # Δs small enough for the ramp (the format's density·Δs/(softness·r) ≤ 0.8).
-    step = min(0.01, 0.8 * softness / sigma_t)
-    scene = os.path.join(tmp, "ball.toml")
-    with open(scene, "w") as f:
-        f.write(f"""format = 5
-[image]
-width = {res}
-height = {res}
-samples = {samples}
-[camera]
-position = [0, 0, 4]
-look_at = [0, 0, 0]
-fov = 40
-[march]
-step = {step}
-lighting = "lit"
-scattering = "{scattering}"
-[[light]]
-type = "directional"
-direction = [{sun[0]}, {sun[1]}, {sun[2]}]
-[[puff]]
-center = [0, 0, 0]
-octaves = 0
-thickness = {1 + softness / 2}
-softness = {softness}
-density = {sigma_t}
-color = [{albedo}, {albedo}, {albedo}]
-""")
-    out = os.path.join(tmp, "ball.exr")
-    binary = os.environ.get("PYROCLAST", os.path.join(root, "build", "pyroclast"))
-    subprocess.run([binary, "render", scene, "-q", "-o", out], check=True)
-    return np.array(mi.Bitmap(out))[..., 0]
+def pyroclast_ball(sigma_t, albedo, sun, res, softness=SOFTNESS, samples=16, scattering="single"):
+    return render_ball(sigma_t, albedo, sun, res, softness, lambda path: np.array(mi.Bitmap(path))[..., 0], samples,
+                       scattering)
 
 
 def main():
@@ -165,28 +135,27 @@ def main():
         print("| optical radius | albedo | sun | Pyroclast / Mitsuba single | single / all orders | s |")
     print("|---|---|---|---|---|---|")
     fractions, ratios, worst = [], [], []
-    with tempfile.TemporaryDirectory() as tmp:
-        for sigma_t, albedo, name in balls:
-            sun = SUNS[name]
-            t = time.time()
-            p = pyroclast_ball(sigma_t, albedo, sun, args.res, tmp, args.softness, args.samples, args.scattering)
-            every = cached_mitsuba_ball(sigma_t, albedo, sun, -1, args.res, args.spp,
-                                        args.softness if args.matched else None)
-            if args.scattering == "multiple":
-                ratios.append(p.mean() / every.mean())
-                worst.append(np.abs(p - every).max() / every.max())
-                print(f"| {sigma_t:g} | {albedo:g} | {name} | {ratios[-1]:.3f} | {worst[-1]:.3f} | "
-                      f"{time.time() - t:.0f} |", flush=True)
-                if args.save:
-                    np.save(os.path.join(args.save, f"{sigma_t:g}_{albedo:g}_{name}.npy"), np.stack([p, every]))
-                continue
-            single = cached_mitsuba_ball(sigma_t, albedo, sun, 2, args.res, args.spp,
-                                         args.softness if args.matched else None)
-            fractions.append(single.mean() / every.mean())
-            print(f"| {sigma_t:g} | {albedo:g} | {name} | {p.mean() / single.mean():.3f} | "
-                  f"{single.mean() / every.mean():.3f} | {time.time() - t:.0f} |", flush=True)
+    for sigma_t, albedo, name in balls:
+        sun = SUNS[name]
+        t = time.time()
+        p = pyroclast_ball(sigma_t, albedo, sun, args.res, args.softness, args.samples, args.scattering)
+        every = cached_mitsuba_ball(sigma_t, albedo, sun, -1, args.res, args.spp,
+                                    args.softness if args.matched else None)
+        if args.scattering == "multiple":
+            ratios.append(p.mean() / every.mean())
+            worst.append(np.abs(p - every).max() / every.max())
+            print(f"| {sigma_t:g} | {albedo:g} | {name} | {ratios[-1]:.3f} | {worst[-1]:.3f} | "
+                  f"{time.time() - t:.0f} |", flush=True)
             if args.save:
-                np.save(os.path.join(args.save, f"{sigma_t:g}_{albedo:g}_{name}.npy"), np.stack([p, single, every]))
+                np.save(os.path.join(args.save, f"{sigma_t:g}_{albedo:g}_{name}.npy"), np.stack([p, every]))
+            continue
+        single = cached_mitsuba_ball(sigma_t, albedo, sun, 2, args.res, args.spp,
+                                     args.softness if args.matched else None)
+        fractions.append(single.mean() / every.mean())
+        print(f"| {sigma_t:g} | {albedo:g} | {name} | {p.mean() / single.mean():.3f} | "
+              f"{single.mean() / every.mean():.3f} | {time.time() - t:.0f} |", flush=True)
+        if args.save:
+            np.save(os.path.join(args.save, f"{sigma_t:g}_{albedo:g}_{name}.npy"), np.stack([p, single, every]))
     if ratios:
         off = [abs(r - 1) for r in ratios]
         print(f"mean off by {np.mean(off):.1%} on average, {max(off):.1%} at worst; "
