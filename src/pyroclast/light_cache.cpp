@@ -421,14 +421,19 @@ double optical_spacing(const Medium &medium, double kappa) {
     return rho_max > 0 ? kMaxOpticalSpacing / (kappa * rho_max) : std::numeric_limits<double>::infinity();
 }
 
+// The intervals' total length, at most `cap`.
+double capped_length(const std::vector<Interval> &intervals, double cap) {
+    double length = 0;
+    for (const Interval &iv : intervals)
+        length += iv.t1 - iv.t0;
+    return std::min(length, cap);
+}
+
 // Length of `ray` within the medium's bounding spheres up to t_far, at most `cap`.
 double length_in_medium(const Medium &medium, const Ray &ray, double t_far, double cap, std::vector<Interval> &scratch) {
     scratch.clear();
     medium.intersect(ray, 0.0, t_far, scratch);
-    double length = 0;
-    for (const Interval &iv : scratch)
-        length += iv.t1 - iv.t0;
-    return std::min(length, cap);
+    return capped_length(scratch, cap);
 }
 
 // The mean chord of a sphere of radius 1 over the rays of a square window around it: its
@@ -448,10 +453,7 @@ void measure_central_ray(const Medium &medium, const Ray &ray, double t_cross, d
                          std::vector<Interval> &scratch, double &length, double &crossings) {
     scratch.clear();
     const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, scratch);
-    length = 0;
-    for (const Interval &iv : scratch)
-        length += iv.t1 - iv.t0;
-    length = std::min(length, cap);
+    length = capped_length(scratch, cap);
     double count = 0;
     for (const Medium::SourceHit &hit : hits) {
         double t0, t1;

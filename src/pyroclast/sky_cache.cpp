@@ -189,7 +189,7 @@ SkyCache::SkyCache(const Medium &medium, const SkyQuadrature &sky, double spacin
                         continue;
                     f.transmittance_batch(ox.data() + b, oy.data() + b, oz.data() + b, count, Q.data(), spread.data());
                     for (size_t k = 0; k < count; ++k)
-                        Q[k] = std::exp(-Q[k]);
+                        Q[k] = std::exp(-Q[k]); // the map holds κτ
                     if (view) {
                         for (size_t k = 0; k < count; ++k)
                             mu[k] = omega[i].dot(n_hat[b + k]);
