@@ -404,6 +404,17 @@ double Medium::source_chords(const Ray &ray, double t_min, double t_max) const {
     return sum;
 }
 
+double t_at_length(const std::vector<Interval> &intervals, double length) {
+    double left = length, t = intervals.empty() ? 0.0 : intervals.front().t0;
+    for (const Interval &iv : intervals) {
+        t = iv.t0 + left;
+        if (left <= iv.t1 - iv.t0)
+            break;
+        left -= iv.t1 - iv.t0;
+    }
+    return t;
+}
+
 void Medium::intersect(const Ray &ray, double t_min, double t_max, std::vector<Interval> &out) const {
     const size_t first = out.size();
     for (uint32_t s : sources_along(ray, t_min, t_max))

@@ -10,6 +10,11 @@
 
 namespace pyroclast {
 
+/// Where along a ray `length` of its (sorted, disjoint) intervals lies behind, the ray's
+/// parameter: the point `length` into the medium, counting only the intervals (past the last
+/// one's end by what is left over). For probes spread through a ray's medium.
+double t_at_length(const std::vector<Interval> &intervals, double length);
+
 class Medium {
   public:
     /// Most points a batch call takes.

@@ -27,6 +27,18 @@ std::vector<Puff> demo_puffs() {
     return puffs;
 }
 
+TEST(Medium, LengthAlongIntervalsSkipsTheirGaps) {
+    // [1, 2] and [4, 6]: 0.5 into the medium lies at t = 1.5, 1.5 at 4.5 (the gap skipped), and
+    // what passes their 3 units goes on past the last end.
+    const std::vector<Interval> intervals = {{1, 2}, {4, 6}};
+    EXPECT_DOUBLE_EQ(t_at_length(intervals, 0.5), 1.5);
+    EXPECT_DOUBLE_EQ(t_at_length(intervals, 1.0), 2.0);
+    EXPECT_DOUBLE_EQ(t_at_length(intervals, 1.5), 4.5);
+    EXPECT_DOUBLE_EQ(t_at_length(intervals, 3.0), 6.0);
+    EXPECT_DOUBLE_EQ(t_at_length(intervals, 4.0), 7.0);
+    EXPECT_EQ(t_at_length({}, 1.0), 0.0);
+}
+
 TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {
     // The segment's two ends must bound every point for the puffs it leaves out, whatever the
     // direction's signs.

@@ -81,14 +81,7 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
             camera_samples += n;
             // Four points a quarter of the capped length apart, through the intervals.
             for (int q = 0; q < 4; ++q) {
-                double left = (q + 0.5) * 0.25 * length, s = intervals.front().t0;
-                for (const Interval &iv : intervals) {
-                    s = iv.t0 + left;
-                    if (left <= iv.t1 - iv.t0)
-                        break;
-                    left -= iv.t1 - iv.t0;
-                }
-                const V3d ws_x = ray.origin + s * ray.dir;
+                const V3d ws_x = ray.origin + t_at_length(intervals, (q + 0.5) * 0.25 * length) * ray.dir;
                 for (size_t l = 0; l < lights.size(); ++l) {
                     const LightArrival a = lights[l]->at(ws_x);
                     peak_V[l] = std::max(peak_V[l], a.V);

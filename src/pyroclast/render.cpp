@@ -252,13 +252,8 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
             // estimate dear.
             constexpr double kShadowProbes = 8;
             const double m = std::min(n, kShadowProbes), weight = n / m;
-            size_t k = 0;
-            double before = 0; // the length of the intervals before interval k
             for (double q = 0; q < m; ++q) {
-                const double at = (q + 0.5) * length / m;
-                for (; k + 1 < intervals.size() && before + (intervals[k].t1 - intervals[k].t0) < at; ++k)
-                    before += intervals[k].t1 - intervals[k].t0;
-                const V3d ws_x = ray.origin + (intervals[k].t0 + (at - before)) * ray.dir;
+                const V3d ws_x = ray.origin + t_at_length(intervals, (q + 0.5) * length / m) * ray.dir;
                 for (const auto &light : lights) {
                     const LightArrival a = light->at(ws_x);
                     if (a.D <= 0 || a.V <= 0)
