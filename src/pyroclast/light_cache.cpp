@@ -543,10 +543,10 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         double composed = common, composed_bytes = 0, crossings = 0, measured = 0;
         bool per_puff_fits = true, shared_fits = true; // every window within kMaxResolution rays a side
         // Every source's rays and bytes, and the length of its central ray in the medium from
-        // every stride-th one (the length is a search through the medium: 100 000
-        // particles took seconds), each standing for its neighbours in the sources' order.
-        // The central rays are measured in parallel first (through 100 000 overlapping
-        // particles, thousands of spheres each: 40 s of one core), then summed in order.
+        // every stride-th one, each standing for its neighbours in the sources' order. Each
+        // length is a search through the medium (100 000 overlapping particles: thousands of
+        // spheres a ray, 40 s of one core), so they are measured in parallel first and summed
+        // in order after.
         const size_t stride = (spheres.size() + kLengthSamples - 1) / kLengthSamples;
         const size_t samples = (spheres.size() + stride - 1) / stride;
         std::vector<double> sample_length(samples, 0), sample_crossings(samples, 0);
