@@ -1,22 +1,33 @@
 #!/usr/bin/env python3
-"""An independent reference for single scattering on the soft-edged ball of
-bench/mitsuba_compare.py, against which Pyroclast's and Mitsuba's images are both measured.
+"""Independent references for the soft-edged ball of bench/mitsuba_compare.py, against which
+Pyroclast's (and Mitsuba's) images are measured. They share no code with Pyroclast.
 
 The ball is a puff with octaves = 0: ρ = σ·clamp((a − d²)/s, 0, 1), a = 1 + s/2, lit by a sun
-of F = 1 with an isotropic phase (P ≡ 1). A pixel is the mean over sub×sub camera rays of
+of F = 1, seen by the same camera at 40°. Two references:
 
-    L = ∫ T(t) · albedo · ρ(x) · Q(x) dt,   T = exp(−∫ρ),   Q(x) = exp(−∫_0^∞ ρ(x + u·ω_l) du),
+- Single scattering with an isotropic phase (P ≡ 1) by the integral: a pixel is the mean over
+  sub×sub camera rays of
 
-Q in closed form (the line integral of the clamp is a piecewise cubic in u) and the camera
-integral by the midpoint rule in steps of --dt. It shares no code with Pyroclast.
+      L = ∫ T(t) · albedo · ρ(x) · Q(x) dt,   T = exp(−∫ρ),   Q(x) = exp(−∫_0^∞ ρ(x + u·ω_l) du),
 
-Usage: build/venv/bin/python bench/ball_reference.py [--radius 32] [--albedo 0.8] [--sun behind]
-    [--res 48] [--sub 16] [--softness 0.1] [--samples 16] [--mitsuba FILE.npy]
-It renders Pyroclast with --samples rays a pixel (build/pyroclast, or $PYROCLAST) and prints the
-largest pixel difference over the reference's brightest value, for Pyroclast and, given
---mitsuba (a cached image of bench/mitsuba_compare.py, max_depth = 2), for Mitsuba.
+  Q in closed form (the line integral of the clamp is a piecewise cubic in u) and the camera
+  integral by the midpoint rule in steps of --dt.
+- Every order of scattering (or the first alone, with --paths), with a Henyey–Greenstein phase
+  of --anisotropy, by an analogue path tracer: delta tracking in the ball's own density (no
+  grid), the sun at every real collision with Q in the same closed form, --spp paths a pixel
+  with random positions in it, in two halves of different seeds whose largest difference is
+  the reference's own noise.
+
+Usage: build/venv/bin/python bench/ball_reference.py [--radius 2,8,32] [--albedo 0.8,0.99]
+    [--sun front,side,behind] [--scattering single|multiple] [--paths] [--anisotropy 0]
+    [--res 48] [--sub 16] [--spp 4096] [--softness 0.1] [--samples 16] [--mitsuba FILE.npy]
+It renders Pyroclast with --samples rays a pixel (build/pyroclast, or $PYROCLAST) for each ball
+and prints a markdown table: the mean's ratio to the reference's and the largest pixel
+difference over the reference's brightest value; given --mitsuba (a cached image of one ball by
+bench/mitsuba_compare.py, of the same scattering), Mitsuba's too.
 """
 import argparse
+import time
 
 import numpy as np
 
@@ -73,34 +84,135 @@ def reference(sigma, albedo, sun, res, sub, s, dt):
     return image
 
 
-def pyroclast_image(sigma, albedo, sun, res, samples, s):
+def hg(mu, g):
+    # The format's Henyey–Greenstein lobe times 4π (1 at g = 0), μ = ω_l·n̂.
+    return (1 - g * g) / (1 + g * g - 2 * g * mu) ** 1.5
+
+
+def sample_hg(d, g, u1, u2):
+    # Directions about d with density HG(d·d'; g)/4π (pbrt's inversion of the lobe's CDF).
+    if g == 0:
+        cos = 1 - 2 * u1
+    else:
+        cos = -(1 + g * g - ((1 - g * g) / (1 + g - 2 * g * u1)) ** 2) / (2 * g)
+    sin = np.sqrt(np.clip(1 - cos * cos, 0, None))
+    phi = 2 * np.pi * u2
+    # An orthonormal frame about d (Duff et al. 2017).
+    sign = np.where(d[:, 2] >= 0, 1.0, -1.0)
+    k = -1 / (sign + d[:, 2])
+    m = d[:, 0] * d[:, 1] * k
+    e1 = np.stack([1 + sign * d[:, 0] ** 2 * k, sign * m, -sign * d[:, 0]], axis=1)
+    e2 = np.stack([m, sign + d[:, 1] ** 2 * k, -d[:, 1]], axis=1)
+    return (sin * np.cos(phi))[:, None] * e1 + (sin * np.sin(phi))[:, None] * e2 + cos[:, None] * d
+
+
+def path_traced(sigma, albedo, sun, res, spp, s, g=0.0, orders="all", seed=1, batch=1 << 20):
+    """Every order of scattering (or the first alone, orders="single") by an analogue path tracer:
+    delta tracking against the majorant σ in the ball's own density, the sun's light at every
+    real collision with its transmittance in closed form (next-event estimation: a sun is a
+    delta light), the phase sampled exactly, Russian roulette below a weight of 0.05."""
+    rng = np.random.default_rng(seed)
+    a = 1 + s / 2
+    w = np.array(sun, float) / np.linalg.norm(sun)
+    th = np.tan(np.radians(FOV / 2))
+    image = np.zeros(res * res)
+    pixels = np.repeat(np.arange(res * res), spp)
+    for start in range(0, pixels.size, batch):
+        pix = pixels[start:start + batch]
+        col, row = pix % res + rng.random(pix.size), pix // res + rng.random(pix.size)
+        d = np.stack([(col / res * 2 - 1) * th, (1 - row / res * 2) * th, -np.ones(pix.size)], axis=1)
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        b = d @ EYE
+        disc = b * b - (EYE @ EYE - a)
+        hit = disc > 0
+        pix, d, b, disc = pix[hit], d[hit], b[hit], disc[hit]
+        x = EYE + (-b - np.sqrt(disc))[:, None] * d
+        left = 2 * np.sqrt(disc)  # distance to where the ray leaves the ball's support
+        W = np.ones(pix.size)
+        while pix.size:
+            t = -np.log1p(-rng.random(pix.size)) / sigma
+            inside = t < left
+            pix, d, x, left, W, t = pix[inside], d[inside], x[inside], left[inside], W[inside], t[inside]
+            x = x + t[:, None] * d
+            left = left - t
+            rho = np.clip((a - np.einsum("ij,ij->i", x, x)) / s, 0, 1)
+            real = rng.random(pix.size) < rho
+            if not real.any():
+                continue
+            xr, dr = x[real], d[real]
+            Q = np.exp(-sigma * optical_depth_to_light(xr, w, a, s))
+            image += np.bincount(pix[real], W[real] * albedo * hg(dr @ w, g) * Q, minlength=image.size)
+            if orders == "single":
+                keep = ~real
+                pix, d, x, left, W = pix[keep], d[keep], x[keep], left[keep], W[keep]
+                continue
+            W = np.where(real, W * albedo, W)
+            dn = sample_hg(dr, g, rng.random(dr.shape[0]), rng.random(dr.shape[0]))
+            bn = np.einsum("ij,ij->i", xr, dn)
+            d[real] = dn
+            left[real] = -bn + np.sqrt(np.clip(bn * bn - (np.einsum("ij,ij->i", xr, xr) - a), 0, None))
+            low = W < 0.05
+            survive = rng.random(pix.size) < W / 0.05
+            W = np.where(low, 0.05, W)
+            keep = ~low | survive
+            pix, d, x, left, W = pix[keep], d[keep], x[keep], left[keep], W[keep]
+    return image.reshape(res, res) / spp
+
+
+def pyroclast_image(sigma, albedo, sun, res, samples, s, g=0.0, scattering="single"):
     return render_ball(sigma, albedo, sun, res, s, lambda path: pyroclast.read_image(path)[0][..., 0].astype(np.float64),
-                       samples)
+                       samples, scattering, g)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--radius", type=float, default=32, help="optical radius σ (the ball's radius is 1)")
-    ap.add_argument("--albedo", type=float, default=0.8)
-    ap.add_argument("--sun", choices=SUNS, default="behind")
+    ap.add_argument("--radius", default="32", help="optical radii σ, comma-separated (the ball's radius is 1)")
+    ap.add_argument("--albedo", default="0.8", help="albedos, comma-separated")
+    ap.add_argument("--sun", default="behind", help=f"suns, comma-separated, of {', '.join(SUNS)}")
+    ap.add_argument("--anisotropy", type=float, default=0.0, help="the ball's Henyey–Greenstein g")
+    ap.add_argument("--scattering", choices=["single", "multiple"], default="single",
+                    help="multiple: every order, against the path tracer")
+    ap.add_argument("--paths", action="store_true", help="single scattering's reference by the path tracer too")
     ap.add_argument("--res", type=int, default=48)
-    ap.add_argument("--sub", type=int, default=16, help="the reference's rays a pixel, a side")
-    ap.add_argument("--dt", type=float, default=2e-4, help="the reference's step, world units")
+    ap.add_argument("--sub", type=int, default=16, help="the integral's rays a pixel, a side")
+    ap.add_argument("--dt", type=float, default=2e-4, help="the integral's step, world units")
+    ap.add_argument("--spp", type=int, default=4096, help="the path tracer's paths a pixel, in two halves")
     ap.add_argument("--softness", type=float, default=0.1)
     ap.add_argument("--samples", type=int, default=16, help="Pyroclast's rays a pixel, a square")
-    ap.add_argument("--mitsuba", help="Mitsuba's image (.npy, max_depth = 2) to measure as well")
+    ap.add_argument("--mitsuba", help="Mitsuba's image of one ball (.npy, of the same scattering) to measure as well")
     args = ap.parse_args()
-    sun = SUNS[args.sun]
-    ref = reference(args.radius, args.albedo, sun, args.res, args.sub, args.softness, args.dt)
-    images = {f"Pyroclast, {args.samples} rays a pixel":
-              pyroclast_image(args.radius, args.albedo, sun, args.res, args.samples, args.softness)}
-    if args.mitsuba:
-        images["Mitsuba"] = np.load(args.mitsuba)
-    lit = ref > 0.01 * ref.max()
-    for name, image in images.items():
-        d = np.abs(image - ref) / ref.max()
-        print(f"{name}: largest difference {d.max():.2%} of the brightest, mean {d[lit].mean():.3%} where lit; "
-              f"mean / reference {image.mean() / ref.mean():.4f}")
+    g = args.anisotropy
+    print("| optical radius | albedo | sun | reference | its halves' largest difference | Pyroclast / reference mean "
+          "| largest pixel difference / brightest | s |")
+    print("|---|---|---|---|---|---|---|---|")
+    worst, off = [], []
+    for sigma in (float(r) for r in args.radius.split(",")):
+        for albedo in (float(c) for c in args.albedo.split(",")):
+            for name in args.sun.split(","):
+                sun = SUNS[name]
+                t = time.time()
+                if args.scattering == "single" and not args.paths:
+                    if g != 0:
+                        raise SystemExit("the integral is isotropic: use --paths with --anisotropy")
+                    ref, noise, method = reference(sigma, albedo, sun, args.res, args.sub, args.softness, args.dt), 0, "integral"
+                else:
+                    halves = [path_traced(sigma, albedo, sun, args.res, args.spp // 2, args.softness, g,
+                                          "all" if args.scattering == "multiple" else "single", seed)
+                              for seed in (1, 2)]
+                    ref, method = (halves[0] + halves[1]) / 2, f"paths, {args.spp} a pixel"
+                    noise = np.abs(halves[0] - halves[1]).max() / ref.max()
+                images = {"Pyroclast": pyroclast_image(sigma, albedo, sun, args.res, args.samples, args.softness, g,
+                                                       args.scattering)}
+                if args.mitsuba:
+                    images["Mitsuba"] = np.load(args.mitsuba)
+                for who, image in images.items():
+                    off.append(abs(image.mean() / ref.mean() - 1))
+                    worst.append(np.abs(image - ref).max() / ref.max())
+                    label = "" if who == "Pyroclast" else f" ({who})"
+                    print(f"| {sigma:g} | {albedo:g} | {name}{label} | {method} | {noise:.2%} | "
+                          f"{image.mean() / ref.mean():.4f} | {worst[-1]:.2%} | {time.time() - t:.0f} |", flush=True)
+    print(f"means off by {np.mean(off):.2%} on average, {max(off):.2%} at worst; "
+          f"largest pixel difference {max(worst):.2%} of the brightest")
 
 
 if __name__ == "__main__":

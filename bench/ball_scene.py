@@ -8,7 +8,7 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def render_ball(sigma_t, albedo, sun, res, softness, read, samples=16, scattering="single"):
+def render_ball(sigma_t, albedo, sun, res, softness, read, samples=16, scattering="single", anisotropy=0.0):
     """Renders the ball with build/pyroclast (or $PYROCLAST) in a temporary folder and returns
     read(path of its EXR)."""
     # Δs small enough for the ramp (the format's density·Δs/(softness·r) ≤ 0.8).
@@ -36,6 +36,7 @@ thickness = {1 + softness / 2}
 softness = {softness}
 density = {sigma_t}
 color = [{albedo}, {albedo}, {albedo}]
+anisotropy = {anisotropy}
 """
     binary = os.environ.get("PYROCLAST", os.path.join(ROOT, "build", "pyroclast"))
     with tempfile.TemporaryDirectory() as tmp:
