@@ -90,11 +90,12 @@ def hg(mu, g):
 
 
 def sample_hg(d, g, u1, u2):
-    # Directions about d with density HG(d·d'; g)/4π (pbrt's inversion of the lobe's CDF).
+    # Directions about d with density HG(d·d'; g)/4π, d and d' both along the path (from the
+    # camera), so that g > 0 keeps it going: the inversion of the lobe's CDF in cos θ = d·d'.
     if g == 0:
         cos = 1 - 2 * u1
     else:
-        cos = -(1 + g * g - ((1 - g * g) / (1 + g - 2 * g * u1)) ** 2) / (2 * g)
+        cos = (1 + g * g - ((1 - g * g) / (1 + g - 2 * g * u1)) ** 2) / (2 * g)
     sin = np.sqrt(np.clip(1 - cos * cos, 0, None))
     phi = 2 * np.pi * u2
     # An orthonormal frame about d (Duff et al. 2017).
