@@ -281,11 +281,15 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     const double mean_weight = all / double(walks);
     // A tally of 1 is `unit` (a weight times a length); W·ℓ adds W·ℓ·per_length.
     const double unit = mean_weight * h_ / kTallyUnits, per_length = 1 / unit;
-    std::vector<int64_t> tally(3 * points, 0);
     // With a phase that is not isotropic, the flux too: J = (1/4π)∫ω·L dω of the channels' mean
-    // (its direction; each channel scaled by its u), tallied as W̄·ℓ·ω.
+    // (its direction; each channel scaled by its u), tallied as W̄·ℓ·ω, and the second moment
+    // K = (1/4π)∫ω ω·L dω (xx, yy, zz, xy, xz, yz) as W̄·ℓ·ω ω: a forward-peaked collided
+    // radiance has more towards its peak than the P1 radiance. A point's tallies lie together
+    // (u's three channels, then J's, then K's), one or two cache lines a crossing.
     const double g = phase ? phase->mean_cosine() : 0.0;
-    std::vector<int64_t> flux_tally(g != 0 || mixed ? 3 * points : 0, 0);
+    const bool anisotropic = g != 0 || mixed;
+    const size_t stride = anisotropic ? 12 : 3;
+    std::vector<int64_t> tally(stride * points, 0);
     // The collided fluence's track-length estimator: a flight of weight W adds W·ℓ to each grid
     // point whose cell (the cube of side h about it) it crosses, ℓ its length in there
     // (Amanatides & Woo's traversal); the flight is cut where it leaves the grid. Returns the
@@ -315,14 +319,16 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
                 break;
             const int a = t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
             const double t_next = std::min(t_max[a], len), l = (t_next - t) * per_length;
-            const size_t v = 3 * index(c[0], c[1], c[2]);
+            const size_t v = stride * index(c[0], c[1], c[2]);
             for (int ch = 0; ch < 3; ++ch)
                 std::atomic_ref<int64_t>(tally[v + size_t(ch)]).fetch_add(int64_t(W[ch] * l + 0.5), std::memory_order_relaxed);
-            if (!flux_tally.empty()) {
+            if (anisotropic) {
                 const double mean = (W[0] + W[1] + W[2]) / 3 * l;
-                for (int a = 0; a < 3; ++a)
-                    std::atomic_ref<int64_t>(flux_tally[v + size_t(a)])
-                        .fetch_add(std::llround(mean * dir[a]), std::memory_order_relaxed);
+                const double moments[9] = {dir.x, dir.y, dir.z, dir.x * dir.x, dir.y * dir.y, dir.z * dir.z,
+                                           dir.x * dir.y, dir.x * dir.z, dir.y * dir.z};
+                for (int a = 0; a < 9; ++a)
+                    std::atomic_ref<int64_t>(tally[v + 3 + size_t(a)])
+                        .fetch_add(std::llround(mean * moments[a]), std::memory_order_relaxed);
             }
             ++added;
             t = t_next;
@@ -506,21 +512,36 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     // u = Σ W·ℓ / h³ (h³ already left out of the weights).
     tbb::parallel_for(tbb::blocked_range<size_t>(0, points), [&](const tbb::blocked_range<size_t> &r) {
         for (size_t v = r.begin(); v != r.end(); ++v)
-            u_[v] = Color(float(double(tally[3 * v]) * unit), float(double(tally[3 * v + 1]) * unit),
-                          float(double(tally[3 * v + 2]) * unit));
+            u_[v] = Color(float(double(tally[stride * v]) * unit), float(double(tally[stride * v + 1]) * unit),
+                          float(double(tally[stride * v + 2]) * unit));
     });
-    if (!flux_tally.empty()) {
+    if (anisotropic) {
         // The in-scattered light of the P1 radiance L ≈ u + 3·J·ω is u + 3g·J·ω_o (HG's first
         // moment is g): stored as the factor 3g·J·ω_o/ū's vector 3g·J/ū, ū the channels' mean u.
         // Where phases differ, g is the point's ḡ.
+        // The P2 radiance adds (15/2)·(K − u·I/3):(ω ω − I/3), which the phase's second
+        // Legendre moment m₂ (HG's is g², the lobes' mix (1 − w)·g₁² + w·g₂²) scatters towards
+        // ω_o: the factor's ω_o·B·ω_o with B = (15/2)·m₂·(K/ū − I/3), stored as its diagonal and
+        // its xy, xz, yz.
+        const double m2 = phase ? (1 - phase->w) * phase->g1 * phase->g1 + phase->w * phase->g2 * phase->g2 : 0.0;
         flux_.resize(points);
+        moment_diagonal_.resize(points);
+        moment_off_.resize(points);
         for (size_t v = 0; v < points; ++v) {
-            const double mean = (double(tally[3 * v]) + double(tally[3 * v + 1]) + double(tally[3 * v + 2])) / 3;
+            const int64_t *t = &tally[stride * v];
+            const double mean = (double(t[0]) + double(t[1]) + double(t[2])) / 3;
             const double g_v = !mixed ? g : sigma_t[v] > 0 ? double(sigma_t_g[v]) / double(sigma_t[v]) : 0.0;
-            flux_[v] = mean > 0 ? V3f(float(3 * g_v * double(flux_tally[3 * v]) / mean),
-                                      float(3 * g_v * double(flux_tally[3 * v + 1]) / mean),
-                                      float(3 * g_v * double(flux_tally[3 * v + 2]) / mean))
-                                : V3f(0, 0, 0);
+            const double m2_v = !mixed ? m2 : g_v * g_v;
+            if (!(mean > 0)) {
+                flux_[v] = moment_diagonal_[v] = moment_off_[v] = V3f(0, 0, 0);
+                continue;
+            }
+            const double f = 3 * g_v / mean, b = 7.5 * m2_v / mean;
+            const int64_t *J = t + 3, *K = t + 6;
+            flux_[v] = V3f(float(f * double(J[0])), float(f * double(J[1])), float(f * double(J[2])));
+            moment_diagonal_[v] = V3f(float(b * double(K[0]) - 2.5 * m2_v), float(b * double(K[1]) - 2.5 * m2_v),
+                                      float(b * double(K[2]) - 2.5 * m2_v));
+            moment_off_[v] = V3f(float(b * double(K[3])), float(b * double(K[4])), float(b * double(K[5])));
         }
     }
     // The tallies' noise is independent from point to point while u is smooth over a mean free
@@ -528,8 +549,11 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
     // the points that the grid's edge leaves out given back to the rest) take the noise's
     // variance to (3/8)³ ≈ 5% a pass, for a blur of h/√2 each.
     smooth(u_);
-    if (!flux_.empty())
+    if (!flux_.empty()) {
         smooth(flux_);
+        smooth(moment_diagonal_);
+        smooth(moment_off_);
+    }
 }
 
 void ScatteringGrid::smooth(std::vector<V3f> &field) const {
@@ -581,8 +605,10 @@ Color ScatteringGrid::radiance(const V3d &ws_x, const V3d &ws_dir) const {
     if (flux_.empty())
         return u;
     // Towards the camera the light travels along ω_o = −n̂.
-    const V3f f = trilinear(flux_);
-    const float factor = 1.0f - (f.x * float(ws_dir.x) + f.y * float(ws_dir.y) + f.z * float(ws_dir.z));
+    const V3f f = trilinear(flux_), d = trilinear(moment_diagonal_), o = trilinear(moment_off_);
+    const float x = float(ws_dir.x), y = float(ws_dir.y), z = float(ws_dir.z);
+    const float factor = 1.0f - (f.x * x + f.y * y + f.z * z) + d.x * x * x + d.y * y * y + d.z * z * z +
+                         2 * (o.x * x * y + o.y * x * z + o.z * y * z);
     return std::max(0.0f, factor) * u;
 }
 

@@ -74,7 +74,8 @@ struct ScatterStats {
 /// The collided radiance's mean over directions, u(x) = (1/4π) ∫ L_c(x, ω) dω, on a grid over
 /// the medium: L_c the radiance that has scattered at least once since it left a light or the
 /// sky, or that was emitted. A camera sample adds c ⊙ u(x) to its light (P ≡ 1): exact, given u,
-/// for an isotropic phase, the scattered light's angular spread neglected otherwise.
+/// for an isotropic phase; with an anisotropic one the grid keeps L_c's next two moments too
+/// (radiance()).
 class ScatteringGrid {
   public:
     /// The walks through `medium` (extinction κ·ρ, albedo ρc/(κ·ρ) per channel, the phase
@@ -93,8 +94,9 @@ class ScatteringGrid {
 
     /// What a camera sample at ws_x (world space) on a ray along the unit vector ws_dir gains
     /// per unit c: u, trilinear between grid points, and with an anisotropic phase
-    /// u·(1 + 3g·J·ω_o/ū) (the P1 radiance's in-scattering towards ω_o = −ws_dir, g the phase's
-    /// mean cosine, or the mixture's at each grid point); 0 outside the grid.
+    /// u·(1 + 3g·J·ω_o/ū + (15/2)·m₂·(ω_o·K·ω_o/ū − 1/3)) (the P2 radiance's in-scattering
+    /// towards ω_o = −ws_dir, g and m₂ the phase's first two Legendre moments, or the mixture's
+    /// ḡ and ḡ² at each grid point); 0 outside the grid.
     Color radiance(const V3d &ws_x, const V3d &ws_dir) const;
 
     /// The spacing of the grid's points, world units.
@@ -104,13 +106,19 @@ class ScatteringGrid {
     int ny() const { return n_[1]; }
     int nz() const { return n_[2]; }
     /// Bytes held after the build (the result grid).
-    size_t memory_bytes() const { return u_.size() * sizeof(Color) + flux_.size() * sizeof(V3f); }
+    size_t memory_bytes() const {
+        return u_.size() * sizeof(Color) + (flux_.size() + moment_diagonal_.size() + moment_off_.size()) * sizeof(V3f);
+    }
     /// What the walks took.
     const ScatterStats &stats() const { return stats_; }
 
-    /// Bytes a grid point takes while the walks run: σ_t, σ_s, three 64-bit tallies and the
-    /// result (ρe and the flux's tallies besides, where there are any).
-    static constexpr size_t kBytesPerPoint = sizeof(float) + 2 * sizeof(Color) + 3 * sizeof(int64_t);
+    /// Bytes a grid point takes while the walks run: σ_t, σ_s, u's three 64-bit tallies and its
+    /// result, and for an anisotropic phase the moments' nine tallies and three results (ρe
+    /// besides, where there is emission).
+    static constexpr size_t bytes_per_point(bool anisotropic) {
+        return sizeof(float) + 2 * sizeof(Color) + 3 * sizeof(int64_t) +
+               (anisotropic ? 9 * sizeof(int64_t) + 3 * sizeof(V3f) : 0);
+    }
 
     /// The grid's spacing and points per side over `medium`: kScatterCellsPerSide cells along
     /// the longest side of the box around its bounding spheres, or kScatterPixelsPerCell
@@ -130,6 +138,8 @@ class ScatteringGrid {
     int n_[3] = {0, 0, 0};
     std::vector<Color> u_;
     std::vector<V3f> flux_; // with an anisotropic phase: 3g·J/ū per point (g the mixture's ḡ where phases differ)
+    // and the P2 term's B = (15/2)·m₂·(K/ū − I/3): its diagonal, and its xy, xz, yz
+    std::vector<V3f> moment_diagonal_, moment_off_;
     ScatterStats stats_;
 };
 

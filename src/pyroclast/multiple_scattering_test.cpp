@@ -137,6 +137,46 @@ TEST(MultipleScattering, DifferingPhasesScatterByTheirMixturesMeanCosine) {
     EXPECT_GT(isotropic, 0.3 * brightest);
 }
 
+// In a thin ball lit by a sun from ŝ, the collided light is first-order: at x its radiance
+// along ω is σ_s·P(−ŝ·ω)/4π times ∫ρ back along −ω, and over a ball V concentric with the
+// medium that integral's mean is the same for every ω (V and ρ are symmetric under rotation).
+// So the mean over V of what a camera sample gains along dir is the in-scattering of a pure
+// Henyey–Greenstein radiance, Σ (2l+1)·(g·g)^l·P_l(ŝ·dir), which the grid keeps to l = 2:
+// 1 + 3a·μ + 5b·P₂(μ), a = g², b = g⁴. With g = 0.6 the ratios of dir = ŝ and dir = −ŝ to a
+// perpendicular dir are 4.04 and 0.84 (P1 alone gives 2.08 and 0).
+TEST(ScatteringGrid, ForwardScatteringKeepsTheSecondMoment) {
+    const double g = 0.6, a = g * g, b = a * a;
+    Puff ball = smooth_puff({0, 0, 0}, 1.0, 0.15);
+    ball.color = {0.1, 0.1, 0.1};
+    ball.anisotropy = g;
+    const Medium medium(scene_of({ball}));
+    const V3d s_hat = V3d(0.3, 1, 0.2).normalized();
+    ScatterSource sun;
+    sun.light = [](const V3d &) { return Color(1, 1, 1); };
+    sun.place = LightPlace::toward(s_hat);
+    const Phase phase{g, 0, 0};
+    const ScatteringGrid grid(medium, 1.0, {sun}, &phase, 5);
+    const V3d e1 = V3d(0, 0.2, -1).cross(s_hat).normalized(), e2 = s_hat.cross(e1);
+    double toward = 0, away = 0, across = 0;
+    const int n = 24;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                const V3d x = V3d(i + 0.5, j + 0.5, k + 0.5) * (2.0 / n) - V3d(1, 1, 1);
+                if (x.length2() > 0.9 * 0.9)
+                    continue;
+                toward += grid.radiance(x, s_hat).x;
+                away += grid.radiance(x, -s_hat).x;
+                across += 0.5 * (grid.radiance(x, e1).x + grid.radiance(x, e2).x);
+            }
+    // Tolerance 3% of each: measured within 0.4% on two seeds; the ball's optical radius 0.1
+    // tilts the first collisions towards the sun by up to exp(−0.2), higher orders add about
+    // 1% (albedo 0.1), and the grid smooths the ratios 3g·J/ū and B apart from u.
+    const double forward = (1 + 3 * a + 5 * b) / (1 - 2.5 * b), backward = (1 - 3 * a + 5 * b) / (1 - 2.5 * b);
+    EXPECT_NEAR(toward / across, forward, 0.03 * forward);
+    EXPECT_NEAR(away / across, backward, 0.03 * backward);
+}
+
 TEST(ScatteringGrid, SameBitsWhateverTheThreadCount) {
     Puff puff;
     puff.color = {0.9, 0.8, 0.7};

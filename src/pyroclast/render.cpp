@@ -290,7 +290,7 @@ WorkEstimate estimate_work(const Scene &scene, const Medium &medium, const Cance
     if (lit && scene.march.scattering == Scattering::Multiple && ScatteringGrid::layout(medium, scattering_footprint(scene, medium), lo, h,
                                                                                      est.scattering_grid))
         est.scattering_bytes = double(est.scattering_grid[0]) * est.scattering_grid[1] * est.scattering_grid[2] *
-                               double(ScatteringGrid::kBytesPerPoint);
+                               double(ScatteringGrid::bytes_per_point(medium.anisotropic()));
     return est;
 }
 
