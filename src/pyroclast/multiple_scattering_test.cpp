@@ -71,8 +71,8 @@ TEST(MultipleScattering, WhiteBallUnderAUniformSkyIsInEquilibrium) {
     EXPECT_GT(single, 0.2) << "single scattering alone is far from the equilibrium";
 }
 
-// The default puff within the format's 10% against a path tracer (measured 6.5%, and 7.6% with
-// forward scattering, where the grid's P1 radiance stands in for the collided light's angular
+// The default puff within the format's 10% against a path tracer (measured 5.5%, and 5.3% with
+// forward scattering, where the grid's P2 radiance stands in for the collided light's angular
 // spread): at albedo 1 every order matters, the hardest case for the walks' noise.
 TEST(MultipleScattering, WhitePuffUnderAUniformSkyIsInEquilibrium) {
     Puff puff;
