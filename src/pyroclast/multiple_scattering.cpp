@@ -520,10 +520,10 @@ ScatteringGrid::ScatteringGrid(const Medium &medium, double kappa, const std::ve
         // moment is g): stored as the factor 3g·J·ω_o/ū's vector 3g·J/ū, ū the channels' mean u.
         // Where phases differ, g is the point's ḡ.
         // The P2 radiance adds (15/2)·(K − u·I/3):(ω ω − I/3), which the phase's second
-        // Legendre moment m₂ (HG's is g², the lobes' mix (1 − w)·g₁² + w·g₂²) scatters towards
-        // ω_o: the factor's ω_o·B·ω_o with B = (15/2)·m₂·(K/ū − I/3), stored as its diagonal and
-        // its xy, xz, yz.
-        const double m2 = phase ? (1 - phase->w) * phase->g1 * phase->g1 + phase->w * phase->g2 * phase->g2 : 0.0;
+        // Legendre moment m₂ (HG's is g²) scatters towards ω_o: the factor's ω_o·B·ω_o with
+        // B = (15/2)·m₂·(K/ū − I/3), stored as its diagonal and its xy, xz, yz. Where phases
+        // differ, m₂ is ḡ², one lobe's.
+        const double m2 = phase ? phase->second_moment() : 0.0;
         flux_.resize(points);
         moment_diagonal_.resize(points);
         moment_off_.resize(points);

@@ -26,6 +26,9 @@ struct Phase {
     bool isotropic() const;
     /// The mean cosine ∫ μ·P(μ) dω/4π = (1 − w)·g₁ + w·g₂ (each lobe's is its g).
     double mean_cosine() const { return (1 - w) * g1 + w * g2; }
+    /// The second Legendre moment ∫ P₂(μ)·P(μ) dω/4π, P₂ = (3μ² − 1)/2: (1 − w)·g₁² + w·g₂²
+    /// (each lobe's is its g²).
+    double second_moment() const { return (1 - w) * g1 * g1 + w * g2 * g2; }
 };
 
 /// A Phase for the march's inner loop: its lobes' constants found once and P(μ) inlined, the

@@ -45,6 +45,8 @@ TEST(Phase, TwoLobesMixLinearly) {
     EXPECT_NEAR(sphere_mean([&](double mu) { return p(mu); }), 1, 1e-6);
     EXPECT_NEAR(sphere_mean([&](double mu) { return mu * p(mu); }), p.mean_cosine(), 1e-6);
     EXPECT_DOUBLE_EQ(p.mean_cosine(), 0.75 * 0.8 + 0.25 * -0.3);
+    EXPECT_NEAR(sphere_mean([&](double mu) { return (3 * mu * mu - 1) / 2 * p(mu); }), p.second_moment(), 1e-6);
+    EXPECT_DOUBLE_EQ(p.second_moment(), 0.75 * 0.8 * 0.8 + 0.25 * 0.3 * 0.3);
     for (double mu : {-1.0, 0.0, 0.7, 1.0})
         EXPECT_DOUBLE_EQ(p(mu), 0.75 * henyey_greenstein(mu, 0.8) + 0.25 * henyey_greenstein(mu, -0.3));
 }
