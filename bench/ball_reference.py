@@ -183,18 +183,27 @@ def main():
     ap.add_argument("--mitsuba", help="Mitsuba's image of one ball (.npy, of the same scattering) to measure as well")
     args = ap.parse_args()
     g = args.anisotropy
+    radii, albedos, suns = ([float(x) for x in args.radius.split(",")], [float(x) for x in args.albedo.split(",")],
+                            args.sun.split(","))
+    if unknown := [name for name in suns if name not in SUNS]:
+        raise SystemExit(f"--sun {','.join(unknown)}: expected {', '.join(SUNS)}")
+    if args.scattering == "single" and not args.paths and g != 0:
+        raise SystemExit("the integral is isotropic: use --paths with --anisotropy")
+    mitsuba = None
+    if args.mitsuba:
+        if len(radii) * len(albedos) * len(suns) != 1:
+            raise SystemExit("--mitsuba is the image of one ball: give one radius, albedo and sun")
+        mitsuba = np.load(args.mitsuba)
     print("| optical radius | albedo | sun | reference | its halves' largest difference | Pyroclast / reference mean "
           "| largest pixel difference / brightest | s |")
     print("|---|---|---|---|---|---|---|---|")
     worst, off = [], []
-    for sigma in (float(r) for r in args.radius.split(",")):
-        for albedo in (float(c) for c in args.albedo.split(",")):
-            for name in args.sun.split(","):
+    for sigma in radii:
+        for albedo in albedos:
+            for name in suns:
                 sun = SUNS[name]
                 t = time.time()
                 if args.scattering == "single" and not args.paths:
-                    if g != 0:
-                        raise SystemExit("the integral is isotropic: use --paths with --anisotropy")
                     ref, noise, method = reference(sigma, albedo, sun, args.res, args.sub, args.softness, args.dt), 0, "integral"
                 else:
                     halves = [path_traced(sigma, albedo, sun, args.res, args.spp // 2, args.softness, g,
@@ -204,8 +213,8 @@ def main():
                     noise = np.abs(halves[0] - halves[1]).max() / ref.max()
                 images = {"Pyroclast": pyroclast_image(sigma, albedo, sun, args.res, args.samples, args.softness, g,
                                                        args.scattering)}
-                if args.mitsuba:
-                    images["Mitsuba"] = np.load(args.mitsuba)
+                if mitsuba is not None:
+                    images["Mitsuba"] = mitsuba
                 for who, image in images.items():
                     off.append(abs(image.mean() / ref.mean() - 1))
                     worst.append(np.abs(image - ref).max() / ref.max())
