@@ -35,6 +35,9 @@ constexpr double kMaxOpticalSpacing = 0.25;
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
 
+// The first stretch of a direct-density cache ray searched for its sources, at least, in steps.
+constexpr int64_t kStretchSteps = 8;
+
 // The first axis across a window looking along `axis` (unit): any vector not parallel to the
 // axis gives the window's basis (e1, axis × e1).
 V3d window_axis(const V3d &axis) {
@@ -50,43 +53,46 @@ double window_tan_half(double dist, double radius) {
 } // namespace
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
-                             double h, double shadow_step, double kappa, const Cancel &cancel, int source)
+                             double h, double shadow_step, double kappa, const Cancel &cancel, int source,
+                             FrustumDensity density)
     : light_(ws_light), origin_(ws_center) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     const V3d axis = to_center / dist;
     const V3d e1 = window_axis(axis);
     build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
-          dist + radius, h, shadow_step, kappa, false, FrustumValue::transmittance, cancel, source);
+          dist + radius, h, shadow_step, kappa, false, FrustumValue::transmittance, cancel, source, density);
 }
 
 ShadowFrustum ShadowFrustum::toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
                                     double start, double h, double shadow_step, double kappa, const Cancel &cancel,
-                                    int source, FrustumValue value) {
+                                    int source, FrustumValue value, FrustumDensity density) {
     ShadowFrustum f;
     f.origin_ = ws_center;
     f.light_ = ws_center + start * ws_omega;
     const V3d axis = -ws_omega;
     const V3d e1 = window_axis(axis);
     f.build(medium, axis, e1, axis.cross(e1), radius, start, std::max(0.0, start - radius), start + radius, h,
-            shadow_step, kappa, true, value, cancel, source);
+            shadow_step, kappa, true, value, cancel, source, density);
     return f;
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
-                             double shadow_step, double kappa, const Cancel &cancel, int source)
+                             double shadow_step, double kappa, const Cancel &cancel, int source,
+                             FrustumDensity density)
     : light_(ws_light), origin_(ws_light) {
     // Face k looks along axis k/2, positive for even k (cube_face): the six 90° windows.
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
     build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false,
-          FrustumValue::transmittance, cancel, source);
+          FrustumValue::transmittance, cancel, source, density);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
                           double dist, double t_near, double t_far, double h, double ds, double kappa, bool ortho,
-                          FrustumValue value, const Cancel &cancel, int source) {
+                          FrustumValue value, const Cancel &cancel, int source, FrustumDensity density) {
+    const bool direct = density == FrustumDensity::direct;
     // The window's width at the far side: in tangent units times t_far, or in world units.
     const double width = 2 * tan_half * (ortho ? 1.0 : t_far);
     const int n = std::clamp(int(std::ceil(width / h)) + 1, 2, kMaxResolution);
@@ -113,16 +119,6 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
             for (int i = 0; i < n; ++i) {
                 const double u = -tan_half + 2 * tan_half * i / (n - 1);
                 const Ray ray = ortho ? Ray{light_ + u * e1 + v * e2, axis} : Ray{light_, (axis + u * e1 + v * e2).normalized()};
-                intervals.clear();
-                // Its points are found in float, from each puff's offset: hits widened by that
-                // rounding. A step's midpoint may lie up to half a step past t_far, in a source
-                // beyond it: hits reach a step further.
-                const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
-                const double rounding = 1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
-                                                         std::abs(far.x), std::abs(far.y), std::abs(far.z)});
-                const std::vector<Medium::SourceHit> &hits =
-                    source >= 0 ? medium.intersect_source(uint32_t(source), ray, 0.0, t_far, intervals, rounding)
-                             : medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds);
                 Span span{int32_t(Qs.size()), 0, 0};
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the
@@ -145,43 +141,89 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 };
                 bool opaque = false;
                 int64_t next = 0; // first step not yet taken: merged intervals may share a step
-                for (const Interval &iv : intervals) {
-                    const int64_t m0 = std::max(next, int64_t(std::floor(iv.t0 / ds)));
-                    const int64_t m1 = int64_t(std::ceil(iv.t1 / ds));
-                    for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
-                        const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
-                        float rho[kBatch];
-                        medium.density_mapped_on_ray(hits, ray, b0, ds, count, rho);
-                        row_samples[size_t(j)] += count;
-                        for (size_t k = 0; !opaque; ++k) {
-                            // Most of a ray's samples have no density (before the puff, in its
-                            // gaps and past it): a tight loop passes them.
-                            while (k < count && !(rho[k] > 0))
-                                ++k;
-                            if (k == count)
-                                break;
-                            const int64_t step = b0 + int64_t(k);
-                            if (double(rho[k]) != step_rho) {
-                                step_rho = double(rho[k]);
-                                step_T = std::exp(-kappa * step_rho * ds);
+                // The steps that `intervals` touch, their densities from `hits`.
+                auto march = [&](const std::vector<Medium::SourceHit> &hits) {
+                    for (const Interval &iv : intervals) {
+                        const int64_t m0 = std::max(next, int64_t(std::floor(iv.t0 / ds)));
+                        const int64_t m1 = int64_t(std::ceil(iv.t1 / ds));
+                        for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
+                            const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
+                            float rho[kBatch];
+                            if (direct) {
+                                V3d ws_p[kBatch];
+                                double s_of[kBatch];
+                                for (size_t k = 0; k < count; ++k) {
+                                    s_of[k] = (double(b0 + int64_t(k)) + 0.5) * ds;
+                                    ws_p[k] = ray.origin + s_of[k] * ray.dir;
+                                }
+                                medium.density_on_ray(hits, ws_p, s_of, count, rho);
+                            } else {
+                                medium.density_mapped_on_ray(hits, ray, b0, ds, count, rho);
                             }
-                            const double Q_start = Q;
-                            tau += double(rho[k]) * ds;
-                            Q *= step_T;
-                            if (last == step) { // the step before had density and was stored
-                                Qs.push_back(quantised(Q));
-                                last = step + 1;
-                            } else if (double(step + 1) * ds > t_near) {
-                                if (last < step)
-                                    store(step, Q_start);
-                                store(step + 1, Q);
+                            row_samples[size_t(j)] += count;
+                            for (size_t k = 0; !opaque; ++k) {
+                                // Most of a ray's samples have no density (before the puff, in
+                                // its gaps and past it): a tight loop passes them.
+                                while (k < count && !(rho[k] > 0))
+                                    ++k;
+                                if (k == count)
+                                    break;
+                                const int64_t step = b0 + int64_t(k);
+                                if (double(rho[k]) != step_rho) {
+                                    step_rho = double(rho[k]);
+                                    step_T = std::exp(-kappa * step_rho * ds);
+                                }
+                                const double Q_start = Q;
+                                tau += double(rho[k]) * ds;
+                                Q *= step_T;
+                                if (last == step) { // the step before had density and was stored
+                                    Qs.push_back(quantised(Q));
+                                    last = step + 1;
+                                } else if (double(step + 1) * ds > t_near) {
+                                    if (last < step)
+                                        store(step, Q_start);
+                                    store(step + 1, Q);
+                                }
+                                opaque = tau > max_depth;
                             }
-                            opaque = tau > max_depth;
                         }
+                        next = std::max(next, m1);
+                        if (opaque)
+                            break;
                     }
-                    next = std::max(next, m1);
-                    if (opaque)
-                        break;
+                };
+                if (!direct) {
+                    // Its points are found in float, from each puff's offset: hits widened by
+                    // that rounding. A step's midpoint may lie up to half a step past t_far, in
+                    // a source beyond it: hits reach a step further.
+                    const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
+                    const double rounding =
+                        1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
+                                         std::abs(far.x), std::abs(far.y), std::abs(far.z)});
+                    intervals.clear();
+                    march(source >= 0 ? medium.intersect_source(uint32_t(source), ray, 0.0, t_far, intervals, rounding)
+                                      : medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds));
+                } else {
+                    // The density itself, at points found in double: the sources along the ray
+                    // a stretch at a time, as an exact shadow ray finds them (twice the steps
+                    // this thread's last ray took, then doubling), so that a ray into dense
+                    // smoke stops searching where it turns opaque. A stretch ends at a step's
+                    // start; a step that straddles it is taken with the stretch before, whose
+                    // hits reach a step further. The steps, their densities and Q are those
+                    // of one search of the whole ray, whatever the stretches.
+                    thread_local int64_t last_steps = kStretchSteps;
+                    const int64_t k_end = int64_t(std::ceil(t_far / ds));
+                    int64_t segment = std::max(kStretchSteps, 2 * last_steps);
+                    for (int64_t k_begin = 0;; k_begin += segment, segment *= 2) {
+                        const bool final = k_begin + segment >= k_end;
+                        intervals.clear();
+                        const double t_a = double(k_begin) * ds, t_b = final ? t_far : double(k_begin + segment) * ds;
+                        march(source >= 0 ? medium.intersect_source(uint32_t(source), ray, t_a, t_b, intervals)
+                                          : medium.intersect_with_hits(ray, t_a, t_b, intervals, 0.0, ds));
+                        if (opaque || final)
+                            break;
+                    }
+                    last_steps = std::max<int64_t>(1, next);
                 }
                 if (last < 0) // no density past t_near: Q is what the way there left
                     store(k_base, Q);
@@ -313,6 +355,8 @@ const char *to_string(CacheLayout v) {
         return "composed";
     case CacheLayout::Shared:
         return "shared";
+    case CacheLayout::Direct:
+        return "direct";
     default:
         return "exact";
     }
@@ -421,21 +465,6 @@ double optical_spacing(const Medium &medium, double kappa) {
     return rho_max > 0 ? kMaxOpticalSpacing / (kappa * rho_max) : std::numeric_limits<double>::infinity();
 }
 
-// The intervals' total length, at most `cap`.
-double capped_length(const std::vector<Interval> &intervals, double cap) {
-    double length = 0;
-    for (const Interval &iv : intervals)
-        length += iv.t1 - iv.t0;
-    return std::min(length, cap);
-}
-
-// Length of `ray` within the medium's bounding spheres up to t_far, at most `cap`.
-double length_in_medium(const Medium &medium, const Ray &ray, double t_far, double cap, std::vector<Interval> &scratch) {
-    scratch.clear();
-    medium.intersect(ray, 0.0, t_far, scratch);
-    return capped_length(scratch, cap);
-}
-
 // The mean chord of a sphere of radius 1 over the rays of a square window around it: its
 // volume over the window's area, 4π/3 / 4.
 constexpr double kMeanChord = std::numbers::pi / 3;
@@ -446,18 +475,17 @@ constexpr double kMeanChord = std::numbers::pi / 3;
 // its segments crossing about 1.3 sources.
 constexpr double kComposedLookupCost = 3.0;
 
-// A central ray's length in the medium up to t_far (length_in_medium) and how many sources'
+// A central ray's length in the medium up to t_far (Medium::length_within) and how many sources'
 // bounding spheres it meets within [0, t_cross ≤ t_far], the one it reaches at t_cross
-// included, from one search of the hierarchy: the widened spheres it finds hold every one.
+// included. The length stops searching at the cap; the count tests the candidates' spheres
+// alone (a ray from a light inside 100 000 overlapping particles meets thousands).
 void measure_central_ray(const Medium &medium, const Ray &ray, double t_cross, double t_far, double cap,
-                         std::vector<Interval> &scratch, double &length, double &crossings) {
-    scratch.clear();
-    const std::vector<Medium::SourceHit> &hits = medium.intersect_with_hits(ray, 0.0, t_far, scratch);
-    length = capped_length(scratch, cap);
+                         double &length, double &crossings) {
+    length = medium.length_within(ray, 0.0, t_far, cap);
     double count = 0;
-    for (const Medium::SourceHit &hit : hits) {
+    for (uint32_t i : medium.sources_along(ray, 0.0, t_cross)) {
         double t0, t1;
-        const Sphere &s = medium.spheres()[hit.source];
+        const Sphere &s = medium.spheres()[i];
         if (s.radius > 0 && sphere_chord(s, ray, t0, t1) && t1 > 0 && t0 <= t_cross)
             count += 1;
     }
@@ -528,7 +556,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
     plan.shared_sphere = {center, radius};
     plan.shared_spacing = spacing_for(footprint(center, radius));
 
-    std::vector<Interval> scratch;
+    bool maps_counted = false; // in plan.memory_bytes, with the first light that reads them
     for (size_t l = 0; l < lights.size(); ++l) {
         const V3d &x_l = lights[l].p; // a directional light's ω_l
         const bool parallel = lights[l].directional;
@@ -536,71 +564,77 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         // Per source: each frustum's rays march from the light through whatever lies before its
         // sphere, about as far as its central ray does.
         const double common = map_cost + kLookupCost * camera_samples;
+        const double exact = l < exact_samples.size() ? overlap * kExactSampleCost * exact_samples[l]
+                                                      : std::numeric_limits<double>::infinity();
         double per_puff = common, per_puff_bytes = 0;
         // Composed: each frustum's rays march only their own sphere, about π/3 of its radius on
         // average over the window (its volume over the window's area); each read looks up every
         // source its shadow segment crosses, found from the central rays as their lengths are.
         double composed = common, composed_bytes = 0, crossings = 0, measured = 0;
         bool per_puff_fits = true, shared_fits = true; // every window within kMaxResolution rays a side
-        // Every source's rays and bytes, and the length of its central ray in the medium from
-        // every stride-th one, each standing for its neighbours in the sources' order. Each
-        // length is a search through the medium (100 000 overlapping particles: thousands of
-        // spheres a ray, 40 s of one core), so they are measured in parallel first and summed
-        // in order after.
-        const size_t stride = (spheres.size() + kLengthSamples - 1) / kLengthSamples;
-        const size_t samples = (spheres.size() + stride - 1) / stride;
-        std::vector<double> sample_length(samples, 0), sample_crossings(samples, 0);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, samples), [&](const tbb::blocked_range<size_t> &r) {
-            std::vector<Interval> intervals;
-            for (size_t m = r.begin(); m != r.end(); ++m) {
-                const size_t i = m * stride;
-                const double R = spheres[i].radius;
-                if (!(R > 0))
-                    continue;
-                if (parallel) {
-                    const double start = parallel_start(reach, x_l, spheres[i].center, R);
-                    const Ray central{spheres[i].center + start * x_l, -x_l};
-                    measure_central_ray(medium, central, start, start + R, cap, intervals, sample_length[m],
-                                        sample_crossings[m]);
-                } else {
-                    const V3d to = spheres[i].center - x_l;
-                    const double dist = to.length();
-                    if (dist > 0) {
-                        measure_central_ray(medium, {x_l, to / dist}, dist, dist + R, cap, intervals, sample_length[m],
+        // Where marching costs less than the maps and lookups that every per-source layout
+        // needs, neither can win and their rays are not measured (thousands of spheres a ray in
+        // a particle system): their estimates are reported as that common part, a lower bound.
+        if (!(exact < common)) {
+            // Every source's rays and bytes, and the length of its central ray in the medium from
+            // every stride-th one, each standing for its neighbours in the sources' order. Each
+            // length is a search through the medium (100 000 overlapping particles: thousands of
+            // spheres a ray, 40 s of one core), so they are measured in parallel first and summed
+            // in order after.
+            const size_t stride = (spheres.size() + kLengthSamples - 1) / kLengthSamples;
+            const size_t samples = (spheres.size() + stride - 1) / stride;
+            std::vector<double> sample_length(samples, 0), sample_crossings(samples, 0);
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, samples), [&](const tbb::blocked_range<size_t> &r) {
+                for (size_t m = r.begin(); m != r.end(); ++m) {
+                    const size_t i = m * stride;
+                    const double R = spheres[i].radius;
+                    if (!(R > 0))
+                        continue;
+                    if (parallel) {
+                        const double start = parallel_start(reach, x_l, spheres[i].center, R);
+                        const Ray central{spheres[i].center + start * x_l, -x_l};
+                        measure_central_ray(medium, central, start, start + R, cap, sample_length[m],
                                             sample_crossings[m]);
                     } else {
-                        sample_length[m] = R;
-                        sample_crossings[m] = 1.0;
+                        const V3d to = spheres[i].center - x_l;
+                        const double dist = to.length();
+                        if (dist > 0) {
+                            measure_central_ray(medium, {x_l, to / dist}, dist, dist + R, cap, sample_length[m],
+                                                sample_crossings[m]);
+                        } else {
+                            sample_length[m] = R;
+                            sample_crossings[m] = 1.0;
+                        }
                     }
                 }
+            });
+            double length = 0;
+            for (size_t i = 0; i < spheres.size(); ++i) {
+                const double R = spheres[i].radius, h = plan.source_spacing[i];
+                if (!(R > 0))
+                    continue; // no density, no frustum
+                if (i % stride == 0) {
+                    length = sample_length[i / stride];
+                    crossings += sample_crossings[i / stride];
+                    measured += 1;
+                }
+                const double rays = parallel ? parallel_rays(R, h, per_puff_fits)
+                                             : frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
+                const double step = cache_step_for(h, shadow_step, extinction_step);
+                per_puff += rays * (overlap * length / step + kRayCost);
+                // A ray stores Q from its first density in the sphere until it is opaque.
+                per_puff_bytes += rays * (std::min(2 * R, cap) / step * sizeof(uint16_t) + kSpanBytes);
+                // Its rays march the sphere, π/3 of R on average over the window, but store Q only
+                // across the source's support: its volume over the window's area, 4R².
+                const double own = std::min(kMeanChord * R, cap);
+                const double stored = std::min(medium.sources()[i]->support_volume() / (4 * R * R), own);
+                composed += rays * (own / step + kRayCost);
+                composed_bytes += rays * (stored / step * sizeof(uint16_t) + kSpanBytes);
             }
-        });
-        double length = 0;
-        for (size_t i = 0; i < spheres.size(); ++i) {
-            const double R = spheres[i].radius, h = plan.source_spacing[i];
-            if (!(R > 0))
-                continue; // no density, no frustum
-            if (i % stride == 0) {
-                length = sample_length[i / stride];
-                crossings += sample_crossings[i / stride];
-                measured += 1;
-            }
-            const double rays = parallel ? parallel_rays(R, h, per_puff_fits)
-                                         : frustum_rays(x_l, spheres[i].center, R, h, per_puff_fits);
-            const double step = cache_step_for(h, shadow_step, extinction_step);
-            per_puff += rays * (overlap * length / step + kRayCost);
-            // A ray stores Q from its first density in the sphere until it is opaque.
-            per_puff_bytes += rays * (std::min(2 * R, cap) / step * sizeof(uint16_t) + kSpanBytes);
-            // Its rays march the sphere, π/3 of R on average over the window, but store Q only
-            // across the source's support: its volume over the window's area, 4R².
-            const double own = std::min(kMeanChord * R, cap);
-            const double stored = std::min(medium.sources()[i]->support_volume() / (4 * R * R), own);
-            composed += rays * (own / step + kRayCost);
-            composed_bytes += rays * (stored / step * sizeof(uint16_t) + kSpanBytes);
+            composed += kComposedLookupCost * camera_samples * (measured > 0 ? crossings / measured : 1.0);
         }
-        composed += kComposedLookupCost * camera_samples * (measured > 0 ? crossings / measured : 1.0);
         // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
-        double shared = common, shared_bytes = 0;
+        double shared = common, shared_bytes = 0, direct = 0;
         {
             const double h = plan.shared_spacing;
             const V3d to = center - x_l;
@@ -613,8 +647,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
                 for (int j = 0; j < kGrid; ++j)
                     for (int i = 0; i < kGrid; ++i) {
                         const double u = radius * (2 * (i + 0.5) / kGrid - 1), v = radius * (2 * (j + 0.5) / kGrid - 1);
-                        mean += length_in_medium(medium, {center + start * x_l + u * e1 + v * e2, axis}, start + radius,
-                                                 cap, scratch);
+                        mean += medium.length_within({center + start * x_l + u * e1 + v * e2, axis}, 0.0, start + radius, cap);
                     }
                 mean /= kGrid * kGrid;
             } else if (dist >= kOmniDistance * radius) {
@@ -623,7 +656,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
                 for (int j = 0; j < kGrid; ++j)
                     for (int i = 0; i < kGrid; ++i) {
                         const double u = tan_half * (2 * (i + 0.5) / kGrid - 1), v = tan_half * (2 * (j + 0.5) / kGrid - 1);
-                        mean += length_in_medium(medium, {x_l, (axis + u * e1 + v * e2).normalized()}, dist + radius, cap, scratch);
+                        mean += medium.length_within({x_l, (axis + u * e1 + v * e2).normalized()}, 0.0, dist + radius, cap);
                     }
                 mean /= kGrid * kGrid;
             } else {
@@ -633,9 +666,9 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             const double step = cache_step_for(h, shadow_step, extinction_step);
             shared += rays * (overlap * mean / step + kRayCost);
             shared_bytes += rays * (mean / step * sizeof(uint16_t) + kSpanBytes);
+            // Direct: the same rays reading the density as an exact shadow ray does, no maps.
+            direct = kLookupCost * camera_samples + rays * (overlap * kExactSampleCost * mean / step + kRayCost);
         }
-        const double exact = l < exact_samples.size() ? overlap * kExactSampleCost * exact_samples[l]
-                                                      : std::numeric_limits<double>::infinity();
         // The maps and a lookup per read are common to the cached layouts: their frustums and
         // the composed layout's extra lookups decide. A layout replaces another only where it
         // costs less than half of it (over the common part), so that scenes near the balance
@@ -660,14 +693,15 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             layout = CacheLayout::Composed;
         if (exact < std::min({per_puff, composed, shared}))
             layout = CacheLayout::Exact;
-        // A layout is taken within the memory budget (the maps counted with the first cached
-        // light) and where its windows fit: one that would need more rays a side than a frustum
-        // holds would space them wider than planned and leave the 1% contract (3.1% on a bank of
-        // 30 puffs of the fine noise at 160×90). Else the cheapest other cached layout that
-        // fits and costs no more than marching, or none.
+        // A layout is taken within the memory budget (the maps counted with the first light
+        // that reads them) and where its windows fit: one that would need more rays a side than
+        // a frustum holds would space them wider than planned and leave the 1% contract (3.1%
+        // on a bank of 30 puffs of the fine noise at 160×90). Else the cheapest other cached
+        // layout that fits and costs no more than marching, or none.
+        auto memory = [&](CacheLayout l) { return bytes(l) + (maps_counted ? 0.0 : map_bytes); };
         auto fits = [&](CacheLayout l) {
             return (l == CacheLayout::Shared ? shared_fits : per_puff_fits) &&
-                   plan.memory_bytes + (plan.memory_bytes == 0 ? map_bytes : 0) + bytes(l) <= memory_budget;
+                   plan.memory_bytes + memory(l) <= memory_budget;
         };
         if (layout != CacheLayout::Exact && !fits(layout)) {
             CacheLayout other = CacheLayout::Exact;
@@ -676,12 +710,24 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
                     other = l;
             layout = other;
         }
-        if (layout != CacheLayout::Exact)
-            plan.memory_bytes += (plan.memory_bytes == 0 ? map_bytes : 0) + bytes(layout);
+        // Marched, whether for its cost or for the maps' memory: the shared window reading the
+        // density itself, where that costs less than half of marching (many overlapping
+        // particles seen large: 100 000 of them have maps of gigabytes, and each camera sample
+        // a shadow ray through hundreds of them).
+        if (layout == CacheLayout::Exact && direct < 0.5 * exact && shared_fits &&
+            plan.memory_bytes + shared_bytes <= memory_budget)
+            layout = CacheLayout::Direct;
+        if (layout == CacheLayout::Direct) {
+            plan.memory_bytes += shared_bytes;
+        } else if (layout != CacheLayout::Exact) {
+            plan.memory_bytes += memory(layout);
+            maps_counted = true;
+        }
         plan.layout.push_back(layout);
         plan.cost_per_puff.push_back(per_puff);
         plan.cost_composed.push_back(composed);
         plan.cost_shared.push_back(shared);
+        plan.cost_direct.push_back(direct);
         plan.cost_exact.push_back(exact);
     }
     return plan;
@@ -707,7 +753,9 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
         if (layout == CacheLayout::Exact)
             continue;
         // The shared frustum covers the sphere the plan estimated it over (only a plan shares).
-        pl.occluders = layout == CacheLayout::Shared
+        pl.direct = layout == CacheLayout::Direct;
+        const FrustumDensity density = pl.direct ? FrustumDensity::direct : FrustumDensity::mapped;
+        pl.occluders = layout == CacheLayout::Shared || pl.direct
                            ? std::vector<Occluder>{{plan->shared_sphere.center, plan->shared_sphere.radius,
                                                     plan->shared_spacing}}
                            : per_puff;
@@ -732,13 +780,14 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
             if (lights[l].directional) {
                 const double start = parallel_start(reach, x_l, o.center, o.radius);
                 views.push_back(ShadowFrustum::toward(medium, x_l, o.center, o.radius, start, kParallelSpacing * o.h,
-                                                      step, kappa, cancel, source));
+                                                      step, kappa, cancel, source, FrustumValue::transmittance,
+                                                      density));
             } else if (dist >= kOmniDistance * o.radius) {
-                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel, source);
+                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel, source, density);
             } else {
                 // Too close for one window (or inside): a cube map around the light.
                 for (int face = 0; face < 6; ++face)
-                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel, source);
+                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel, source, density);
             }
             for (const ShadowFrustum &f : views)
                 samples_ += f.samples();

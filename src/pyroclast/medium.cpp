@@ -90,6 +90,7 @@ Medium::Medium(DensitySources sources, const SampleEstimate &samples, const Canc
         safe_radius_.push_back(safe_radius(spheres_.back()));
     }
     bvh_ = SphereBvh(spheres_, kRadiusMargin, kRadiusSlack); // its boxes hold every safe_radius
+    bound_ = enclosing_sphere(spheres_);
     for (uint32_t i = 0; i < uint32_t(sources_.size()); ++i)
         all_.push_back(i);
     for (const auto &s : sources_) {
@@ -402,6 +403,28 @@ double Medium::source_chords(const Ray &ray, double t_min, double t_max) const {
             sum += iv.t1 - iv.t0;
     }
     return sum;
+}
+
+double Medium::length_within(const Ray &ray, double t_min, double t_max, double cap) const {
+    // Past where the ray leaves the sphere around every source (its safe radius holds theirs)
+    // no stretch finds an interval.
+    double t_in, t_out;
+    if (!(bound_.radius > 0) || !sphere_chord({bound_.center, safe_radius(bound_)}, ray, t_in, t_out))
+        return 0.0;
+    t_max = std::min(t_max, t_out);
+    thread_local std::vector<Interval> scratch;
+    double length = 0, stretch = std::max(cap, 1e-9 * std::max(1.0, std::abs(t_max - t_min)));
+    for (double t_a = t_min; t_a < t_max && length < cap; t_a += stretch, stretch *= 2) {
+        // The last stretch ends at t_max itself (t_max may be ∞).
+        const double t_b = t_max - t_a <= stretch ? t_max : t_a + stretch;
+        scratch.clear();
+        intersect(ray, t_a, t_b, scratch);
+        for (const Interval &iv : scratch)
+            length += iv.t1 - iv.t0;
+        if (t_b == t_max)
+            break;
+    }
+    return std::min(length, cap);
 }
 
 double t_at_length(const std::vector<Interval> &intervals, double length) {

@@ -142,6 +142,12 @@ class Medium {
     /// on the ray lies in, on average (what a sample costs).
     double source_chords(const Ray &ray, double t_min, double t_max) const;
 
+    /// The length of intersect()'s intervals in [t_min, t_max], world units, at most `cap`:
+    /// found a stretch of the ray at a time, from `cap` long and doubling, so that a ray into
+    /// thousands of overlapping spheres stops searching once it has `cap` (within the rounding
+    /// of the stretches' ends, about 10⁻¹⁶ of the length, of the whole ray's intervals summed).
+    double length_within(const Ray &ray, double t_min, double t_max, double cap) const;
+
     /// The sources, in the order their densities add up.
     const DensitySources &sources() const { return sources_; }
     /// Their bounding spheres, world space, in the same order.
@@ -169,6 +175,7 @@ class Medium {
     std::vector<Sphere> spheres_; // bounding spheres, after set-up
     std::vector<double> safe_radius_; // safe_radius of each sphere
     SphereBvh bvh_; // over the bounding spheres
+    Sphere bound_;  // around every bounding sphere (radius 0: none)
     std::vector<uint32_t> all_; // 0, 1, … n − 1: the answer for a scene of one leaf
     std::vector<Phase> phases_; // per source
     std::vector<PhaseEvaluator> evaluators_; // per source, for sample_on_ray_phased

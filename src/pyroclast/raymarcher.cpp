@@ -1,5 +1,7 @@
 #include "pyroclast/raymarcher.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -59,13 +61,19 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
     const int nx = std::min(W, 48), ny = std::min(H, 27);
     const double rays_per_probe = double(W) * H * scene.image.samples / (double(nx) * ny);
     const double cap = estimated_opaque_length(medium, scene.march.kappa);
-    std::vector<double> out(lights.size(), 0.0);
-    peak_V.assign(lights.size(), 0.0);
-    camera_samples = 0;
-    double chords = 0, lengths = 0; // Σ puffs' chords and Σ lengths in puffs, of the probes
-    std::vector<Interval> intervals, shadow;
-    for (int j = 0; j < ny; ++j)
-        for (int i = 0; i < nx; ++i) {
+    // The probes in parallel (each one's searches go through thousands of spheres in a
+    // particle system), their sums taken in order after, so that the estimate is the same
+    // whatever the threads.
+    const size_t L = lights.size(), probes = size_t(nx) * size_t(ny);
+    struct Probe {
+        double n = 0, chords = 0, length = 0; // camera samples; Σ chords and length in sources
+    };
+    std::vector<Probe> probe(probes);
+    std::vector<double> shadow_samples(probes * L, 0.0), probe_V(probes * L, 0.0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, probes), [&](const tbb::blocked_range<size_t> &r) {
+        std::vector<Interval> intervals;
+        for (size_t p = r.begin(); p != r.end(); ++p) {
+            const int i = int(p % size_t(nx)), j = int(p / size_t(nx));
             const Ray ray = camera.ray((i + 0.5) * W / nx, (j + 0.5) * H / ny);
             intervals.clear();
             medium.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
@@ -74,28 +82,38 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
                 length += iv.t1 - iv.t0;
             if (length <= 0)
                 continue;
-            chords += medium.source_chords(ray, 0.0, std::numeric_limits<double>::infinity());
-            lengths += length;
+            probe[p].chords = medium.source_chords(ray, 0.0, std::numeric_limits<double>::infinity());
+            probe[p].length = length;
             length = std::min(length, cap);
             const double n = length / scene.march.step * rays_per_probe;
-            camera_samples += n;
+            probe[p].n = n;
             // Four points a quarter of the capped length apart, through the intervals.
             for (int q = 0; q < 4; ++q) {
                 const V3d ws_x = ray.origin + t_at_length(intervals, (q + 0.5) * 0.25 * length) * ray.dir;
-                for (size_t l = 0; l < lights.size(); ++l) {
+                for (size_t l = 0; l < L; ++l) {
                     const LightArrival a = lights[l]->at(ws_x);
-                    peak_V[l] = std::max(peak_V[l], a.V);
+                    probe_V[p * L + l] = std::max(probe_V[p * L + l], a.V);
                     if (a.D <= 0 || a.V <= 0)
                         continue;
-                    shadow.clear();
-                    medium.intersect({ws_x, a.omega}, 0.0, a.D, shadow);
-                    double ls = 0;
-                    for (const Interval &sv : shadow)
-                        ls += sv.t1 - sv.t0;
-                    out[l] += 0.25 * n * (std::min(ls, cap) / scene.march.shadow_step + 1);
+                    const double ls = medium.length_within({ws_x, a.omega}, 0.0, a.D, cap);
+                    shadow_samples[p * L + l] += 0.25 * n * (ls / scene.march.shadow_step + 1);
                 }
             }
         }
+    });
+    std::vector<double> out(L, 0.0);
+    peak_V.assign(L, 0.0);
+    camera_samples = 0;
+    double chords = 0, lengths = 0; // Σ puffs' chords and Σ lengths in puffs, of the probes
+    for (size_t p = 0; p < probes; ++p) {
+        camera_samples += probe[p].n;
+        chords += probe[p].chords;
+        lengths += probe[p].length;
+        for (size_t l = 0; l < L; ++l) {
+            out[l] += shadow_samples[p * L + l];
+            peak_V[l] = std::max(peak_V[l], probe_V[p * L + l]);
+        }
+    }
     overlap = lengths > 0 ? std::max(1.0, chords / lengths) : 1.0;
     return out;
 }
@@ -155,6 +173,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             lights_.push_back(std::move(source));
         }
     tail_ = lit_ && scene.march.shadows == Shadows::Cached;
+    bool maps = false; // the sources' cache tables built
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         // The cache's layout per light and its spacing per puff follow what the camera sees;
         // a light whose cache would cost more than marching its shadow rays is marched.
@@ -166,10 +185,13 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             exact_shadow_samples(scene, medium_, lights_, camera_samples, overlap, peak_V);
         plan_ = plan_light_cache(medium_, places, shadow_step_, kappa_, footprint, exact, camera_samples, overlap,
                                  light_cache_memory_budget(scene));
-        if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
+        // The maps only where some light's frustums read them.
+        maps = std::any_of(plan_.layout.begin(), plan_.layout.end(),
+                           [](CacheLayout l) { return l != CacheLayout::Exact && l != CacheLayout::Direct; });
+        if (maps)
             medium_.build_cache_tables(plan_.source_coarsening, cancel);
+        if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; }))
             cache_ = std::make_unique<LightCache>(medium_, places, shadow_step_, kappa_, &plan_, cancel);
-        }
     }
     if (lit_ && scene.sky.lights()) {
         // The sky: its quadrature's channels, their mean Q cached on grids over the sources
@@ -184,7 +206,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
                                                                    : kSkyDirectionsPerHemisphere);
         if (cached) {
             const double spacing = sky_cache_spacing(medium_, kappa_);
-            if (!cache_)
+            if (!maps)
                 medium_.build_cache_tables(
                     SkyCache::table_coarsening(medium_, SkyCache::layout(medium_, spacing, sky_->channels().size())), cancel);
             const SkyView view{scene.camera.position, medium_.phase()};
@@ -301,6 +323,8 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
     const LightSource &source = *lights_[light];
     const int64_t steps = hop_steps_;
     const double hop = double(steps) * near_step_;
+    // A direct frustum's hops march the density itself, as its rays did; the others the maps.
+    const bool mapped = !cache_->direct(light);
     V3d ws_p = ws_x;
     double tau = 0;
     for (;;) {
@@ -308,9 +332,9 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
         const double D = to.D;
         if (inside) {
             if (hop >= D) // the light is within the hop: the rest, its last step clipped at the light
-                return std::exp(-kappa_ * (tau + optical_depth(ws_p, to.omega, D, near_step_, steps, true, stats)));
+                return std::exp(-kappa_ * (tau + optical_depth(ws_p, to.omega, D, near_step_, steps, mapped, stats)));
             const Ray shadow{ws_p, to.omega};
-            tau += hop_depth(shadow, stats);
+            tau += mapped ? hop_depth(shadow, stats) : optical_depth(ws_p, to.omega, hop, near_step_, steps, false, stats);
             if (kappa_ * tau > kMaxOpticalDepth)
                 return std::exp(-kappa_ * tau);
             ws_p = shadow.origin + hop * shadow.dir;
@@ -333,7 +357,7 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
             // Still outside just past a sphere's surface (rounding, or a sphere the cache holds
             // no window for): the rest by marching.
             return T_hop * std::exp(-kappa_ * optical_depth(ws_p, to.omega, D, shadow_step_,
-                                                            std::numeric_limits<int64_t>::max(), true, stats));
+                                                            std::numeric_limits<int64_t>::max(), mapped, stats));
     }
 }
 
