@@ -35,9 +35,6 @@ constexpr double kMaxOpticalSpacing = 0.25;
 // Samples along a cache ray whose densities are evaluated together (SIMD over samples).
 constexpr size_t kBatch = 32;
 
-// The first stretch of a direct-density cache ray searched for its sources, at least, in steps.
-constexpr int64_t kStretchSteps = 8;
-
 // The first axis across a window looking along `axis` (unit): any vector not parallel to the
 // axis gives the window's basis (e1, axis × e1).
 V3d window_axis(const V3d &axis) {
@@ -53,46 +50,43 @@ double window_tan_half(double dist, double radius) {
 } // namespace
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius,
-                             double h, double shadow_step, double kappa, const Cancel &cancel, int source,
-                             FrustumDensity density)
+                             double h, double shadow_step, double kappa, const Cancel &cancel, int source)
     : light_(ws_light), origin_(ws_center) {
     const V3d to_center = ws_center - ws_light;
     const double dist = to_center.length();
     const V3d axis = to_center / dist;
     const V3d e1 = window_axis(axis);
     build(medium, axis, e1, axis.cross(e1), window_tan_half(dist, radius), dist, std::max(0.0, dist - radius),
-          dist + radius, h, shadow_step, kappa, false, FrustumValue::transmittance, cancel, source, density);
+          dist + radius, h, shadow_step, kappa, false, FrustumValue::transmittance, cancel, source);
 }
 
 ShadowFrustum ShadowFrustum::toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
                                     double start, double h, double shadow_step, double kappa, const Cancel &cancel,
-                                    int source, FrustumValue value, FrustumDensity density) {
+                                    int source, FrustumValue value) {
     ShadowFrustum f;
     f.origin_ = ws_center;
     f.light_ = ws_center + start * ws_omega;
     const V3d axis = -ws_omega;
     const V3d e1 = window_axis(axis);
     f.build(medium, axis, e1, axis.cross(e1), radius, start, std::max(0.0, start - radius), start + radius, h,
-            shadow_step, kappa, true, value, cancel, source, density);
+            shadow_step, kappa, true, value, cancel, source);
     return f;
 }
 
 ShadowFrustum::ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h,
-                             double shadow_step, double kappa, const Cancel &cancel, int source,
-                             FrustumDensity density)
+                             double shadow_step, double kappa, const Cancel &cancel, int source)
     : light_(ws_light), origin_(ws_light) {
     // Face k looks along axis k/2, positive for even k (cube_face): the six 90° windows.
     V3d axis(0, 0, 0), e1(0, 0, 0);
     axis[face / 2] = face % 2 == 0 ? 1.0 : -1.0;
     e1[(face / 2 + 1) % 3] = 1.0;
     build(medium, axis, e1, axis.cross(e1), 1.0, 0.0, 0.0, t_far, h, shadow_step, kappa, false,
-          FrustumValue::transmittance, cancel, source, density);
+          FrustumValue::transmittance, cancel, source);
 }
 
 void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half,
                           double dist, double t_near, double t_far, double h, double ds, double kappa, bool ortho,
-                          FrustumValue value, const Cancel &cancel, int source, FrustumDensity density) {
-    const bool direct = density == FrustumDensity::direct;
+                          FrustumValue value, const Cancel &cancel, int source) {
     // The window's width at the far side: in tangent units times t_far, or in world units.
     const double width = 2 * tan_half * (ortho ? 1.0 : t_far);
     const int n = std::clamp(int(std::ceil(width / h)) + 1, 2, kMaxResolution);
@@ -119,6 +113,16 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
             for (int i = 0; i < n; ++i) {
                 const double u = -tan_half + 2 * tan_half * i / (n - 1);
                 const Ray ray = ortho ? Ray{light_ + u * e1 + v * e2, axis} : Ray{light_, (axis + u * e1 + v * e2).normalized()};
+                intervals.clear();
+                // Its points are found in float, from each puff's offset: hits widened by that
+                // rounding. A step's midpoint may lie up to half a step past t_far, in a source
+                // beyond it: hits reach a step further.
+                const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
+                const double rounding = 1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
+                                                         std::abs(far.x), std::abs(far.y), std::abs(far.z)});
+                const std::vector<Medium::SourceHit> &hits =
+                    source >= 0 ? medium.intersect_source(uint32_t(source), ray, 0.0, t_far, intervals, rounding)
+                             : medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds);
                 Span span{int32_t(Qs.size()), 0, 0};
                 // Midpoint samples in steps of Δs' from the light, as the format's shadow rays
                 // take them but counted from the light: τ is linear within a step, so Q at the
@@ -141,89 +145,43 @@ void ShadowFrustum::build(const Medium &medium, const V3d &axis, const V3d &e1, 
                 };
                 bool opaque = false;
                 int64_t next = 0; // first step not yet taken: merged intervals may share a step
-                // The steps that `intervals` touch, their densities from `hits`.
-                auto march = [&](const std::vector<Medium::SourceHit> &hits) {
-                    for (const Interval &iv : intervals) {
-                        const int64_t m0 = std::max(next, int64_t(std::floor(iv.t0 / ds)));
-                        const int64_t m1 = int64_t(std::ceil(iv.t1 / ds));
-                        for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
-                            const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
-                            float rho[kBatch];
-                            if (direct) {
-                                V3d ws_p[kBatch];
-                                double s_of[kBatch];
-                                for (size_t k = 0; k < count; ++k) {
-                                    s_of[k] = (double(b0 + int64_t(k)) + 0.5) * ds;
-                                    ws_p[k] = ray.origin + s_of[k] * ray.dir;
-                                }
-                                medium.density_on_ray(hits, ws_p, s_of, count, rho);
-                            } else {
-                                medium.density_mapped_on_ray(hits, ray, b0, ds, count, rho);
+                for (const Interval &iv : intervals) {
+                    const int64_t m0 = std::max(next, int64_t(std::floor(iv.t0 / ds)));
+                    const int64_t m1 = int64_t(std::ceil(iv.t1 / ds));
+                    for (int64_t b0 = m0; b0 < m1 && !opaque; b0 += int64_t(kBatch)) {
+                        const size_t count = size_t(std::min<int64_t>(int64_t(kBatch), m1 - b0));
+                        float rho[kBatch];
+                        medium.density_mapped_on_ray(hits, ray, b0, ds, count, rho);
+                        row_samples[size_t(j)] += count;
+                        for (size_t k = 0; !opaque; ++k) {
+                            // Most of a ray's samples have no density (before the puff, in its
+                            // gaps and past it): a tight loop passes them.
+                            while (k < count && !(rho[k] > 0))
+                                ++k;
+                            if (k == count)
+                                break;
+                            const int64_t step = b0 + int64_t(k);
+                            if (double(rho[k]) != step_rho) {
+                                step_rho = double(rho[k]);
+                                step_T = std::exp(-kappa * step_rho * ds);
                             }
-                            row_samples[size_t(j)] += count;
-                            for (size_t k = 0; !opaque; ++k) {
-                                // Most of a ray's samples have no density (before the puff, in
-                                // its gaps and past it): a tight loop passes them.
-                                while (k < count && !(rho[k] > 0))
-                                    ++k;
-                                if (k == count)
-                                    break;
-                                const int64_t step = b0 + int64_t(k);
-                                if (double(rho[k]) != step_rho) {
-                                    step_rho = double(rho[k]);
-                                    step_T = std::exp(-kappa * step_rho * ds);
-                                }
-                                const double Q_start = Q;
-                                tau += double(rho[k]) * ds;
-                                Q *= step_T;
-                                if (last == step) { // the step before had density and was stored
-                                    Qs.push_back(quantised(Q));
-                                    last = step + 1;
-                                } else if (double(step + 1) * ds > t_near) {
-                                    if (last < step)
-                                        store(step, Q_start);
-                                    store(step + 1, Q);
-                                }
-                                opaque = tau > max_depth;
+                            const double Q_start = Q;
+                            tau += double(rho[k]) * ds;
+                            Q *= step_T;
+                            if (last == step) { // the step before had density and was stored
+                                Qs.push_back(quantised(Q));
+                                last = step + 1;
+                            } else if (double(step + 1) * ds > t_near) {
+                                if (last < step)
+                                    store(step, Q_start);
+                                store(step + 1, Q);
                             }
+                            opaque = tau > max_depth;
                         }
-                        next = std::max(next, m1);
-                        if (opaque)
-                            break;
                     }
-                };
-                if (!direct) {
-                    // Its points are found in float, from each puff's offset: hits widened by
-                    // that rounding. A step's midpoint may lie up to half a step past t_far, in
-                    // a source beyond it: hits reach a step further.
-                    const V3d far = ray.origin + (std::isfinite(t_far) ? t_far : 0.0) * ray.dir;
-                    const double rounding =
-                        1e-6 * std::max({1.0, std::abs(ray.origin.x), std::abs(ray.origin.y), std::abs(ray.origin.z),
-                                         std::abs(far.x), std::abs(far.y), std::abs(far.z)});
-                    intervals.clear();
-                    march(source >= 0 ? medium.intersect_source(uint32_t(source), ray, 0.0, t_far, intervals, rounding)
-                                      : medium.intersect_with_hits(ray, 0.0, t_far, intervals, rounding, ds));
-                } else {
-                    // The density itself, at points found in double: the sources along the ray
-                    // a stretch at a time, as an exact shadow ray finds them (twice the steps
-                    // this thread's last ray took, then doubling), so that a ray into dense
-                    // smoke stops searching where it turns opaque. A stretch ends at a step's
-                    // start; a step that straddles it is taken with the stretch before, whose
-                    // hits reach a step further. The steps, their densities and Q are those
-                    // of one search of the whole ray, whatever the stretches.
-                    thread_local int64_t last_steps = kStretchSteps;
-                    const int64_t k_end = int64_t(std::ceil(t_far / ds));
-                    int64_t segment = std::max(kStretchSteps, 2 * last_steps);
-                    for (int64_t k_begin = 0;; k_begin += segment, segment *= 2) {
-                        const bool final = k_begin + segment >= k_end;
-                        intervals.clear();
-                        const double t_a = double(k_begin) * ds, t_b = final ? t_far : double(k_begin + segment) * ds;
-                        march(source >= 0 ? medium.intersect_source(uint32_t(source), ray, t_a, t_b, intervals)
-                                          : medium.intersect_with_hits(ray, t_a, t_b, intervals, 0.0, ds));
-                        if (opaque || final)
-                            break;
-                    }
-                    last_steps = std::max<int64_t>(1, next);
+                    next = std::max(next, m1);
+                    if (opaque)
+                        break;
                 }
                 if (last < 0) // no density past t_near: Q is what the way there left
                     store(k_base, Q);
@@ -355,8 +313,6 @@ const char *to_string(CacheLayout v) {
         return "composed";
     case CacheLayout::Shared:
         return "shared";
-    case CacheLayout::Direct:
-        return "direct";
     default:
         return "exact";
     }
@@ -634,7 +590,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             composed += kComposedLookupCost * camera_samples * (measured > 0 ? crossings / measured : 1.0);
         }
         // Shared: one frustum's rays, their lengths in the medium averaged over a grid of them.
-        double shared = common, shared_bytes = 0, direct = 0;
+        double shared = common, shared_bytes = 0;
         {
             const double h = plan.shared_spacing;
             const V3d to = center - x_l;
@@ -666,8 +622,6 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
             const double step = cache_step_for(h, shadow_step, extinction_step);
             shared += rays * (overlap * mean / step + kRayCost);
             shared_bytes += rays * (mean / step * sizeof(uint16_t) + kSpanBytes);
-            // Direct: the same rays reading the density as an exact shadow ray does, no maps.
-            direct = kLookupCost * camera_samples + rays * (overlap * kExactSampleCost * mean / step + kRayCost);
         }
         // The maps and a lookup per read are common to the cached layouts: their frustums and
         // the composed layout's extra lookups decide. A layout replaces another only where it
@@ -710,16 +664,7 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
                     other = l;
             layout = other;
         }
-        // Marched, whether for its cost or for the maps' memory: the shared window reading the
-        // density itself, where that costs less than half of marching (many overlapping
-        // particles seen large: 100 000 of them have maps of gigabytes, and each camera sample
-        // a shadow ray through hundreds of them).
-        if (layout == CacheLayout::Exact && direct < 0.5 * exact && shared_fits &&
-            plan.memory_bytes + shared_bytes <= memory_budget)
-            layout = CacheLayout::Direct;
-        if (layout == CacheLayout::Direct) {
-            plan.memory_bytes += shared_bytes;
-        } else if (layout != CacheLayout::Exact) {
+        if (layout != CacheLayout::Exact) {
             plan.memory_bytes += memory(layout);
             maps_counted = true;
         }
@@ -727,7 +672,6 @@ LightCachePlan plan_light_cache(const Medium &medium, const std::vector<LightPla
         plan.cost_per_puff.push_back(per_puff);
         plan.cost_composed.push_back(composed);
         plan.cost_shared.push_back(shared);
-        plan.cost_direct.push_back(direct);
         plan.cost_exact.push_back(exact);
     }
     return plan;
@@ -753,9 +697,7 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
         if (layout == CacheLayout::Exact)
             continue;
         // The shared frustum covers the sphere the plan estimated it over (only a plan shares).
-        pl.direct = layout == CacheLayout::Direct;
-        const FrustumDensity density = pl.direct ? FrustumDensity::direct : FrustumDensity::mapped;
-        pl.occluders = layout == CacheLayout::Shared || pl.direct
+        pl.occluders = layout == CacheLayout::Shared
                            ? std::vector<Occluder>{{plan->shared_sphere.center, plan->shared_sphere.radius,
                                                     plan->shared_spacing}}
                            : per_puff;
@@ -780,14 +722,13 @@ LightCache::LightCache(const Medium &medium, const std::vector<LightPlace> &ligh
             if (lights[l].directional) {
                 const double start = parallel_start(reach, x_l, o.center, o.radius);
                 views.push_back(ShadowFrustum::toward(medium, x_l, o.center, o.radius, start, kParallelSpacing * o.h,
-                                                      step, kappa, cancel, source, FrustumValue::transmittance,
-                                                      density));
+                                                      step, kappa, cancel, source));
             } else if (dist >= kOmniDistance * o.radius) {
-                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel, source, density);
+                views.emplace_back(medium, x_l, o.center, o.radius, o.h, step, kappa, cancel, source);
             } else {
                 // Too close for one window (or inside): a cube map around the light.
                 for (int face = 0; face < 6; ++face)
-                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel, source, density);
+                    views.emplace_back(medium, x_l, face, dist + o.radius, o.h, step, kappa, cancel, source);
             }
             for (const ShadowFrustum &f : views)
                 samples_ += f.samples();

@@ -44,11 +44,6 @@ inline constexpr int kEverySource = -1;
 /// is too bright (Q = exp(−κτ) of the blend is the geometric mean of the rays' Q).
 enum class FrustumValue { transmittance, optical_depth };
 
-/// Where a ShadowFrustum's rays read the density: the sources' light-cache tables (a puff's
-/// displacement maps, built beforehand), or the density itself, as an exact shadow ray reads
-/// it (no tables: thousands of particles, whose maps would cost more than the rays).
-enum class FrustumDensity { mapped, direct };
-
 /// One light's view of one puff's bounding sphere (a deep shadow map, Lokovic & Veach 2000):
 /// n×n rays from the light through a square window that covers the sphere, each holding its
 /// transmittance Q(t) from the light at the ends of its march's steps, from its first step with
@@ -58,8 +53,7 @@ enum class FrustumDensity { mapped, direct };
 class ShadowFrustum {
   public:
     /// Builds the frustum of the light at ws_light over the sphere (ws_center, radius), marching
-    /// each ray through `medium`'s mapped density (its displacement maps must be built; or its
-    /// density itself, `density` direct) with
+    /// each ray through `medium`'s mapped density (its displacement maps must be built) with
     /// midpoint samples of `shadow_step` from the light (the
     /// scene format's shadow-ray samples, counted from the light). `h` is the spacing of rays at
     /// the sphere's far side, world units. Runs in parallel (oneTBB) and gives the same table
@@ -67,8 +61,7 @@ class ShadowFrustum {
     /// `source`: march only that source's density (an index into Medium::sources), its own Q
     /// for LightCache to compose, or every source's (kEverySource).
     ShadowFrustum(const Medium &medium, const V3d &ws_light, const V3d &ws_center, double radius, double h,
-                  double shadow_step, double kappa, const Cancel &cancel = {}, int source = kEverySource,
-                  FrustumDensity density = FrustumDensity::mapped);
+                  double shadow_step, double kappa, const Cancel &cancel = {}, int source = kEverySource);
 
     /// A directional light's view of the sphere (ws_center, radius): n×n parallel rays along
     /// −ws_omega (ω_l, unit, toward the light) through a square window of side 2·radius,
@@ -77,15 +70,13 @@ class ShadowFrustum {
     /// with `value` optical_depth its lookups return κτ instead of Q.
     static ShadowFrustum toward(const Medium &medium, const V3d &ws_omega, const V3d &ws_center, double radius,
                                 double start, double h, double shadow_step, double kappa, const Cancel &cancel = {},
-                                int source = kEverySource, FrustumValue value = FrustumValue::transmittance,
-                                FrustumDensity density = FrustumDensity::mapped);
+                                int source = kEverySource, FrustumValue value = FrustumValue::transmittance);
 
     /// Face `face` (0…5: +x, −x, +y, −y, +z, −z) of a cube map around the light at ws_light: a
     /// 90° window along that axis, its rays from the light out to t_far (world units), for a
     /// sphere the light is near or inside. Otherwise as above.
     ShadowFrustum(const Medium &medium, const V3d &ws_light, int face, double t_far, double h, double shadow_step,
-                  double kappa, const Cancel &cancel = {}, int source = kEverySource,
-                  FrustumDensity density = FrustumDensity::mapped);
+                  double kappa, const Cancel &cancel = {}, int source = kEverySource);
 
     /// Q from the light to ws_x (κτ where the frustum stores optical depth): bilinear across the
     /// four nearest rays, each linear between its step ends (an O(1) lookup, in float from
@@ -126,7 +117,7 @@ class ShadowFrustum {
     // |u|, |v| ≤ tan_half in world units. light_ and origin_ are set.
     void build(const Medium &medium, const V3d &axis, const V3d &e1, const V3d &e2, double tan_half, double dist,
                double t_near, double t_far, double h, double ds, double kappa, bool ortho, FrustumValue value,
-               const Cancel &cancel, int source, FrustumDensity density);
+               const Cancel &cancel, int source);
 
     // Ray r's Q (or κτ) at distance (k_base + k0 + m)·Δs' from the light is Q_[offset + m]·unit,
     // m < count, k_base = ⌊t_near/Δs'⌋. Three int32 in a row, as the SIMD lookup gathers them.
@@ -169,7 +160,6 @@ enum class CacheLayout {
     PerPuff, ///< a frustum per density source (puff, volume): few of them, each large
     Composed, ///< a frustum per source of its own density alone, composed along each shadow ray
     Shared,  ///< one frustum over the sphere around every source: many puffs, each small
-    Direct,  ///< Shared, its rays reading the density itself: no maps (thousands of particles)
     Exact,   ///< none: every shadow ray is marched, where that costs less than any cache
 };
 
@@ -191,7 +181,7 @@ struct LightCachePlan {
     std::vector<double> source_coarsening; ///< per source: source_spacing over light_cache_spacing, ≥ 1 (for its tables)
     Sphere shared_sphere{V3d(0, 0, 0), 0}; ///< around every source: the shared frustum's, world space
     double shared_spacing = 0;         ///< the shared frustum's spacing, world units
-    std::vector<double> cost_per_puff, cost_composed, cost_shared, cost_direct, cost_exact; ///< per light, the estimates
+    std::vector<double> cost_per_puff, cost_composed, cost_shared, cost_exact; ///< per light, the estimates
     double memory_bytes = 0; ///< the chosen layouts' estimated memory, maps included
 };
 
@@ -242,9 +232,6 @@ class LightCache {
 
     /// Whether light `light` is cached (else its Q is to be marched, by the plan).
     bool cached(size_t light) const { return !per_light_[light].frustums.empty(); }
-    /// Whether light `light`'s frustum reads the density itself (CacheLayout::Direct): its
-    /// hops are to be marched through the density too, not the maps.
-    bool direct(size_t light) const { return per_light_[light].direct; }
 
     /// Q(ws_x, light) and the spread of the four cached rays around ws_x (see
     /// ShadowFrustum::transmittance), at a point inside some source's bounding sphere; false
@@ -290,7 +277,6 @@ class LightCache {
         SphereBvh bvh;
         std::vector<std::vector<ShadowFrustum>> frustums;
         bool composed = false; // per-source frustums of each one's own Q (CacheLayout::Composed)
-        bool direct = false;   // its frustum reads the density, not the maps (CacheLayout::Direct)
         LightPlace place;
     };
     // Q and the spread at `count` points from per-source frustums (`pl.composed`): the product

@@ -8,7 +8,6 @@
 
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -213,85 +212,6 @@ TEST(LightCache, UnoccludedFrustumIsOneAndOpaqueOneIsZero) {
     // Linear in Q between step ends errs by at most (κρΔs')²/8·Q ≈ 8e-4 here (ρ ≤ 14.7); the
     // midpoint rule's error is far smaller.
     EXPECT_NEAR(Q, expected, 1e-3);
-}
-
-TEST(ShadowFrustum, DirectDensityNeedsNoMapsAndMatchesTheClosedForm) {
-    // The ball of UnoccludedFrustumIsOneAndOpaqueOneIsZero, its rays reading the density itself:
-    // no cache tables are built, and Q on the axis is the same closed form, with the same
-    // bound (linear in Q between step ends, (κρΔs')²/8·Q ≈ 8e-4).
-    const std::vector<Puff> puffs = {smooth_puff({0, 0, 0}, 1, 50)};
-    const Medium medium(scene_of(puffs));
-    const ShadowFrustum f(medium, {0, 0, 5}, puffs[0].center, 1.0, 0.02, 0.01, 1.0, {}, kEverySource,
-                          FrustumDensity::direct);
-    const double z0 = 0.84, expected = std::exp(-50 * ((1 - z0) - (1 - z0 * z0 * z0) / 3));
-    double spread = -1;
-    EXPECT_NEAR(f.transmittance({0, 0, z0}, spread), expected, 1e-3);
-    EXPECT_NEAR(f.transmittance({0.1, 0.1, 0.999}, spread), 1.0, 0.01) << "in front of the ball";
-    EXPECT_LT(f.transmittance({0.1, 0.1, -0.9}, spread), 1e-3) << "behind it";
-    // Its rays march in stretches that remember the last one's length per thread: a second
-    // build (whose stretches start from the first's) holds the same table, bit for bit.
-    const ShadowFrustum g(medium, {0, 0, 5}, puffs[0].center, 1.0, 0.02, 0.01, 1.0, {}, kEverySource,
-                          FrustumDensity::direct);
-    EXPECT_EQ(g.samples(), f.samples());
-    for (double x = -0.9; x <= 0.9; x += 0.07)
-        for (double z = -0.9; z <= 0.9; z += 0.11) {
-            double sf = 0, sg = 0;
-            const double qf = f.transmittance({x, 0.3 * x, z}, sf), qg = g.transmittance({x, 0.3 * x, z}, sg);
-            EXPECT_EQ(std::memcmp(&qf, &qg, sizeof qf), 0) << x << " " << z;
-            EXPECT_EQ(std::memcmp(&sf, &sg, sizeof sf), 0);
-        }
-}
-
-TEST(LightCache, DirectLayoutMatchesTheClosedFormOfSeveralBalls) {
-    // Five smooth balls, two overlapping, under the shared window reading the density itself:
-    // τ adds up across the balls, so Q at a point is exp(−κΣτ) of the closed forms towards the
-    // light, for a point light outside, one inside a ball (a cube map) and a sun. No tables.
-    const std::vector<Puff> puffs = {smooth_puff({0, 0, 0}, 1, 1),        smooth_puff({0.8, 0.3, 0.2}, 0.6, 1.5),
-                                     smooth_puff({-1.8, 0.5, -0.4}, 0.7, 1), smooth_puff({1.6, -0.8, -1}, 0.5, 2),
-                                     smooth_puff({-0.5, 1.6, 0.6}, 0.4, 1.5)};
-    const Medium medium(scene_of(puffs));
-    const double kappa = 1.0;
-    for (const LightPlace &light : {LightPlace(V3d(5, 6, 4)), LightPlace(V3d(0.1, 0.05, 0)),
-                                    LightPlace::toward(V3d(0.3, 0.8, 0.5).normalized())}) {
-        LightCachePlan plan = plan_light_cache(medium, {light}, 0.01, kappa, {V3d(0, 0.6, 9), 0.0005}, {1e12}, 1e6,
-                                               1.0, 1e15);
-        // Rays 0.02 apart (the plan's floor is the smooth balls' own feature, 0.0625): the blend
-        // across them then errs little, and the test sees the marching, not the spacing.
-        plan.layout[0] = CacheLayout::Direct;
-        plan.shared_spacing = 0.02;
-        const LightCache cache(medium, {light}, 0.01, kappa, &plan);
-        ASSERT_TRUE(cache.direct(0));
-        EXPECT_EQ(medium.cache_tables_bytes(), 0u) << "no maps";
-        std::mt19937 rng(7);
-        std::uniform_real_distribution<double> u(-1, 1);
-        std::vector<double> spreads;
-        double worst = 0;
-        for (int i = 0; i < 400; ++i) {
-            const Puff &p = puffs[size_t(i) % puffs.size()];
-            const V3d x = p.center + 0.9 * p.radius * V3d(u(rng), u(rng), u(rng));
-            double Q = -1, spread = -1;
-            if (!cache.transmittance(0, x, Q, spread))
-                continue;
-            const V3d to = light.directional ? light.p : light.p - x;
-            const double D = light.directional ? std::numeric_limits<double>::infinity() : to.length();
-            double tau = 0;
-            for (const Puff &q : puffs)
-                tau += smooth_puff_depth(q, x, to.normalized(), D);
-            // The blend lies within the four rays' range, and across a convex ball Q is monotone
-            // in the offset between rays, so the closed form lies within it too: the error is at
-            // most their spread, plus linear-in-Q between step ends, (κρΔs')²/8 < 1e-4 here.
-            EXPECT_NEAR(Q, std::exp(-kappa * tau), spread + 1e-3) << x << " light " << light.p;
-            worst = std::max(worst, std::abs(Q - std::exp(-kappa * tau)));
-            spreads.push_back(spread);
-        }
-        ASSERT_GT(spreads.size(), 300u) << "the shared window holds every ball";
-        std::sort(spreads.begin(), spreads.end());
-        std::printf("direct: worst |Q - closed form| %.2e, median spread %.2e\n", worst, spreads[spreads.size() / 2]);
-        // And the bound is tight: Q's slope across the rays, |dQ/du| ≤ κ·|dτ/du| ≈ 1.5·Q for
-        // these balls, spreads neighbouring rays by about 0.015 at 0.02 apart; rays reading
-        // anything but the density would spread far more.
-        EXPECT_LT(spreads[spreads.size() / 2], 0.02);
-    }
 }
 
 TEST(LightCache, CubeMapAroundALightInsideABall) {
@@ -528,17 +448,9 @@ TEST(LightCachePlan, ManySmallPuffsShareOneFrustumOrAreMarched) {
     // Nor where the cache would pass its memory budget.
     ASSERT_GT(cached.memory_bytes, 0);
     EXPECT_LE(cached.memory_bytes, kLightCacheMemoryBudget);
-    // Then the shared window reads the density itself, without maps, where it fits the budget.
-    const double budget = 0.5 * cached.memory_bytes;
-    const LightCachePlan bounded = plan_for(puffs, pixel, {1e12}, budget);
-    EXPECT_EQ(bounded.layout[0], CacheLayout::Direct);
-    EXPECT_GT(bounded.memory_bytes, 0);
-    EXPECT_LE(bounded.memory_bytes, budget);
-    EXPECT_LT(bounded.cost_direct[0], 0.5 * 1e12);
-    // And where even its rays would pass the budget, every shadow ray is marched.
-    const LightCachePlan none = plan_for(puffs, pixel, {1e12}, 0.5 * bounded.memory_bytes);
-    EXPECT_EQ(none.layout[0], CacheLayout::Exact);
-    EXPECT_EQ(none.memory_bytes, 0);
+    const LightCachePlan bounded = plan_for(puffs, pixel, {1e12}, 0.5 * cached.memory_bytes);
+    EXPECT_EQ(bounded.layout[0], CacheLayout::Exact);
+    EXPECT_EQ(bounded.memory_bytes, 0);
     // And the 3000-puff bank, whose shared window would be too coarse, keeps a frustum per puff
     // or marches; it never takes a window wider than planned.
     EXPECT_NE(plan_for(cloud_bank(3000), pixel, {1e12}).layout[0], CacheLayout::Shared);

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -37,6 +38,39 @@ TEST(Medium, LengthAlongIntervalsSkipsTheirGaps) {
     EXPECT_DOUBLE_EQ(t_at_length(intervals, 3.0), 6.0);
     EXPECT_DOUBLE_EQ(t_at_length(intervals, 4.0), 7.0);
     EXPECT_EQ(t_at_length({}, 1.0), 0.0);
+}
+
+TEST(Medium, LengthWithinIsTheCappedSumOfTheIntervals) {
+    // A row of 40 smooth balls of radius 0.3 along x, 0.5 apart (each overlapping the next by
+    // 0.1), and rays through them in both directions, from inside and outside:
+    // the stretches' answer is the whole ray's intervals summed, at most the cap.
+    std::vector<Puff> puffs;
+    for (int i = 0; i < 40; ++i)
+        puffs.push_back(smooth_puff({0.5 * i, 0.05 * (i % 3), 0}, 0.3, 1));
+    const Medium medium(scene_of(puffs));
+    auto summed = [&](const Ray &ray, double t_min, double t_max) {
+        std::vector<Interval> iv;
+        medium.intersect(ray, t_min, t_max, iv);
+        double length = 0;
+        for (const Interval &v : iv)
+            length += v.t1 - v.t0;
+        return length;
+    };
+    const double inf = std::numeric_limits<double>::infinity();
+    const Ray rays[] = {{{-5, 0, 0}, {1, 0, 0}}, {{21, 0.02, 0}, {-1, 0, 0}}, {{7.3, 0, 0}, {1, 0, 0}},
+                        {{-5, 0, 0.05}, V3d(1, 0, 0.01).normalized()}};
+    for (const Ray &ray : rays)
+        for (double cap : {0.01, 0.7, 3.0, 11.0, 1e3, inf})
+            for (double t_max : {6.0, 25.0, inf}) {
+                const double whole = summed(ray, 0.0, t_max);
+                ASSERT_GT(whole, 0);
+                // Within the rounding of the stretches' ends (a few ulps of the ray's length).
+                EXPECT_NEAR(medium.length_within(ray, 0.0, t_max, cap), std::min(whole, cap), 1e-12 * (1 + whole))
+                    << ray.origin << " cap " << cap << " t_max " << t_max;
+            }
+    // A ray that misses the row, or points away from it, has none.
+    EXPECT_EQ(medium.length_within({{0, 5, 0}, {1, 0, 0}}, 0.0, inf, 10.0), 0.0);
+    EXPECT_EQ(medium.length_within({{-5, 0, 0}, {-1, 0, 0}}, 0.0, inf, 10.0), 0.0);
 }
 
 TEST(Medium, MappedDensityAlongARayIsTheBatchNearItsPoints) {

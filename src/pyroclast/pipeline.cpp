@@ -61,7 +61,6 @@ void add_into(RenderStats &total, const RenderStats &s) {
     total.light_cache_cost_per_puff = s.light_cache_cost_per_puff;
     total.light_cache_cost_composed = s.light_cache_cost_composed;
     total.light_cache_cost_shared = s.light_cache_cost_shared;
-    total.light_cache_cost_direct = s.light_cache_cost_direct;
     total.light_cache_cost_exact = s.light_cache_cost_exact;
 }
 
@@ -80,7 +79,6 @@ toml::table stats_table(const RenderStats &stats) {
         {"light_cache_estimates", toml::table{{"per_puff", numbers(stats.light_cache_cost_per_puff)},
                                               {"composed", numbers(stats.light_cache_cost_composed)},
                                               {"shared", numbers(stats.light_cache_cost_shared)},
-                                              {"direct", numbers(stats.light_cache_cost_direct)},
                                               {"exact", numbers(stats.light_cache_cost_exact)}}},
         {"seconds", stats.seconds},
         {"camera_rays", int64_t(stats.camera_rays)},

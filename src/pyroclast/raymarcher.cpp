@@ -173,7 +173,6 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             lights_.push_back(std::move(source));
         }
     tail_ = lit_ && scene.march.shadows == Shadows::Cached;
-    bool maps = false; // the sources' cache tables built
     if (lit_ && scene.march.shadows == Shadows::Cached && !lights_.empty()) {
         // The cache's layout per light and its spacing per puff follow what the camera sees;
         // a light whose cache would cost more than marching its shadow rays is marched.
@@ -185,13 +184,10 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
             exact_shadow_samples(scene, medium_, lights_, camera_samples, overlap, peak_V);
         plan_ = plan_light_cache(medium_, places, shadow_step_, kappa_, footprint, exact, camera_samples, overlap,
                                  light_cache_memory_budget(scene));
-        // The maps only where some light's frustums read them.
-        maps = std::any_of(plan_.layout.begin(), plan_.layout.end(),
-                           [](CacheLayout l) { return l != CacheLayout::Exact && l != CacheLayout::Direct; });
-        if (maps)
+        if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; })) {
             medium_.build_cache_tables(plan_.source_coarsening, cancel);
-        if (std::any_of(plan_.layout.begin(), plan_.layout.end(), [](CacheLayout l) { return l != CacheLayout::Exact; }))
             cache_ = std::make_unique<LightCache>(medium_, places, shadow_step_, kappa_, &plan_, cancel);
+        }
     }
     if (lit_ && scene.sky.lights()) {
         // The sky: its quadrature's channels, their mean Q cached on grids over the sources
@@ -206,7 +202,7 @@ RayMarcher::RayMarcher(const Scene &scene, const Cancel &cancel)
                                                                    : kSkyDirectionsPerHemisphere);
         if (cached) {
             const double spacing = sky_cache_spacing(medium_, kappa_);
-            if (!maps)
+            if (!cache_)
                 medium_.build_cache_tables(
                     SkyCache::table_coarsening(medium_, SkyCache::layout(medium_, spacing, sky_->channels().size())), cancel);
             const SkyView view{scene.camera.position, medium_.phase()};
@@ -323,8 +319,6 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
     const LightSource &source = *lights_[light];
     const int64_t steps = hop_steps_;
     const double hop = double(steps) * near_step_;
-    // A direct frustum's hops march the density itself, as its rays did; the others the maps.
-    const bool mapped = !cache_->direct(light);
     V3d ws_p = ws_x;
     double tau = 0;
     for (;;) {
@@ -332,9 +326,9 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
         const double D = to.D;
         if (inside) {
             if (hop >= D) // the light is within the hop: the rest, its last step clipped at the light
-                return std::exp(-kappa_ * (tau + optical_depth(ws_p, to.omega, D, near_step_, steps, mapped, stats)));
+                return std::exp(-kappa_ * (tau + optical_depth(ws_p, to.omega, D, near_step_, steps, true, stats)));
             const Ray shadow{ws_p, to.omega};
-            tau += mapped ? hop_depth(shadow, stats) : optical_depth(ws_p, to.omega, hop, near_step_, steps, false, stats);
+            tau += hop_depth(shadow, stats);
             if (kappa_ * tau > kMaxOpticalDepth)
                 return std::exp(-kappa_ * tau);
             ws_p = shadow.origin + hop * shadow.dir;
@@ -357,7 +351,7 @@ double RayMarcher::from_cache(size_t light, const V3d &ws_x, bool inside, double
             // Still outside just past a sphere's surface (rounding, or a sphere the cache holds
             // no window for): the rest by marching.
             return T_hop * std::exp(-kappa_ * optical_depth(ws_p, to.omega, D, shadow_step_,
-                                                            std::numeric_limits<int64_t>::max(), mapped, stats));
+                                                            std::numeric_limits<int64_t>::max(), true, stats));
     }
 }
 

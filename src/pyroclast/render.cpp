@@ -170,7 +170,6 @@ Image render(const Scene &scene, const RenderOptions &options, RenderStats *stat
         stats_out->light_cache_cost_per_puff = plan.cost_per_puff;
         stats_out->light_cache_cost_composed = plan.cost_composed;
         stats_out->light_cache_cost_shared = plan.cost_shared;
-        stats_out->light_cache_cost_direct = plan.cost_direct;
         stats_out->light_cache_cost_exact = plan.cost_exact;
         if (const LightCache *cache = marcher.light_cache()) {
             stats_out->light_cache_samples = cache->samples();

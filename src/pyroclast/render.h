@@ -47,12 +47,12 @@ struct RenderStats {
     uint64_t scattering_events = 0;   ///< their collisions, real and null
     size_t scattering_bytes = 0;      ///< the grid of multiply scattered light
     int scattering_grid[3] = {0, 0, 0}; ///< its points per side
-    /// Per light, how its Q was found: "per_puff", "composed", "shared", "direct" or "exact" (LightCachePlan); empty
+    /// Per light, how its Q was found: "per_puff", "composed", "shared" or "exact" (LightCachePlan); empty
     /// without lights or with shadows "exact".
     std::vector<std::string> light_cache_layout;
     /// Per light, what each layout was estimated to cost, in density samples (LightCachePlan).
     std::vector<double> light_cache_cost_per_puff, light_cache_cost_composed, light_cache_cost_shared,
-        light_cache_cost_direct, light_cache_cost_exact;
+        light_cache_cost_exact;
     double seconds = 0;
     bool cancelled = false; ///< stopped by RenderOptions::cancel: the image is incomplete
 };
