@@ -419,12 +419,18 @@ double Medium::length_within(const Ray &ray, double t_min, double t_max, double 
         const double t_b = t_max - t_a <= stretch ? t_max : t_a + stretch;
         scratch.clear();
         intersect(ray, t_a, t_b, scratch);
-        for (const Interval &iv : scratch)
-            length += iv.t1 - iv.t0;
+        length += intervals_length(scratch);
         if (t_b == t_max)
             break;
     }
     return std::min(length, cap);
+}
+
+double intervals_length(const std::vector<Interval> &intervals) {
+    double length = 0;
+    for (const Interval &iv : intervals)
+        length += iv.t1 - iv.t0;
+    return length;
 }
 
 double t_at_length(const std::vector<Interval> &intervals, double length) {

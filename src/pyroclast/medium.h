@@ -15,6 +15,9 @@ namespace pyroclast {
 /// one's end by what is left over). For probes spread through a ray's medium.
 double t_at_length(const std::vector<Interval> &intervals, double length);
 
+/// The intervals' total length, world units: a ray's length in the medium.
+double intervals_length(const std::vector<Interval> &intervals);
+
 class Medium {
   public:
     /// Most points a batch call takes.

@@ -51,10 +51,7 @@ TEST(Medium, LengthWithinIsTheCappedSumOfTheIntervals) {
     auto summed = [&](const Ray &ray, double t_min, double t_max) {
         std::vector<Interval> iv;
         medium.intersect(ray, t_min, t_max, iv);
-        double length = 0;
-        for (const Interval &v : iv)
-            length += v.t1 - v.t0;
-        return length;
+        return intervals_length(iv);
     };
     const double inf = std::numeric_limits<double>::infinity();
     const Ray rays[] = {{{-5, 0, 0}, {1, 0, 0}}, {{21, 0.02, 0}, {-1, 0, 0}}, {{7.3, 0, 0}, {1, 0, 0}},

@@ -77,9 +77,7 @@ std::vector<double> exact_shadow_samples(const Scene &scene, const Medium &mediu
             const Ray ray = camera.ray((i + 0.5) * W / nx, (j + 0.5) * H / ny);
             intervals.clear();
             medium.intersect(ray, 0.0, std::numeric_limits<double>::infinity(), intervals);
-            double length = 0;
-            for (const Interval &iv : intervals)
-                length += iv.t1 - iv.t0;
+            double length = intervals_length(intervals);
             if (length <= 0)
                 continue;
             probe[p].chords = medium.source_chords(ray, 0.0, std::numeric_limits<double>::infinity());
